@@ -1,0 +1,148 @@
+"""Reading a gcmp dataset folder: splits as `datasets.Dataset`, COCO files, flat expression records.
+
+Training, evaluation and ramp_lite read datasets only through this module, so a
+missing folder, a missing split or a file without the required columns is one
+clear error that names the path.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterator, Sequence
+
+import datasets
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from gcmp.data_gen.writer import FEATURES, LABEL_COLUMNS, split_files
+from gcmp.errors import GcmpError
+
+REQUIRED_COLUMNS = ("scene_id", "scene_index", "split", "image", "width", "height", "objects", "expressions")
+
+
+@dataclass(frozen=True)
+class RefRecord:
+    """One referring expression with its ground truth, flattened out of its scene row."""
+
+    scene_id: str
+    scene_index: int
+    split: str
+    expression_index: int
+    text: str
+    type: str
+    relation: str
+    template: str
+    target_ids: tuple[int, ...]
+    target_boxes: tuple[tuple[float, float, float, float], ...]
+    target_points: tuple[tuple[float, float], ...]
+    width: int
+    height: int
+
+    @property
+    def key(self) -> tuple[str, int]:
+        """(scene_id, expression_index): how predictions are matched to expressions."""
+        return (self.scene_id, self.expression_index)
+
+
+def _check_dir(data_dir: str | Path) -> Path:
+    data_dir = Path(data_dir)
+    if not data_dir.is_dir():
+        raise GcmpError(f"dataset folder not found: {data_dir}")
+    if not (data_dir / "data").is_dir():
+        raise GcmpError(f"{data_dir} is not a gcmp dataset: no data/ folder (run gcmp-data generate --out {data_dir})")
+    return data_dir
+
+
+def available_splits(data_dir: str | Path) -> list[str]:
+    """Split names present in a dataset folder, in canonical order."""
+    from gcmp.data_gen.writer import SPLITS
+
+    data_dir = _check_dir(data_dir)
+    names = {p.name.rsplit("-", 3)[0] for p in (data_dir / "data").glob("*-*-of-*.parquet")}
+    return [s for s in SPLITS if s in names] + sorted(names - set(SPLITS))
+
+
+def _split_paths(data_dir: str | Path, split: str) -> list[Path]:
+    data_dir = _check_dir(data_dir)
+    files = split_files(data_dir, split)
+    if not files:
+        raise GcmpError(
+            f"split '{split}' not found in {data_dir}/data (available: {', '.join(available_splits(data_dir)) or 'none'})"
+        )
+    return files
+
+
+def _read(path: Path, columns: Sequence[str] | None) -> pa.Table:
+    try:
+        schema = pq.read_schema(path)
+    except (pa.ArrowException, OSError) as exc:
+        raise GcmpError(f"cannot read parquet file {path}: {exc}") from None
+    missing = [c for c in (columns or REQUIRED_COLUMNS) if c not in schema.names]
+    if missing:
+        raise GcmpError(f"{path} lacks required column(s) {', '.join(missing)}")
+    try:
+        return pq.read_table(path, columns=list(columns) if columns else None)
+    except (pa.ArrowException, OSError) as exc:
+        raise GcmpError(f"corrupt parquet file {path}: {exc}") from None
+
+
+def load_split(data_dir: str | Path, split: str, columns: Sequence[str] | None = None) -> datasets.Dataset:
+    """A split as an in-memory `datasets.Dataset` (images decode to PIL on access).
+
+    `columns` limits what is read (e.g. `LABEL_COLUMNS` to skip the images).
+    """
+    files = _split_paths(data_dir, split)
+    table = pa.concat_tables([_read(f, columns) for f in files])
+    features = datasets.Features({name: FEATURES[name] for name in table.column_names if name in FEATURES})
+    return datasets.Dataset(table.cast(features.arrow_schema) if len(features) == table.num_columns else table)
+
+
+def load_coco(data_dir: str | Path, split: str) -> dict[str, Any]:
+    """The COCO annotation dict (with `refs`) of a split."""
+    path = _check_dir(data_dir) / "annotations" / f"{split}.json"
+    if not path.is_file():
+        raise GcmpError(f"annotation file not found: {path}")
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except json.JSONDecodeError as exc:
+        raise GcmpError(f"corrupt annotation file {path}: {exc}") from None
+
+
+def refs_from_row(row: dict[str, Any]) -> Iterator[RefRecord]:
+    """The expressions of one scene row (with its `objects`) as `RefRecord`s."""
+    objects = {o["id"]: o for o in row["objects"]}
+    for k, expr in enumerate(row["expressions"]):
+        ids = tuple(int(i) for i in expr["target_ids"])
+        try:
+            targets = [objects[i] for i in ids]
+        except KeyError as exc:
+            raise GcmpError(f"scene {row['scene_id']}: expression {k} targets unknown object id {exc}") from None
+        yield RefRecord(
+            scene_id=row["scene_id"],
+            scene_index=int(row["scene_index"]),
+            split=row["split"],
+            expression_index=k,
+            text=expr["text"],
+            type=expr["type"],
+            relation=expr["relation"],
+            template=expr["template"],
+            target_ids=ids,
+            target_boxes=tuple(tuple(float(v) for v in t["bbox"]) for t in targets),
+            target_points=tuple(tuple(float(v) for v in t["point"]) for t in targets),
+            width=int(row["width"]),
+            height=int(row["height"]),
+        )
+
+
+def iter_refs(source: datasets.Dataset | str | Path, split: str | None = None) -> Iterator[RefRecord]:
+    """Every expression of a split, from a loaded split or from (data_dir, split)."""
+    if isinstance(source, (str, Path)):
+        if split is None:
+            raise GcmpError("iter_refs(data_dir, split): the split name is required")
+        source = load_split(source, split, columns=LABEL_COLUMNS)
+    elif "image" in source.column_names:
+        source = source.select_columns([c for c in source.column_names if c != "image"])
+    for row in source:
+        yield from refs_from_row(row)
