@@ -1,0 +1,338 @@
+"""Dataset generation: plan splits, render scenes in worker processes, write chunks, finalize.
+
+Scene i is a pure function of (config, i): its split comes from a seeded
+permutation, its RNG from (seed, i). Work is cut into chunks of consecutive scene
+indices; each finished chunk is one atomic file, so any worker count, a resumed run
+and a merge of shards all produce the same bytes.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterable, Sequence
+
+import numpy as np
+from tqdm import tqdm
+
+from gcmp.config import from_dict, to_dict
+from gcmp.data_gen.config import DataConfig
+from gcmp.data_gen.writer import (
+    SPLITS,
+    WORK_DIR,
+    chunk_path,
+    finalize_dataset,
+    finished_chunks,
+    scene_row,
+    write_chunk,
+)
+from gcmp.errors import ConfigError, GcmpError
+from gcmp.io import atomic_path, atomic_write_json, atomic_write_text
+
+MAX_SCENE_ATTEMPTS = 20
+
+
+def split_plan(cfg: DataConfig) -> list[str]:
+    """The split of every scene index: exact counts by largest remainder, order by a seeded permutation."""
+    names = [s for s in SPLITS if cfg.splits.fractions.get(s, 0) > 0]
+    raw = np.array([cfg.splits.fractions[s] * cfg.num_scenes for s in names])
+    counts = np.floor(raw).astype(int)
+    # Every split with a share gets at least one scene when there are enough scenes.
+    if cfg.num_scenes >= len(names):
+        counts = np.maximum(counts, 1)
+    while counts.sum() > cfg.num_scenes:
+        counts[int(np.argmax(counts))] -= 1
+    order = np.argsort(-(raw - np.floor(raw)), kind="stable")
+    k = 0
+    while counts.sum() < cfg.num_scenes:
+        counts[order[k % len(order)]] += 1
+        k += 1
+    labels = np.repeat(np.arange(len(names)), counts)
+    perm = np.random.default_rng([cfg.seed, 0x5EED]).permutation(cfg.num_scenes)
+    return [names[labels[p]] for p in perm]
+
+
+def num_chunks(cfg: DataConfig) -> int:
+    """How many chunks the scenes are cut into."""
+    return -(-cfg.num_scenes // cfg.scenes_per_chunk)
+
+
+def chunk_indices(cfg: DataConfig, chunk: int) -> range:
+    """Scene indices of one chunk."""
+    start = chunk * cfg.scenes_per_chunk
+    return range(start, min(start + cfg.scenes_per_chunk, cfg.num_scenes))
+
+
+@dataclass
+class _SplitRules:
+    pool: Any
+    templates: list[str]
+
+
+class SceneGenerator:
+    """Renders scenes and writes their expressions; one per worker process (owns a renderer)."""
+
+    def __init__(self, cfg: DataConfig):
+        from gcmp.data_gen.catalogue import Catalogue
+        from gcmp.data_gen.expressions import ExpressionEngine
+        from gcmp.data_gen.render import SceneRenderer
+
+        self.cfg = cfg
+        self.catalogue = Catalogue.load(extra=cfg.catalogue_extra)
+        self.engine = ExpressionEngine(cfg.expressions)
+        self.rules = split_rules(cfg, self.catalogue, self.engine.template_ids())
+        self.splits = split_plan(cfg)
+        self.renderer = SceneRenderer(cfg.render, self.catalogue)
+
+    def close(self) -> None:
+        """Release the renderer's GL context."""
+        self.renderer.close()
+
+    def scene(self, index: int) -> dict[str, Any]:
+        """The dataset row of scene `index`."""
+        from gcmp.data_gen.scene import sample_scene
+
+        split = self.splits[index]
+        rules = self.rules[split]
+        for attempt in range(MAX_SCENE_ATTEMPTS):
+            rng = np.random.default_rng([self.cfg.seed, index, attempt])
+            spec = sample_scene(self.cfg.scene, self.catalogue, rules.pool, rng)
+            rendered = self.renderer.render(spec)
+            expressions = self.engine.generate(rendered.graph, rng, allowed_templates=rules.templates)
+            if expressions:
+                break
+        else:
+            raise GcmpError(
+                f"scene {index}: no referring expression could be made in {MAX_SCENE_ATTEMPTS} attempts; "
+                "check scene.min_objects, render.min_visible_pixels and the expression config"
+            )
+        return scene_row(
+            scene_id=f"{self.cfg.seed}-{index:06d}",
+            scene_index=index,
+            split=split,
+            image=rendered.image,
+            graph=rendered.graph,
+            expressions=expressions,
+            masks=rendered.masks if self.cfg.render.store_masks else None,
+            meta={**rendered.graph.meta, "attempt": attempt},
+        )
+
+    def chunk(self, chunk: int) -> list[dict[str, Any]]:
+        """The rows of one chunk, in scene order."""
+        return [self.scene(i) for i in chunk_indices(self.cfg, chunk)]
+
+
+def split_rules(cfg: DataConfig, catalogue, template_ids: Sequence[str]) -> dict[str, _SplitRules]:
+    """Asset pool and allowed templates of each split, from the held-out lists."""
+    from gcmp.data_gen.scene import AssetPool
+
+    held = cfg.splits
+    for i, name in enumerate(held.heldout_objects):
+        if name not in catalogue.assets:
+            raise ConfigError(f"config key 'splits.heldout_objects[{i}]': unknown asset '{name}'")
+    for i, (asset, color) in enumerate(held.heldout_combos):
+        if asset not in catalogue.assets:
+            raise ConfigError(f"config key 'splits.heldout_combos[{i}]': unknown asset '{asset}'")
+        if color not in catalogue.assets[asset].colors:
+            raise ConfigError(f"config key 'splits.heldout_combos[{i}]': asset '{asset}' never has color '{color}'")
+    known = set(template_ids)
+    for i, tid in enumerate(held.heldout_templates):
+        if tid not in known:
+            raise ConfigError(f"config key 'splits.heldout_templates[{i}]': unknown template '{tid}'")
+    seen_assets = sorted(a for a in catalogue.assets if a not in set(held.heldout_objects))
+    combos = [tuple(c) for c in held.heldout_combos]
+    in_dist = [t for t in template_ids if t not in set(held.heldout_templates)]
+    base = AssetPool(assets=seen_assets, forbidden_combos=combos)
+    return {
+        "train": _SplitRules(base, in_dist),
+        "val": _SplitRules(base, in_dist),
+        "test": _SplitRules(base, in_dist),
+        "test_l2_combos": _SplitRules(AssetPool(assets=seen_assets, must_include=combos), in_dist),
+        "test_l3_objects": _SplitRules(
+            AssetPool(assets=sorted(catalogue.assets), forbidden_combos=combos,
+                      must_include=[(a, None) for a in held.heldout_objects]),
+            in_dist,
+        ),
+        "test_l4_templates": _SplitRules(base, list(held.heldout_templates)),
+    }
+
+
+# --- worker processes -----------------------------------------------------------
+
+_WORKER: SceneGenerator | None = None
+_WORKER_OUT: Path | None = None
+
+
+def _set_render_threads(threads: int | None) -> None:
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    if threads:
+        # llvmpipe reads this when the GL context is created.
+        os.environ["LP_NUM_THREADS"] = str(threads)
+
+
+def _init_worker(cfg_dict: dict[str, Any], out_dir: str, render_threads: int | None) -> None:
+    global _WORKER, _WORKER_OUT
+    _set_render_threads(render_threads)
+    _WORKER = SceneGenerator(from_dict(DataConfig, cfg_dict))
+    _WORKER_OUT = Path(out_dir)
+
+
+def _run_chunk(chunk: int) -> tuple[int, int, int]:
+    assert _WORKER is not None and _WORKER_OUT is not None
+    rows = _WORKER.chunk(chunk)
+    write_chunk(rows, _WORKER_OUT, chunk)
+    return chunk, len(rows), sum(len(r["expressions"]) for r in rows)
+
+
+def _run_chunks(cfg: DataConfig, out_dir: Path, todo: Sequence[int], workers: int,
+                render_threads: int | None, progress: bool) -> None:
+    bar = tqdm(total=sum(len(chunk_indices(cfg, c)) for c in todo), unit="scene", desc="generate",
+               disable=not progress, dynamic_ncols=True)
+    exprs = 0
+    try:
+        if workers <= 1:
+            _init_worker(to_dict(cfg), str(out_dir), render_threads)
+            try:
+                for chunk in todo:
+                    _, n, e = _run_chunk(chunk)
+                    exprs += e
+                    bar.update(n)
+                    bar.set_postfix(expressions=exprs)
+            finally:
+                global _WORKER
+                if _WORKER is not None:
+                    _WORKER.close()
+                    _WORKER = None
+        else:
+            # Fork would copy an EGL context into children and deadlock: always spawn.
+            ctx = multiprocessing.get_context("spawn")
+            with ctx.Pool(workers, initializer=_init_worker,
+                          initargs=(to_dict(cfg), str(out_dir), render_threads)) as pool:
+                for _, n, e in pool.imap_unordered(_run_chunk, todo):
+                    exprs += e
+                    bar.update(n)
+                    bar.set_postfix(expressions=exprs)
+    finally:
+        bar.close()
+
+
+# --- the public entry points ------------------------------------------------------------
+
+
+def _categories(cfg: DataConfig) -> list[tuple[str, str]]:
+    from gcmp.data_gen.catalogue import Catalogue
+
+    catalogue = Catalogue.load(extra=cfg.catalogue_extra)
+    return [(name, catalogue.assets[name].category) for name in sorted(catalogue.assets)]
+
+
+def _check_fresh_or_resumable(cfg: DataConfig, out_dir: Path, resume: bool) -> None:
+    import yaml
+
+    saved = out_dir / WORK_DIR / "config.yaml"
+    if resume:
+        if saved.is_file():
+            previous = yaml.safe_load(saved.read_text())
+            if previous != to_dict(cfg):
+                diff = sorted(k for k in set(previous) | set(to_dict(cfg)) if previous.get(k) != to_dict(cfg).get(k))
+                raise GcmpError(f"--resume: config differs from the interrupted run in {out_dir} (keys: {', '.join(diff)})")
+        return
+    if out_dir.exists() and any(out_dir.iterdir()):
+        raise GcmpError(f"output folder {out_dir} is not empty; use --resume to continue a run there, or another --out")
+
+
+def generate(
+    cfg: DataConfig,
+    out_dir: str | Path,
+    *,
+    workers: int = 1,
+    resume: bool = False,
+    num_shards: int = 1,
+    shard_index: int = 0,
+    render_threads: int | None = None,
+    progress: bool = True,
+) -> dict[str, Any] | None:
+    """Generate the dataset (or one shard of it) into `out_dir`.
+
+    Returns the dataset statistics, or None for a shard (finish with `merge`).
+    """
+    if num_shards < 1 or not 0 <= shard_index < num_shards:
+        raise GcmpError(f"--shard-index must be in [0, {num_shards - 1}], got {shard_index}")
+    if workers < 1:
+        raise GcmpError(f"--workers must be >= 1, got {workers}")
+    out_dir = Path(out_dir)
+    # Validate everything that can fail before anything is written.
+    from gcmp.data_gen.catalogue import Catalogue
+    from gcmp.data_gen.expressions import ExpressionEngine
+
+    catalogue = Catalogue.load(extra=cfg.catalogue_extra)
+    split_rules(cfg, catalogue, ExpressionEngine(cfg.expressions).template_ids())
+    _check_fresh_or_resumable(cfg, out_dir, resume)
+    if resume and (out_dir / "README.md").is_file() and not (out_dir / WORK_DIR).exists():
+        return None if num_shards > 1 else {"already_complete": True}
+
+    from gcmp.config import save_config
+
+    save_config(cfg, out_dir / WORK_DIR / "config.yaml")
+    mine = [c for c in range(num_chunks(cfg)) if c % num_shards == shard_index]
+    done = finished_chunks(out_dir)
+    todo = [c for c in mine if c not in done]
+    _run_chunks(cfg, out_dir, todo, workers, render_threads, progress)
+    if num_shards > 1:
+        atomic_write_json(out_dir / WORK_DIR / "part.json", {"num_shards": num_shards, "shard_index": shard_index})
+        return None
+    return _finalize(cfg, out_dir)
+
+
+def _finalize(cfg: DataConfig, out_dir: Path) -> dict[str, Any]:
+    import yaml
+
+    done = finished_chunks(out_dir)
+    missing = [c for c in range(num_chunks(cfg)) if c not in done]
+    if missing:
+        shown = ", ".join(str(c) for c in missing[:10]) + (" ..." if len(missing) > 10 else "")
+        raise GcmpError(f"{out_dir}: {len(missing)} chunk(s) missing ({shown}); run the missing shards and merge")
+    stats = finalize_dataset(
+        out_dir,
+        [done[c] for c in range(num_chunks(cfg))],
+        config=to_dict(cfg),
+        categories=_categories(cfg),
+        rows_per_file=cfg.rows_per_file,
+        preview_scenes=cfg.preview_scenes,
+    )
+    atomic_write_text(out_dir / "config.yaml", yaml.safe_dump(to_dict(cfg), sort_keys=False))
+    shutil.rmtree(out_dir / WORK_DIR)
+    return stats
+
+
+def merge(parts: Iterable[str | Path], out_dir: str | Path) -> dict[str, Any]:
+    """Join shard folders made with --num-shards/--shard-index into one finished dataset."""
+    import yaml
+
+    parts = [Path(p) for p in parts]
+    out_dir = Path(out_dir)
+    configs = []
+    for part in parts:
+        saved = part / WORK_DIR / "config.yaml"
+        if not saved.is_file():
+            raise GcmpError(f"{part} is not an unfinished shard folder (no {WORK_DIR}/config.yaml)")
+        configs.append(yaml.safe_load(saved.read_text()))
+    if any(c != configs[0] for c in configs[1:]):
+        bad = next(p for p, c in zip(parts, configs) if c != configs[0])
+        raise GcmpError(f"shard {bad} was generated with a different config than {parts[0]}")
+    cfg = from_dict(DataConfig, configs[0])
+    if out_dir.exists() and any(out_dir.iterdir()) and out_dir not in parts:
+        raise GcmpError(f"output folder {out_dir} is not empty")
+    for part in parts:
+        for chunk, path in finished_chunks(part).items():
+            target = chunk_path(out_dir, chunk)
+            if target.resolve() != path.resolve() and not target.exists():
+                with atomic_path(target) as tmp:
+                    shutil.copyfile(path, tmp)
+    from gcmp.config import save_config
+
+    save_config(cfg, out_dir / WORK_DIR / "config.yaml")
+    return _finalize(cfg, out_dir)

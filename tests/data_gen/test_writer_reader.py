@@ -1,0 +1,82 @@
+"""The dataset writer and reader, on a synthetic dataset written through the real writer."""
+
+import json
+
+import datasets
+import pyarrow.parquet as pq
+import pytest
+from pycocotools.coco import COCO
+
+from gcmp.data_gen.reader import available_splits, iter_refs, load_coco, load_split
+from gcmp.data_gen.synthetic import make_synthetic_dataset
+from gcmp.data_gen.writer import SPLITS
+from gcmp.errors import GcmpError
+
+
+@pytest.fixture(scope="module")
+def synth(tmp_path_factory):
+    return make_synthetic_dataset(tmp_path_factory.mktemp("synth"), num_scenes=18, seed=3, rows_per_file=2)
+
+
+def test_plain_datasets_loads_every_split(synth):
+    ds = datasets.load_dataset(str(synth))
+    assert sorted(ds) == sorted(SPLITS)
+    row = ds["train"][0]
+    assert row["image"].size == (row["width"], row["height"])
+    assert isinstance(row["objects"][0]["bbox"], list) and len(row["objects"][0]["bbox"]) == 4
+    # rows_per_file=2 over 3 scenes per split: 2 shards named i-of-n
+    assert sorted(p.name for p in (synth / "data").glob("train-*")) == [
+        "train-00000-of-00002.parquet", "train-00001-of-00002.parquet"]
+
+
+def test_coco_file_loads_and_matches_rows(synth):
+    coco = COCO(str(synth / "annotations" / "test.json"))
+    data = load_coco(synth, "test")
+    rows = load_split(synth, "test")
+    assert len(coco.getImgIds()) == len(rows)
+    for ref in data["refs"]:
+        row = next(r for r in rows if r["scene_index"] + 1 == ref["image_id"])
+        expr = row["expressions"][ref["expression_index"]]
+        assert expr["text"] == ref["text"]
+        boxes = [coco.anns[a]["bbox"] for a in ref["ann_ids"]]
+        objs = {o["id"]: o for o in row["objects"]}
+        for (x, y, w, h), oid in zip(boxes, expr["target_ids"]):
+            assert [x, y, x + w, y + h] == pytest.approx(objs[oid]["bbox"])
+
+
+def test_iter_refs_flattens_targets(synth):
+    refs = list(iter_refs(synth, "train"))
+    assert refs and all(r.split == "train" for r in refs)
+    assert any(not r.target_ids for r in refs)  # synthetic data has no-target expressions
+    for r in refs:
+        assert len(r.target_boxes) == len(r.target_ids)
+
+
+def test_dataset_card_and_preview(synth):
+    card = (synth / "README.md").read_text()
+    assert card.startswith("---\nconfigs:") and "| train | 3 |" in card
+    assert (synth / "preview.png").stat().st_size > 1000
+
+
+def test_reader_errors_name_the_path(tmp_path, synth):
+    with pytest.raises(GcmpError, match="dataset folder not found"):
+        load_split(tmp_path / "nope", "train")
+    with pytest.raises(GcmpError, match="split 'bogus' not found"):
+        load_split(synth, "bogus")
+    bad = tmp_path / "bad"
+    (bad / "data").mkdir(parents=True)
+    table = pq.read_table(next((synth / "data").glob("val-*")), columns=["scene_id", "split"])
+    pq.write_table(table, bad / "data" / "val-00000-of-00001.parquet")
+    assert available_splits(bad) == ["val"]
+    with pytest.raises(GcmpError, match=r"lacks required column\(s\) scene_index"):
+        load_split(bad, "val")
+    (bad / "annotations").mkdir()
+    (bad / "annotations" / "val.json").write_text("{broken")
+    with pytest.raises(GcmpError, match="corrupt annotation file"):
+        load_coco(bad, "val")
+
+
+def test_expression_program_is_json_string(synth):
+    row = load_split(synth, "val")[0]
+    assert all(isinstance(e["program"], str) for e in row["expressions"])
+    assert json.loads(row["meta"]) == {"synthetic": True}
