@@ -124,3 +124,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 def cli() -> None:
     """Console-script wrapper."""
     sys.exit(run_cli(main))
+
+
+if __name__ == "__main__":
+    cli()

@@ -145,14 +145,14 @@ def split_rules(cfg: DataConfig, catalogue, template_ids: Sequence[str]) -> dict
     seen_assets = sorted(a for a in catalogue.assets if a not in set(held.heldout_objects))
     combos = [tuple(c) for c in held.heldout_combos]
     in_dist = [t for t in template_ids if t not in set(held.heldout_templates)]
-    base = AssetPool(assets=seen_assets, forbidden_combos=combos)
+    base = AssetPool(assets=seen_assets, forbidden=combos)
     return {
         "train": _SplitRules(base, in_dist),
         "val": _SplitRules(base, in_dist),
         "test": _SplitRules(base, in_dist),
         "test_l2_combos": _SplitRules(AssetPool(assets=seen_assets, must_include=combos), in_dist),
         "test_l3_objects": _SplitRules(
-            AssetPool(assets=sorted(catalogue.assets), forbidden_combos=combos,
+            AssetPool(assets=sorted(catalogue.assets), forbidden=combos,
                       must_include=[(a, None) for a in held.heldout_objects]),
             in_dist,
         ),

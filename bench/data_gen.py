@@ -1,0 +1,163 @@
+"""Benchmark: data generation scenes/s against a bare MuJoCo render loop measured in the same run.
+
+The bare loop is the floor of what any generator can do: one model with 8 primitives
+on a textured table, one reused renderer, objects re-posed each scene, RGB +
+segmentation, at the same image size and render quality as the pipeline (shadow map,
+MSAA). The pipeline (`gcmp.data_gen.generate`) does everything for real: sample,
+build, settle, render, label, write expressions and chunk files.
+
+Mesa's llvmpipe renders on several threads (LP_NUM_THREADS), so each configuration
+is measured as (processes, render threads per process).
+
+    python bench/data_gen.py [--scenes 120] [--size 224]
+
+Prints a table with ratios against the best bare-loop figure, then one JSON line.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+BARE_XML = """
+<mujoco>
+  <visual><quality shadowsize="{shadow}"/><global offwidth="{size}" offheight="{size}"/></visual>
+  <asset>
+    <texture name="wood" type="2d" builtin="checker" rgb1=".55 .4 .25" rgb2=".45 .32 .2" width="256" height="256"/>
+    <material name="table" texture="wood" texrepeat="4 4"/>
+  </asset>
+  <worldbody>
+    <light pos="0.3 -0.3 1.5" dir="-0.2 0.2 -1" castshadow="true" diffuse=".8 .8 .8"/>
+    <geom name="table" type="box" size=".5 .5 .02" pos="0 0 -.02" material="table"/>
+    {bodies}
+    <camera name="cam" pos="0 -0.75 0.65" xyaxes="1 0 0 0 0.65 0.76" fovy="45"/>
+  </worldbody>
+</mujoco>
+"""
+PRIMITIVES = ["box", "cylinder", "sphere", "capsule", "box", "ellipsoid", "cylinder", "sphere"]
+
+
+def _bare_worker(args):
+    size, threads, scenes, seed = args
+    os.environ["MUJOCO_GL"] = os.environ.get("MUJOCO_GL", "egl")
+    os.environ["LP_NUM_THREADS"] = str(threads)
+    import mujoco
+    import numpy as np
+
+    bodies = "\n".join(
+        f'<body name="o{i}" pos="0 0 0.03"><freejoint/>'
+        f'<geom type="{g}" size=".03 .03 .03" rgba="{(i * 37 % 10) / 10} {(i * 53 % 10) / 10} .5 1"/></body>'
+        for i, g in enumerate(PRIMITIVES)
+    )
+    model = mujoco.MjModel.from_xml_string(BARE_XML.format(shadow=2048, size=size, bodies=bodies))
+    model.vis.quality.offsamples = 4
+    data = mujoco.MjData(model)
+    renderer = mujoco.Renderer(model, size, size)
+    rng = np.random.default_rng(seed)
+    start = time.perf_counter()
+    for _ in range(scenes):
+        for i in range(len(PRIMITIVES)):
+            adr = model.jnt_qposadr[i]
+            data.qpos[adr:adr + 3] = [*rng.uniform(-0.3, 0.3, 2), 0.03]
+        mujoco.mj_forward(model, data)
+        renderer.disable_segmentation_rendering()
+        renderer.update_scene(data, "cam")
+        renderer.render()
+        renderer.enable_segmentation_rendering()
+        renderer.update_scene(data, "cam")
+        renderer.render()
+    elapsed = time.perf_counter() - start
+    renderer.close()
+    return scenes, elapsed
+
+
+def bare_loop(processes: int, threads: int, scenes: int, size: int) -> float:
+    """Scenes/s of the bare loop with `processes` processes of `threads` render threads each."""
+    per = max(1, scenes // processes)
+    ctx = multiprocessing.get_context("spawn")
+    with ctx.Pool(processes) as pool:
+        pool.map(_bare_worker, [(size, threads, 2, 99)] * processes)  # warm-up: imports, contexts
+        start = time.perf_counter()
+        results = pool.map(_bare_worker, [(size, threads, per, i) for i in range(processes)])
+        wall = time.perf_counter() - start
+    return sum(n for n, _ in results) / wall
+
+
+def pipeline(workers: int, threads: int, scenes: int, size: int) -> tuple[float, float]:
+    """(scenes/s, expressions/s) of the full generator writing chunk files."""
+    from gcmp.config import load_config
+    from gcmp.data_gen.config import DataConfig
+    from gcmp.data_gen.generate import _run_chunks, chunk_indices, num_chunks
+    from gcmp.data_gen.writer import finished_chunks, _read_chunk
+
+    per_chunk = max(1, scenes // (4 * workers))
+    cfg = load_config(DataConfig, None, [f"num_scenes={scenes + per_chunk * workers}", f"scenes_per_chunk={per_chunk}",
+                                         f"render.width={size}", f"render.height={size}"])
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp)
+        chunks = list(range(num_chunks(cfg)))
+        warm, rest = chunks[:workers], chunks[workers:]
+        # The first chunk of each worker pays for imports and the GL context; time the rest.
+        start = time.perf_counter()
+        _run_chunks(cfg, out, chunks, workers, threads, progress=False)
+        total = time.perf_counter() - start
+        done = finished_chunks(out)
+        exprs = sum(sum(len(e) for e in _read_chunk(done[c], ["expressions"]).column("expressions").to_pylist())
+                    for c in rest)
+        n_rest = sum(len(chunk_indices(cfg, c)) for c in rest)
+        n_warm = sum(len(chunk_indices(cfg, c)) for c in warm)
+    # Estimate the warm-up cost as one chunk's worth per worker; report the steady-state rate.
+    steady = total * n_rest / (n_rest + n_warm)
+    return n_rest / steady, exprs / steady
+
+
+def pipeline_in_child(workers: int, threads: int, scenes: int, size: int) -> tuple[float, float]:
+    """`pipeline` in a fresh interpreter, so LP_NUM_THREADS applies to its GL context."""
+    import subprocess
+
+    out = subprocess.run([sys.executable, __file__, "--child", str(workers), str(threads), str(scenes), str(size)],
+                         check=True, capture_output=True, text=True).stdout
+    sps, eps = json.loads(out.strip().splitlines()[-1])
+    return sps, eps
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--scenes", type=int, default=120, help="scenes per measurement")
+    parser.add_argument("--size", type=int, default=224)
+    parser.add_argument("--child", nargs=4, type=int, help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if args.child:
+        workers, threads, scenes, size = args.child
+        os.environ["LP_NUM_THREADS"] = str(threads)
+        print(json.dumps(pipeline(workers, threads, scenes, size)))
+        return 0
+    cores = os.cpu_count() or 1
+    configs = sorted({(1, cores), (1, 1), (2, 1), (2, max(1, cores // 2))})
+    rows = []
+    for procs, threads in configs:
+        bare = bare_loop(procs, threads, args.scenes, args.size)
+        sps, eps = pipeline_in_child(procs, threads, args.scenes, args.size)
+        rows.append({"processes": procs, "render_threads": threads, "bare_scenes_s": bare,
+                     "pipeline_scenes_s": sps, "pipeline_expressions_s": eps})
+        print(f"processes {procs} threads {threads}: bare {bare:6.1f} scenes/s | pipeline {sps:6.1f} scenes/s "
+              f"({eps:6.1f} expressions/s), ratio {sps / bare:.2f}", flush=True)
+    best_bare = max(r["bare_scenes_s"] for r in rows)
+    best_pipe = max(rows, key=lambda r: r["pipeline_scenes_s"])
+    ratio = best_pipe["pipeline_scenes_s"] / best_bare
+    print(f"best pipeline {best_pipe['pipeline_scenes_s']:.1f} scenes/s "
+          f"({best_pipe['processes']} proc x {best_pipe['render_threads']} threads) = {ratio:.2f} x best bare loop "
+          f"{best_bare:.1f} scenes/s (target >= 0.50)")
+    print(json.dumps({"bench": "data_gen", "size": args.size, "rows": rows, "best_bare_scenes_s": best_bare,
+                      "best_pipeline_scenes_s": best_pipe["pipeline_scenes_s"], "ratio_to_bare": ratio}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,131 @@
+"""End-to-end tests of `gcmp-data` through its real entry point: determinism, resume, shards, bad input."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import datasets
+import pytest
+import yaml
+from pycocotools.coco import COCO
+
+from gcmp.data_gen.cli import main
+from gcmp.data_gen.writer import SPLITS
+from gcmp.errors import run_cli
+
+REPO = Path(__file__).resolve().parents[2]
+DEFAULT_CONFIG = REPO / "configs" / "data" / "default.yaml"
+SMALL = ["--num-scenes", "12", "--no-progress", "scenes_per_chunk=2", "render.width=96", "render.height=96",
+         "expressions.per_scene=4"]
+
+
+def _files(folder: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def _generate(out: Path, *extra: str) -> int:
+    return run_cli(main, ["generate", "--config", str(DEFAULT_CONFIG), "--out", str(out), "--seed", "5", *SMALL, *extra])
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("ref") / "ds"
+    assert _generate(out, "--workers", "1") == 0
+    return out
+
+
+def test_layout_loads_with_plain_libraries(reference):
+    files = _files(reference)
+    assert "README.md" in files and "preview.png" in files and "config.yaml" in files
+    assert not (reference / ".work").exists()
+    ds = datasets.load_dataset(str(reference))
+    assert set(ds) == set(SPLITS)  # 12 scenes cover every split
+    assert sum(len(ds[s]) for s in ds) == 12
+    row = ds["train"][0]
+    assert row["image"].size == (96, 96)
+    referable = [o for o in row["objects"] if o["referable"]]
+    assert referable and all(o["bbox"][2] > o["bbox"][0] for o in referable)
+    for split in ds:
+        coco = COCO(str(reference / "annotations" / f"{split}.json"))
+        assert len(coco.getImgIds()) == len(ds[split])
+    saved = yaml.safe_load((reference / "config.yaml").read_text())
+    assert saved["seed"] == 5 and saved["render"]["width"] == 96
+
+
+def test_workers_give_identical_bytes(reference, tmp_path):
+    out = tmp_path / "w2"
+    assert _generate(out, "--workers", "2") == 0
+    assert _files(out) == _files(reference)
+
+
+def test_shards_then_merge_equal_single_run(reference, tmp_path):
+    parts = [tmp_path / f"part{i}" for i in range(2)]
+    for i, part in enumerate(parts):
+        assert _generate(part, "--num-shards", "2", "--shard-index", str(i)) == 0
+        assert not (part / "data").exists()
+    out = tmp_path / "merged"
+    assert run_cli(main, ["merge", str(parts[0]), str(parts[1]), "--out", str(out)]) == 0
+    assert _files(out) == _files(reference)
+    # A merge with a shard missing names the missing chunks.
+    assert run_cli(main, ["merge", str(parts[0]), "--out", str(tmp_path / "half")]) == 2
+
+
+def test_resume_after_kill(reference, tmp_path):
+    out = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "gcmp.data_gen.cli", "generate", "--config", str(DEFAULT_CONFIG), "--out", str(out),
+           "--seed", "5", *SMALL, "--workers", "1"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env={**os.environ})
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list((out / ".work").glob("chunk-*.parquet"))) < 2:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    done = list((out / ".work").glob("chunk-*.parquet"))
+    assert 2 <= len(done) < 6, "the kill should land in the middle of the run"
+    assert _generate(out, "--workers", "1") == 2  # without --resume the folder is refused
+    assert _generate(out, "--workers", "1", "--resume") == 0
+    assert _files(out) == _files(reference)
+
+
+def test_preview_and_stats_commands(reference, tmp_path, capsys):
+    png = tmp_path / "p.png"
+    assert run_cli(main, ["preview", str(reference), "--out", str(png), "--num-scenes", "4"]) == 0
+    assert png.stat().st_size > 1000
+    assert run_cli(main, ["stats", str(reference), "--json"]) == 0
+    out = capsys.readouterr().out
+    assert '"train"' in out and '"types"' in out
+
+
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        (["bogus_key=1"], "config key 'bogus_key': unknown key"),
+        (["scene.min_objects=9", "scene.max_objects=4"], "scene.min_objects"),
+        (["scene.max_objects=400"], "scene"),
+        (["splits.heldout_objects=[no_such_asset]"], "splits.heldout_objects[0]"),
+    ],
+)
+def test_bad_config_is_one_line_and_writes_nothing(tmp_path, capsys, extra, message):
+    out = tmp_path / "bad"
+    assert _generate(out, *extra) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: ") and message in err and len(err.splitlines()) == 1
+    assert not out.exists() or not any(out.rglob("*.parquet"))
+
+
+def test_bad_user_asset_names_the_file(tmp_path, capsys):
+    missing = tmp_path / "missing.yaml"
+    missing.write_text(yaml.safe_dump({"assets": {"my_vase": {
+        "kind": "object", "shape": "vase", "category": "container", "facts": ["holds_liquid"], "colors": ["blue"],
+        "parts": [{"file": "vase.obj"}]}}}))
+    assert _generate(tmp_path / "o1", f"catalogue_extra=[{missing}]") == 2
+    assert "vase.obj" in capsys.readouterr().err
+    (tmp_path / "vase.obj").write_text("this is not a mesh\n")
+    assert _generate(tmp_path / "o2", f"catalogue_extra=[{missing}]") == 2
+    assert "vase.obj" in capsys.readouterr().err
+    assert not (tmp_path / "o1").exists() and not (tmp_path / "o2").exists()
