@@ -91,8 +91,8 @@ class SceneGenerator:
         """Release the renderer's GL context."""
         self.renderer.close()
 
-    def scene(self, index: int) -> dict[str, Any]:
-        """The dataset row of scene `index`."""
+    def scene(self, index: int, balancer=None) -> dict[str, Any]:
+        """The dataset row of scene `index`; `balancer` carries template/answer counts across a chunk."""
         from gcmp.data_gen.scene import sample_scene
 
         split = self.splits[index]
@@ -101,7 +101,8 @@ class SceneGenerator:
             rng = np.random.default_rng([self.cfg.seed, index, attempt])
             spec = sample_scene(self.cfg.scene, self.catalogue, rules.pool, rng)
             rendered = self.renderer.render(spec)
-            expressions = self.engine.generate(rendered.graph, rng, allowed_templates=rules.templates)
+            expressions = self.engine.generate(rendered.graph, rng, allowed_templates=rules.templates,
+                                               balancer=balancer)
             if expressions:
                 break
         else:
@@ -121,8 +122,11 @@ class SceneGenerator:
         )
 
     def chunk(self, chunk: int) -> list[dict[str, Any]]:
-        """The rows of one chunk, in scene order."""
-        return [self.scene(i) for i in chunk_indices(self.cfg, chunk)]
+        """The rows of one chunk, in scene order (one balancer per chunk keeps rates and balance)."""
+        from gcmp.data_gen.expressions import Balancer
+
+        balancer = Balancer()
+        return [self.scene(i, balancer) for i in chunk_indices(self.cfg, chunk)]
 
 
 def split_rules(cfg: DataConfig, catalogue, template_ids: Sequence[str]) -> dict[str, _SplitRules]:
