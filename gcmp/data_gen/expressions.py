@@ -183,8 +183,9 @@ class _Scene:
     """What builders need to know about one scene, computed once."""
 
     def __init__(self, graph: SceneGraph, vocab: Vocabulary, known_facts: list[str],
-                 known_categories: list[str]):
+                 known_categories: list[str], unseen: Iterable[tuple[str, str]] = ()):
         self.graph = graph
+        self.unseen = frozenset((("color", c), ("shape", s)) for s, c in unseen)
         self.vocab = vocab
         self._matches: dict[Desc, tuple[int, ...]] = {}
         self.memo: dict = {}  # the executor's filter cache for this graph
@@ -239,10 +240,13 @@ class _Scene:
         return self.unique_descs[object_id][0]
 
     def absent_descs(self) -> list[Desc]:
-        """Descriptions no object of the scene fits, built from the scene's own shapes."""
+        """Descriptions no object of the scene fits, built from the scene's own shapes.
+
+        (shape, color) pairs held out of this split are never named, not even as absent.
+        """
         out: list[Desc] = []
         for shape in self.shapes:
-            out += [(("color", c), ("shape", shape)) for c in self.colors]
+            out += [d for d in ((("color", c), ("shape", shape)) for c in self.colors) if d not in self.unseen]
             out += [(("texture", t), ("shape", shape)) for t in self.textures]
         out += [(("color", c),) for c in self.colors]
         out += [(("texture", t),) for t in self.textures]
@@ -698,17 +702,20 @@ class ExpressionEngine:
 
     def generate(self, graph: SceneGraph, rng: np.random.Generator,
                  allowed_templates: Iterable[str] | None = None,
-                 balancer: Balancer | None = None) -> list[Expression]:
+                 balancer: Balancer | None = None,
+                 unseen_combos: Iterable[tuple[str, str]] = ()) -> list[Expression]:
         """Up to `cfg.per_scene` expressions about `graph`, all choices drawn from `rng`.
 
         `allowed_templates` restricts the template ids (held-out splits); `balancer`
-        carries usage counts across scenes when given (default: one per scene).
+        carries usage counts across scenes when given (default: one per scene);
+        `unseen_combos` are (shape, color) pairs held out of this split, which no-target
+        expressions must not name either.
         """
         cfg = self.cfg
         templates = self._allowed(allowed_templates)
         balancer = balancer if balancer is not None else Balancer()
         scene = _Scene(graph, self.vocabulary(graph), sorted(self.templates.vocab.facts),
-                       sorted(self.templates.vocab.words["category"]))
+                       sorted(self.templates.vocab.words["category"]), unseen_combos)
         out: list[Expression] = []
         seen: set[str] = set()
         impossible: set[str] = set()  # modes this scene has no answer for

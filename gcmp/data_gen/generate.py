@@ -70,6 +70,7 @@ def chunk_indices(cfg: DataConfig, chunk: int) -> range:
 class _SplitRules:
     pool: Any
     templates: list[str]
+    unseen_combos: list[tuple[str, str]]  # (shape word, color) never named in this split
 
 
 class SceneGenerator:
@@ -102,7 +103,7 @@ class SceneGenerator:
             spec = sample_scene(self.cfg.scene, self.catalogue, rules.pool, rng)
             rendered = self.renderer.render(spec)
             expressions = self.engine.generate(rendered.graph, rng, allowed_templates=rules.templates,
-                                               balancer=balancer)
+                                               balancer=balancer, unseen_combos=rules.unseen_combos)
             if expressions:
                 break
         else:
@@ -150,17 +151,18 @@ def split_rules(cfg: DataConfig, catalogue, template_ids: Sequence[str]) -> dict
     combos = [tuple(c) for c in held.heldout_combos]
     in_dist = [t for t in template_ids if t not in set(held.heldout_templates)]
     base = AssetPool(assets=seen_assets, forbidden=combos)
+    unseen = [(catalogue.assets[a].shape, c) for a, c in combos]
     return {
-        "train": _SplitRules(base, in_dist),
-        "val": _SplitRules(base, in_dist),
-        "test": _SplitRules(base, in_dist),
-        "test_l2_combos": _SplitRules(AssetPool(assets=seen_assets, must_include=combos), in_dist),
+        "train": _SplitRules(base, in_dist, unseen),
+        "val": _SplitRules(base, in_dist, unseen),
+        "test": _SplitRules(base, in_dist, unseen),
+        "test_l2_combos": _SplitRules(AssetPool(assets=seen_assets, must_include=combos), in_dist, []),
         "test_l3_objects": _SplitRules(
             AssetPool(assets=sorted(catalogue.assets), forbidden=combos,
                       must_include=[(a, None) for a in held.heldout_objects]),
-            in_dist,
+            in_dist, unseen,
         ),
-        "test_l4_templates": _SplitRules(base, list(held.heldout_templates)),
+        "test_l4_templates": _SplitRules(base, list(held.heldout_templates), unseen),
     }
 
 
