@@ -1,0 +1,145 @@
+"""Perceptors that run offline, for reference rows in the metrics tables.
+
+- `name-only` stands for the paper's closed-vocabulary perceptors (SAM+CLIP, YOLO): it
+  knows the words for colors, textures, shapes, object names and categories (the data
+  engine's own vocabulary from `gcmp.data_gen.templates`, synonyms and plurals included)
+  and nothing about relations, counts, sizes or knowledge. It returns the
+  referable objects that explain most of the attribute words in the expression, with the
+  dataset's own boxes (a perfect detector), so it is an upper bound for that class.
+- `random-object` returns the box of one referable object chosen at random.
+- `random` returns one to three random boxes with random scores.
+
+Every prediction is a function of (seed, scene_id, expression_index) only, so a
+baseline file is the same whatever subset or order of scenes it is run on.
+"""
+
+from __future__ import annotations
+
+import re
+import zlib
+from functools import lru_cache
+from typing import Iterable, Iterator
+
+import numpy as np
+
+from gcmp.data_gen.templates import Vocabulary, default_word, load_templates
+from gcmp.errors import GcmpError
+from gcmp.eval.predictions import PredictionRecord
+
+BASELINES = ("name-only", "random-object", "random")
+ROW_COLUMNS = ["scene_id", "width", "height", "objects", "expressions"]
+
+
+@lru_cache(maxsize=1)
+def _vocabulary() -> Vocabulary:
+    return load_templates().vocab
+
+
+def _say(kind: str, value: str) -> list[str]:
+    """Phrases that name `value` of attribute `kind`, as the data engine says them."""
+    return list(_vocabulary().words.get(kind, {}).get(value) or [default_word(value)])
+
+
+@lru_cache(maxsize=4096)
+def _pattern(phrases: tuple[str, ...], nouns: bool) -> re.Pattern | None:
+    """A regex matching any of `phrases` as whole words (and their plurals for nouns)."""
+    alternatives = set()
+    for phrase in phrases:
+        alternatives.add(re.escape(phrase.lower()))
+        if nouns:
+            alternatives.add(re.escape(_vocabulary().plural(phrase).lower()))
+    if not alternatives:
+        return None
+    return re.compile(r"\b(?:" + "|".join(sorted(alternatives, key=len, reverse=True)) + r")\b")
+
+
+def _object_patterns(obj: dict) -> dict[str, re.Pattern | None]:
+    nouns = _say("shape", obj["shape"]) + [default_word(obj["name"])]
+    if obj["category"] != "shape":
+        nouns += _say("category", obj["category"])
+    textures = [] if obj["texture"] == "plain" else _say("texture", obj["texture"])
+    return {
+        "color": _pattern(tuple(_say("color", obj["color"])), nouns=False),
+        "texture": _pattern(tuple(textures), nouns=False),
+        "noun": _pattern(tuple(nouns), nouns=True),
+    }
+
+
+def _all_phrases(kind: str) -> tuple[str, ...]:
+    return tuple(p for phrases in _vocabulary().words.get(kind, {}).values() for p in phrases)
+
+
+@lru_cache(maxsize=1)
+def _mention_patterns() -> dict[str, re.Pattern | None]:
+    """Any vocabulary word of each kind, to tell which kinds an expression mentions."""
+    return {
+        "color": _pattern(_all_phrases("color"), nouns=False),
+        "texture": _pattern(_all_phrases("texture"), nouns=False),
+        "noun": _pattern(_all_phrases("shape") + _all_phrases("category"), nouns=True),
+    }
+
+
+def name_only(text: str, objects: list[dict]) -> tuple[list[list[float]], list[float]]:
+    """Boxes and scores of the name-only perceptor for one expression.
+
+    An object's score is the share of attribute kinds mentioned in `text` (color,
+    texture, noun) that its own words match; the objects with the highest non-zero
+    score are returned.
+    """
+    text = text.lower()
+    matches = [
+        (obj, {k for k, pat in _object_patterns(obj).items() if pat is not None and pat.search(text)})
+        for obj in objects
+        if obj["referable"]
+    ]
+    vocabulary = {k for k, pat in _mention_patterns().items() if pat is not None and pat.search(text)}
+    # Object names outside the vocabulary lists (e.g. "letter A") still count as mentioned nouns.
+    mentioned = vocabulary.union(*(kinds for _, kinds in matches))
+    scored = [(len(kinds) / len(mentioned), obj) for obj, kinds in matches if kinds]
+    if not scored:
+        return [], []
+    best = max(score for score, _ in scored)
+    chosen = [obj for score, obj in scored if score == best]
+    return [[float(v) for v in obj["bbox"]] for obj in chosen], [best] * len(chosen)
+
+
+def _rng(seed: int, scene_id: str, expression_index: int) -> np.random.Generator:
+    return np.random.default_rng([seed, zlib.crc32(scene_id.encode("utf-8")), expression_index])
+
+
+def random_object(objects: list[dict], rng: np.random.Generator) -> tuple[list[list[float]], list[float]]:
+    """The box of one referable object chosen at random, score 1."""
+    visible = [o for o in objects if o["referable"]]
+    if not visible:
+        return [], []
+    obj = visible[int(rng.integers(len(visible)))]
+    return [[float(v) for v in obj["bbox"]]], [1.0]
+
+
+def random_boxes(width: int, height: int, rng: np.random.Generator) -> tuple[list[list[float]], list[float]]:
+    """One to three boxes with uniform corners inside the image and uniform scores."""
+    boxes = []
+    for _ in range(int(rng.integers(1, 4))):
+        xs = np.sort(rng.uniform(0, width, 2))
+        ys = np.sort(rng.uniform(0, height, 2))
+        boxes.append([float(xs[0]), float(ys[0]), float(xs[1]), float(ys[1])])
+    return boxes, [float(s) for s in rng.uniform(0, 1, len(boxes))]
+
+
+def run_baseline(kind: str, rows: Iterable[dict], seed: int = 0) -> Iterator[PredictionRecord]:
+    """Predictions of baseline `kind` for every expression of the scene `rows`.
+
+    `rows` are dataset rows with at least `ROW_COLUMNS` (images are not needed).
+    """
+    if kind not in BASELINES:
+        raise GcmpError(f"unknown baseline '{kind}' (choose from {', '.join(BASELINES)})")
+    for row in rows:
+        for k, expr in enumerate(row["expressions"]):
+            rng = _rng(seed, row["scene_id"], k)
+            if kind == "name-only":
+                boxes, scores = name_only(expr["text"], row["objects"])
+            elif kind == "random-object":
+                boxes, scores = random_object(row["objects"], rng)
+            else:
+                boxes, scores = random_boxes(row["width"], row["height"], rng)
+            yield PredictionRecord(row["scene_id"], k, boxes, scores, raw_text=kind)

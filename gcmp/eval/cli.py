@@ -1,0 +1,131 @@
+"""`gcmp-eval`: predict with a checkpoint, score prediction files, run baselines, write reports.
+
+    gcmp-eval predict  --checkpoint CKPT --data DIR --split test --out preds.jsonl
+    gcmp-eval baseline --kind name-only --data DIR --split test --out preds.jsonl
+    gcmp-eval score    --predictions preds.jsonl --data DIR --split test --out metrics.json
+    gcmp-eval report   --metrics a.json b.json --names gcmp name-only --out report/
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Sequence
+
+from gcmp.errors import GcmpError, run_cli
+from gcmp.io import atomic_write_json
+
+# Subcommands import their modules when they run, so `score` and `baseline` start
+# without loading torch and transformers.
+
+
+def _score(args: argparse.Namespace) -> None:
+    from gcmp.eval.metrics import score_predictions
+    from gcmp.eval.predictions import read_predictions
+    from gcmp.eval.references import load_truth
+
+    if not 0 <= args.score_threshold <= 1:
+        raise GcmpError(f"--score-threshold must be in [0, 1], got {args.score_threshold}")
+    predictions = read_predictions(args.predictions)
+    truths = [t for split in args.split for t in load_truth(args.data, split)]
+    metrics = score_predictions(truths, predictions, score_threshold=args.score_threshold)
+    metrics = {"predictions": str(args.predictions), "data": str(args.data), **metrics}
+    atomic_write_json(args.out, metrics, indent=2)
+    overall = metrics["overall"]
+    shown = "  ".join(f"{k}={_fmt(overall[k])}" for k in ("mAP@0.3", "mAP@0.5", "mAP@0.75", "acc@0.5"))
+    print(f"{overall['n_expressions']} expressions  {shown}  -> {args.out}")
+
+
+def _fmt(value: float | None) -> str:
+    return "n/a" if value is None else f"{100 * value:.1f}"
+
+
+def _baseline(args: argparse.Namespace) -> None:
+    from gcmp.data_gen.reader import load_split
+    from gcmp.eval.baselines import ROW_COLUMNS, run_baseline
+    from gcmp.eval.predictions import write_predictions
+
+    rows = load_split(args.data, args.split, columns=ROW_COLUMNS)
+    records = list(run_baseline(args.kind, rows, seed=args.seed))
+    write_predictions(args.out, records)
+    print(f"{args.kind}: {len(records)} predictions -> {args.out}")
+
+
+def _predict(args: argparse.Namespace) -> None:
+    from gcmp.eval.predict import predict_split
+    from gcmp.eval.predictions import write_predictions
+
+    records = predict_split(
+        args.checkpoint, args.data, args.split, mode=args.mode, batch_size=args.batch_size,
+        num_beams=args.num_beams, max_new_tokens=args.max_new_tokens, limit=args.limit, device=args.device,
+    )
+    write_predictions(args.out, records)
+    print(f"{len(records)} predictions -> {args.out}")
+
+
+def _report(args: argparse.Namespace) -> None:
+    from gcmp.eval.report import write_report
+
+    path = write_report(
+        args.metrics, args.out, names=args.names, data_dir=args.data, split=args.split,
+        predictions=args.predictions, examples_per_type=args.examples_per_type,
+    )
+    print(f"report -> {path}")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The `gcmp-eval` argument parser."""
+    parser = argparse.ArgumentParser(prog="gcmp-eval", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("predict", help="run a GCMP checkpoint on a split and write predictions (JSONL)")
+    p.add_argument("--checkpoint", required=True)
+    p.add_argument("--data", required=True)
+    p.add_argument("--split", default="test")
+    p.add_argument("--out", required=True)
+    p.add_argument("--mode", choices=["box", "point"], default="box")
+    p.add_argument("--batch-size", type=int, default=16)
+    p.add_argument("--num-beams", type=int, default=3)
+    p.add_argument("--max-new-tokens", type=int, default=64)
+    p.add_argument("--limit", type=int, default=None, help="predict only the first N expressions")
+    p.add_argument("--device", default="auto", help="auto (CUDA when available), cpu or cuda[:N]")
+    p.set_defaults(run=_predict)
+
+    p = sub.add_parser("score", help="score a prediction file against a dataset split")
+    p.add_argument("--predictions", required=True)
+    p.add_argument("--data", required=True)
+    p.add_argument("--split", nargs="+", default=["test"], help="one or more splits (adds by_split)")
+    p.add_argument("--out", required=True)
+    p.add_argument("--score-threshold", type=float, default=0.5)
+    p.set_defaults(run=_score)
+
+    p = sub.add_parser("baseline", help="write predictions of an offline baseline perceptor")
+    p.add_argument("--kind", required=True, choices=["name-only", "random-object", "random"])
+    p.add_argument("--data", required=True)
+    p.add_argument("--split", default="test")
+    p.add_argument("--out", required=True)
+    p.add_argument("--seed", type=int, default=0)
+    p.set_defaults(run=_baseline)
+
+    p = sub.add_parser("report", help="write report.md and report.html from metrics files")
+    p.add_argument("--metrics", nargs="+", required=True)
+    p.add_argument("--names", nargs="+", default=None, help="one name per metrics file (default: file stems)")
+    p.add_argument("--out", required=True, help="report folder")
+    p.add_argument("--data", default=None, help="dataset folder, for the example gallery")
+    p.add_argument("--split", default="test")
+    p.add_argument("--predictions", nargs="+", default=None, help="prediction files, one per metrics file")
+    p.add_argument("--examples-per-type", type=int, default=3)
+    p.set_defaults(run=_report)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of `gcmp-eval`; returns the exit code."""
+    args = build_parser().parse_args(argv)
+    args.run(args)
+    return 0
+
+
+def cli() -> None:
+    """Console-script wrapper: one-line errors, exit code 2."""
+    sys.exit(run_cli(main))

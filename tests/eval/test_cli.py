@@ -1,0 +1,69 @@
+"""`gcmp-eval` baseline -> score -> report through the real entry point, and its error exits."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from gcmp.errors import run_cli
+from gcmp.eval.cli import main
+
+
+def test_baseline_score_report(dataset_dir, tmp_path):
+    for kind in ("name-only", "random"):
+        assert main(["baseline", "--kind", kind, "--data", str(dataset_dir), "--split", "test",
+                     "--out", str(tmp_path / f"{kind}.jsonl"), "--seed", "1"]) == 0
+        assert main(["score", "--predictions", str(tmp_path / f"{kind}.jsonl"), "--data", str(dataset_dir),
+                     "--split", "test", "--out", str(tmp_path / f"{kind}.json")]) == 0
+    metrics = json.loads((tmp_path / "name-only.json").read_text())
+    assert metrics["splits"] == ["test"]
+    assert set(metrics["by_group"]) == {"simple", "complex"}
+    assert metrics["by_group"]["simple"]["mAP@0.5"] == pytest.approx(1.0)
+    assert main(["report", "--metrics", str(tmp_path / "name-only.json"), str(tmp_path / "random.json"),
+                 "--names", "name-only", "random", "--out", str(tmp_path / "report"),
+                 "--data", str(dataset_dir), "--split", "test",
+                 "--predictions", str(tmp_path / "name-only.jsonl"), str(tmp_path / "random.jsonl")]) == 0
+    page = (tmp_path / "report" / "report.html").read_text()
+    assert "Complex perception" in page and "name-only" in page
+    assert (tmp_path / "report" / "bars.png").stat().st_size > 1000
+
+
+def test_score_several_splits_adds_by_split(dataset_dir, tmp_path):
+    preds = tmp_path / "p.jsonl"
+    preds.write_text("")  # no predictions at all
+    main(["score", "--predictions", str(preds), "--data", str(dataset_dir), "--split", "test", "test_l2_combos",
+          "--out", str(tmp_path / "m.json")])
+    metrics = json.loads((tmp_path / "m.json").read_text())
+    assert set(metrics["by_split"]) == {"test", "test_l2_combos"}
+    assert metrics["overall"]["mAP@0.5"] == 0.0
+    assert metrics["overall"]["n_predicted"] == 0
+
+
+@pytest.mark.parametrize(
+    "content, message",
+    [
+        ('{"scene_id": "nope", "expression_index": 0, "boxes": [], "scores": []}\n', "not in split"),
+        ('{"scene_id": "x", "expression_index": 0, "boxes": [[0,0,1,1]], "scores": [-1]}\n', "line 1"),
+        ("oops\n", "line 1: malformed JSON"),
+    ],
+)
+def test_score_errors_are_one_line(dataset_dir, tmp_path, capsys, content, message):
+    preds = tmp_path / "p.jsonl"
+    preds.write_text(content)
+    code = run_cli(main, ["score", "--predictions", str(preds), "--data", str(dataset_dir), "--split", "test",
+                          "--out", str(tmp_path / "m.json")])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert err.startswith("error: ") and message in err and err.count("\n") == 1
+    assert not (tmp_path / "m.json").exists()
+
+
+def test_missing_split_and_bad_names(dataset_dir, tmp_path, capsys):
+    assert run_cli(main, ["baseline", "--kind", "random", "--data", str(dataset_dir), "--split", "nope",
+                          "--out", str(tmp_path / "p.jsonl")]) == 2
+    assert "nope" in capsys.readouterr().err
+    (tmp_path / "m.json").write_text("{}")
+    assert run_cli(main, ["report", "--metrics", str(tmp_path / "m.json"), "--names", "a", "b",
+                          "--out", str(tmp_path / "r")]) == 2
+    assert "--names has 2 names for 1 metrics files" in capsys.readouterr().err
