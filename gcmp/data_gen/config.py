@@ -68,6 +68,7 @@ class DataConfig:
         scenes_per_chunk: scenes per unit of work (and of resume).
         rows_per_file: rows per final parquet shard.
         catalogue_extra: user catalogue YAML files added to the built-in catalogue.
+        templates_file: a templates YAML replacing the built-in one (None: built-in).
         preview_scenes: scenes shown in preview.png.
     """
 
@@ -76,6 +77,7 @@ class DataConfig:
     scenes_per_chunk: int = 25
     rows_per_file: int = 1000
     catalogue_extra: list[str] = field(default_factory=list)
+    templates_file: str | None = None
     preview_scenes: int = 12
     scene: SceneConfig = field(default_factory=SceneConfig)
     render: RenderConfig = field(default_factory=RenderConfig)

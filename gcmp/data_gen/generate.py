@@ -83,7 +83,7 @@ class SceneGenerator:
 
         self.cfg = cfg
         self.catalogue = Catalogue.load(extra=cfg.catalogue_extra)
-        self.engine = ExpressionEngine(cfg.expressions)
+        self.engine = ExpressionEngine(cfg.expressions, templates_path=cfg.templates_file)
         self.rules = split_rules(cfg, self.catalogue, self.engine.template_ids())
         self.splits = split_plan(cfg)
         self.renderer = SceneRenderer(cfg.render, self.catalogue)
@@ -275,7 +275,7 @@ def generate(
     from gcmp.data_gen.expressions import ExpressionEngine
 
     catalogue = Catalogue.load(extra=cfg.catalogue_extra)
-    split_rules(cfg, catalogue, ExpressionEngine(cfg.expressions).template_ids())
+    split_rules(cfg, catalogue, ExpressionEngine(cfg.expressions, templates_path=cfg.templates_file).template_ids())
     _check_fresh_or_resumable(cfg, out_dir, resume)
     if resume and (out_dir / "README.md").is_file() and not (out_dir / WORK_DIR).exists():
         return None if num_shards > 1 else {"already_complete": True}
