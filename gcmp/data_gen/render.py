@@ -17,7 +17,8 @@ and one segmentation render (ids of geoms, mapped to objects), then labels: tigh
 visible box, distance-transform-maximum point, visible pixel count, settled pose.
 MuJoCo picks its GL backend when it is first imported: this module sets
 `MUJOCO_GL` (unless already set) to `egl`, or `osmesa` where no EGL library is
-installed, before importing it; gcmp modules import mujoco only through here.
+installed, before importing it (and imports triton first where it is installed,
+see below); gcmp modules import mujoco only through here.
 One renderer per process; with multiprocessing use the `spawn` context (a forked
 EGL context deadlocks).
 """
@@ -25,12 +26,17 @@ EGL context deadlocks).
 from __future__ import annotations
 
 import ctypes.util
+import importlib.util
 import math
 import os
 from dataclasses import dataclass, field
 
 if "MUJOCO_GL" not in os.environ:
     os.environ["MUJOCO_GL"] = "egl" if ctypes.util.find_library("EGL") else "osmesa"
+if importlib.util.find_spec("triton") is not None:
+    # triton (imported lazily by torch and transformers) crashes when it is first imported
+    # while an EGL context exists; importing it before any context is made avoids that.
+    import triton  # noqa: E402, F401
 
 import cv2  # noqa: E402
 import mujoco  # noqa: E402
@@ -93,6 +99,47 @@ class RenderedScene:
     masks: list[np.ndarray]  # (H, W) bool per object (empty when store_masks is off)
     graph: SceneGraph
     meta: dict = field(default_factory=dict)
+
+
+def segment_ids(scn: mujoco.MjvScene, seg: np.ndarray, geom_object: np.ndarray) -> np.ndarray:
+    """Object id per pixel (-1 = none, top row first) from a segmentation read-back.
+
+    Segmentation colors encode (scene geom index + 1); `geom_object` maps model geom
+    ids to object ids (-1 for geoms that are not objects).
+    """
+    lut = np.full(scn.ngeom + 1, -1, np.int32)
+    for k in range(scn.ngeom):
+        g = scn.geoms[k]
+        if g.objtype == mujoco.mjtObj.mjOBJ_GEOM and g.segid >= 0:
+            lut[g.segid + 1] = geom_object[g.objid]
+    code = seg.astype(np.int32)
+    ids = lut[np.minimum(code[..., 0] | (code[..., 1] << 8) | (code[..., 2] << 16), scn.ngeom)]
+    return np.flipud(ids)
+
+
+def linear_depth(model: mujoco.MjModel, zbuffer: np.ndarray) -> np.ndarray:
+    """Metres along the optical axis (top row first) from an OpenGL depth read-back."""
+    near = model.vis.map.znear * model.stat.extent
+    far = model.vis.map.zfar * model.stat.extent
+    depth = near / (1.0 - zbuffer.astype(np.float64) * (1.0 - near / far))
+    return np.flipud(depth).astype(np.float32)
+
+
+def mask_labels(mask: np.ndarray) -> tuple[tuple[float, float, float, float] | None, tuple[float, float] | None, int]:
+    """(tight box at pixel edges, distance-transform-maximum point at a pixel centre, pixel count).
+
+    Box and point are None for an empty mask.
+    """
+    count = int(mask.sum())
+    if not count:
+        return None, None, 0
+    rows = np.flatnonzero(mask.any(axis=1))
+    cols = np.flatnonzero(mask.any(axis=0))
+    r0, r1, c0, c1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
+    crop = np.pad(mask[r0:r1, c0:c1].astype(np.uint8), 1)
+    dist = cv2.distanceTransform(crop, cv2.DIST_L2, 5)
+    r, c = np.unravel_index(int(np.argmax(dist)), dist.shape)
+    return (float(c0), float(r0), float(c1), float(r1)), (float(c0 + c - 1) + 0.5, float(r0 + r - 1) + 0.5), count
 
 
 @dataclass(frozen=True)
@@ -359,36 +406,15 @@ class SceneRenderer:
         finally:
             scn.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = 0
             scn.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 0
-        # Segmentation colors encode (scene geom index + 1); map them to object ids (-1 = none).
-        lut = np.full(scn.ngeom + 1, -1, np.int32)
-        for k in range(scn.ngeom):
-            g = scn.geoms[k]
-            if g.objtype == mujoco.mjtObj.mjOBJ_GEOM and g.segid >= 0:
-                lut[g.segid + 1] = self._geom_object[g.objid]
-        seg = self._seg.astype(np.int32)
-        code = seg[..., 0] | (seg[..., 1] << 8) | (seg[..., 2] << 16)
-        ids = lut[np.minimum(code, scn.ngeom)]
-        near = m.vis.map.znear * m.stat.extent
-        far = m.vis.map.zfar * m.stat.extent
-        depth = near / (1.0 - self._depth.astype(np.float64) * (1.0 - near / far))
-        return np.flipud(self._rgb).copy(), np.flipud(depth).astype(np.float32), np.flipud(ids)
+        ids = segment_ids(scn, self._seg, self._geom_object)
+        return np.flipud(self._rgb).copy(), linear_depth(m, self._depth), ids
 
     def _label(self, spec, protos, camera, image, depth, ids) -> RenderedScene:
         m, d, cat = self._model, self._data, self.catalogue
         objects, masks = [], []
         for i, (obj, proto) in enumerate(zip(spec.objects, protos)):
             mask = ids == i
-            count = int(mask.sum())
-            bbox = point = None
-            if count:
-                rows = np.flatnonzero(mask.any(axis=1))
-                cols = np.flatnonzero(mask.any(axis=0))
-                r0, r1, c0, c1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
-                bbox = (float(c0), float(r0), float(c1), float(r1))
-                crop = np.pad(mask[r0:r1, c0:c1].astype(np.uint8), 1)
-                dist = cv2.distanceTransform(crop, cv2.DIST_L2, 5)
-                r, c = np.unravel_index(int(np.argmax(dist)), dist.shape)
-                point = (float(c0 + c - 1) + 0.5, float(r0 + r - 1) + 0.5)
+            bbox, point, count = mask_labels(mask)
             body = self._slot_body[i]
             rot = d.xmat[body].reshape(3, 3)
             centre = d.xpos[body] + rot @ np.array([0.0, 0.0, proto.height / 2])
