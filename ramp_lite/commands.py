@@ -1,0 +1,161 @@
+"""`ramp-lite exec`, `ramp-lite run` and `ramp-lite ablate`: programs in the environment.
+
+- `exec --program FILE --task TASK --seed S [--perceptor oracle]` runs one program in
+  one episode and prints JSON with `success` and `error`.
+- `run --tasks YAML --perceptor P --generator G --episodes N --out DIR` plays the
+  suite and writes `results.json` and `results.md`.
+- `ablate --out DIR` plays the paper's planner ablations and writes `ablation.json`
+  and `ablation.md`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from gcmp.errors import GcmpError
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the `exec`, `run` and `ablate` subcommands."""
+    ex = subparsers.add_parser("exec", help="run one program in one episode, print JSON with success and error")
+    ex.add_argument("--program", required=True, help="Python file with the program")
+    ex.add_argument("--task", required=True, help="task of the suite")
+    ex.add_argument("--seed", type=int, default=0, help="episode seed (default 0)")
+    _common(ex, many=False)
+    ex.add_argument("--variant", choices=("plain", "enriched"), default="plain",
+                    help="instruction variant recorded with the result (default plain)")
+    ex.set_defaults(func=run_exec)
+
+    run = subparsers.add_parser("run", help="play the task suite; write results.json and results.md")
+    _common(run)
+    _planner_args(run)
+    run.add_argument("--episodes", type=int, default=10, help="episodes (seeds) per task and variant (default 10)")
+    run.add_argument("--out", required=True, help="output folder")
+    run.add_argument("--policy", choices=("planner", "oracle"), default="planner",
+                     help="planner (default) or the tasks' oracle policies (ground-truth actions, proves solvability)")
+    run.set_defaults(func=run_run)
+
+    ab = subparsers.add_parser("ablate", help="the paper's planner ablations; write ablation.json and ablation.md")
+    _common(ab)
+    ab.add_argument("--episodes", type=int, default=5, help="episodes (seeds) per task and variant (default 5)")
+    ab.add_argument("--out", required=True, help="output folder")
+    ab.set_defaults(func=run_ablate)
+
+
+def _common(p: argparse.ArgumentParser, many: bool = True) -> None:
+    p.add_argument("--tasks", default=None, help="task suite YAML (default: configs/ramp/tasks.yaml)")
+    p.add_argument("--perceptor", default="oracle", help="oracle, name-only or gcmp:CKPT (default oracle)")
+    if not many:
+        return
+    p.add_argument("--seed", type=int, default=0, help="first episode seed (default 0)")
+    p.add_argument("--variants", default="plain,enriched", help="instruction variants, comma separated")
+    p.add_argument("--only", default=None, help="comma-separated task names (default: the whole suite)")
+
+
+def _planner_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--generator", default="template", help="template, openai or hf:PATH (default template)")
+    p.add_argument("--retriever", choices=("tfidf", "bm25", "sbert"), default="tfidf")
+    p.add_argument("--K", type=int, default=5, help="candidates of the coarse retriever (default 5)")
+    p.add_argument("--k", type=int, default=2, help="demonstrations in the prompt (default 2)")
+    p.add_argument("--lam", type=float, default=0.25, help="weight of the coarse score (default 0.25)")
+
+
+def _one_torch_thread() -> None:
+    """The planner's sentence encoder is tiny: on a busy machine one thread is ~30x faster than
+    several competing for the cores (measured 14 ms vs 490 ms per query on 2 shared cores)."""
+    import torch
+
+    torch.set_num_threads(1)
+
+
+def _setup(args: argparse.Namespace):
+    from ramp_lite.env import TabletopEnv
+    from ramp_lite.perceptors import make_perceptor
+    from ramp_lite.tasks import load_suite
+
+    if args.tasks is not None and not Path(args.tasks).is_file():
+        raise GcmpError(f"task suite not found: {args.tasks}")
+    suite = load_suite(args.tasks)
+    perceptor = make_perceptor(args.perceptor)
+    return suite, TabletopEnv(suite.config.env, suite.catalogue), perceptor
+
+
+def _split(value: str | None) -> list[str] | None:
+    return None if value is None else [v.strip() for v in value.split(",") if v.strip()]
+
+
+def _progress(message: str) -> None:
+    print(message, file=sys.stderr, flush=True)
+
+
+def run_exec(args: argparse.Namespace) -> int:
+    from ramp_lite.executor import execute
+
+    path = Path(args.program)
+    if not path.is_file():
+        raise GcmpError(f"program file not found: {path}")
+    suite, env, perceptor = _setup(args)
+    with env:
+        episode = suite.episode(args.task, args.seed)
+        result = execute(suite, env, perceptor, episode, path.read_text(encoding="utf-8"), args.variant)
+    print(json.dumps({"success": result.success, "error": result.error, "reason": result.reason,
+                      "task": result.task, "seed": result.seed, "instruction": result.instruction,
+                      "api_calls": result.api_calls, "steps": result.steps}))
+    return 0
+
+
+def run_run(args: argparse.Namespace) -> int:
+    from gcmp.config import to_dict
+    from ramp_lite.generators import make_generator
+    from ramp_lite.planner import Planner, PlannerConfig
+    from ramp_lite.runner import EpisodeRunner, run_oracle_policies, run_suite, write_results
+
+    if args.episodes < 1:
+        raise GcmpError("--episodes must be at least 1")
+    if args.policy == "oracle":
+        suite, env, _ = _setup(args)
+        with env:
+            played = run_oracle_policies(suite, env, args.episodes, args.seed, _split(args.only), progress=_progress)
+        meta = {"tasks": args.tasks, "policy": "oracle", "episodes": args.episodes, "seed": args.seed,
+                "suite": to_dict(suite.config)}
+        summary = write_results(args.out, played, meta, "ramp-lite run: oracle policies")
+        print(f"oracle policies: average success {100 * summary['plain']['average']:.1f}%")
+        return 0
+    _one_torch_thread()
+    config = PlannerConfig(retriever=args.retriever, K=args.K, k=args.k, lam=args.lam)
+    planner = Planner(config, generator=make_generator(args.generator))
+    suite, env, perceptor = _setup(args)
+    with env:
+        runner = EpisodeRunner(suite, env, perceptor)
+        played = run_suite(runner, planner, args.episodes, args.seed, _split(args.variants), _split(args.only),
+                           progress=_progress)
+    meta = {"tasks": args.tasks, "perceptor": args.perceptor, "generator": args.generator, "episodes": args.episodes,
+            "seed": args.seed, "planner": to_dict(config), "suite": to_dict(suite.config)}
+    summary = write_results(args.out, played, meta, f"ramp-lite run: perceptor {args.perceptor}, generator {args.generator}")
+    for variant, s in summary.items():
+        print(f"{variant}: average success {100 * s['average']:.1f}%, retrieval {100 * s['retrieval']:.1f}%")
+    print(f"wrote {Path(args.out) / 'results.json'} and results.md")
+    return 0
+
+
+def run_ablate(args: argparse.Namespace) -> int:
+    from gcmp.config import to_dict
+    from ramp_lite.runner import EpisodeRunner, ablate, write_ablation
+
+    if args.episodes < 1:
+        raise GcmpError("--episodes must be at least 1")
+    _one_torch_thread()
+    variants = _split(args.variants)
+    suite, env, perceptor = _setup(args)
+    with env:
+        runner = EpisodeRunner(suite, env, perceptor)
+        rows = ablate(runner, args.episodes, seed=args.seed, variants=variants, tasks=_split(args.only),
+                      progress=_progress)
+    meta = {"tasks": args.tasks, "perceptor": args.perceptor, "generator": "template", "episodes": args.episodes,
+            "seed": args.seed, "suite": to_dict(suite.config)}
+    write_ablation(args.out, rows, variants, meta, f"ramp-lite ablations: perceptor {args.perceptor}")
+    print(f"wrote {Path(args.out) / 'ablation.json'} and ablation.md ({runner.executed} programs executed)")
+    return 0

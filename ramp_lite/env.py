@@ -1,0 +1,607 @@
+"""A MuJoCo tabletop with a suction gripper: the world that ramp_lite programs act in.
+
+Scenes use the data engine's assets (catalogue meshes, colors, textures) and its
+camera, light and table sampling. Each `reset` compiles one small model holding
+only that scene's objects; the render context is made once per model.
+
+- Objects are free bodies. Everyday objects and shapes collide through their mesh
+  (MuJoCo takes the convex hull); containers (`EnvConfig.containers`) keep their
+  mesh for the image only and collide through a floor and a ring of wall boxes, so
+  that objects really fall into them.
+- The gripper is a mocap body with one weld constraint per object, all off.
+  Suction: the gripper goes down at the pick point onto the first surface a
+  vertical ray hits there, the weld to that object is switched on (`eq_active`)
+  with the current relative pose, the object is carried along waypoints (lift,
+  move, turn, lower), the weld is switched off and the scene settles.
+- Pixel targets become world points through the depth image and the camera
+  (`gcmp.data_gen.camera.pixel_to_world`).
+- Images are rendered only when asked for (`observe`), and cached until the next
+  action changes the scene.
+
+The GL backend is chosen by `gcmp.data_gen.render`, imported before mujoco.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from functools import lru_cache
+
+# render sets MUJOCO_GL before mujoco is imported
+from gcmp.data_gen.render import RenderConfig, linear_depth, mask_labels, segment_ids
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+
+from gcmp.config import config_error  # noqa: E402
+from gcmp.data_gen import camera as camlib  # noqa: E402
+from gcmp.data_gen.catalogue import PLAIN, Catalogue  # noqa: E402
+from gcmp.data_gen.scene import AssetPool, ObjectSpec, SceneConfig, SceneSpec, sample_scene  # noqa: E402
+from gcmp.data_gen.scene_graph import Camera, SceneGraph, SceneObject  # noqa: E402
+from gcmp.data_gen.textures import object_texture, tinted_texture  # noqa: E402
+from gcmp.errors import GcmpError  # noqa: E402
+from ramp_lite.api import Box, Point  # noqa: E402
+
+_HIDDEN_GROUP = 3  # collision-only geoms (container walls) and the gripper: not rendered
+_DENSITY = 600.0  # kg/m^3 for objects
+_CONTAINER_DENSITY = 3000.0  # containers are heavy so that a dropped object does not push them
+_WALLS = 16  # wall boxes of a container
+_GRIPPER_GROUP = 5  # the gripper's own geom: neither rendered nor met by the suction ray
+_RAY_GROUPS = np.array([1, 1, 1, 1, 1, 0], np.uint8)
+
+
+@dataclass
+class EnvConfig:
+    """The tabletop environment.
+
+    Args:
+        render: image size and quality (the data engine's render settings).
+        scene: camera, light and table ranges (the data engine's scene settings; its
+            object fields are not used, tasks place the objects).
+        containers: assets that objects are put into (they get a floor and walls).
+        timestep: physics timestep (s); coarse on purpose, the scenes are simple.
+        lift_height: height of a carried object's bottom above the table (m).
+        speed: gripper speed while carrying (m/s).
+        turn_speed: gripper turn rate while carrying (degrees/s).
+        release_gap: a placed object is let go this far above the surface below it (m).
+        settle_steps: most steps to wait for the scene to come to rest after an action.
+        settle_speed: the scene is at rest when no body moves faster (m/s).
+        workspace: half extents (x, y) of the table region objects must stay in (m).
+    """
+
+    render: RenderConfig = field(default_factory=lambda: RenderConfig(shadow_size=1024, store_masks=False))
+    scene: SceneConfig = field(default_factory=SceneConfig)
+    containers: list[str] = field(default_factory=lambda: ["bowl", "plate"])
+    timestep: float = 0.004
+    lift_height: float = 0.12
+    speed: float = 0.8
+    turn_speed: float = 360.0
+    release_gap: float = 0.006
+    settle_steps: int = 250
+    settle_speed: float = 0.01
+    workspace: tuple[float, float] = (0.32, 0.26)
+
+    def validate(self) -> None:
+        self.render.validate()
+        self.scene.validate()
+        for key in ("timestep", "lift_height", "speed", "turn_speed"):
+            if getattr(self, key) <= 0:
+                raise config_error(f"env.{key}", "must be positive")
+        if self.release_gap < 0 or self.settle_steps < 1:
+            raise config_error("env.settle_steps", "release_gap must be >= 0 and settle_steps >= 1")
+        if min(self.workspace) <= 0:
+            raise config_error("env.workspace", "half extents must be positive")
+
+
+@dataclass(frozen=True)
+class EnvScene:
+    """What `reset` builds: the objects (poses on the table) with the view, and start heights.
+
+    `heights[i]` is how far above the table object i's bottom starts (0 on the table;
+    larger when it starts on another object or in a container).
+    """
+
+    spec: SceneSpec
+    heights: tuple[float, ...]
+
+
+@dataclass
+class Observation:
+    """What the camera sees now."""
+
+    image: np.ndarray  # (H, W, 3) uint8
+    depth: np.ndarray  # (H, W) float32, metres along the optical axis
+    camera: Camera
+    graph: SceneGraph  # ground truth with boxes from segmentation (perceptors choose what to use)
+
+
+@dataclass(frozen=True)
+class ActionEvent:
+    """One primitive the gripper ran: which object it held (None: nothing) and where it ended."""
+
+    kind: str  # "pick_place" or "rotate"
+    object_id: int | None
+    container_id: int | None  # container the held object ended in, None if none
+    moved: bool
+
+
+def sample_view(cfg: EnvConfig, catalogue: Catalogue, objects: list[ObjectSpec], rng: np.random.Generator) -> SceneSpec:
+    """A `SceneSpec` with `objects` and a camera, light and table drawn from `cfg.scene`."""
+    # the data engine's sampler draws the view together with objects: draw one, keep the view
+    one = replace(cfg.scene, min_objects=1, max_objects=1)
+    spec = sample_scene(one, catalogue, AssetPool(assets=[sorted(catalogue.assets)[0]]), rng)
+    return replace(spec, objects=tuple(objects))
+
+
+@lru_cache(maxsize=None)
+def _object_texture(name: str) -> bytes:
+    return object_texture(name, 256).tobytes()
+
+
+@lru_cache(maxsize=None)
+def _table_texture(pattern: str, dark: tuple, light: tuple) -> bytes:
+    return tinted_texture(pattern, dark, light, 512).tobytes()
+
+
+def _yaw_quat(yaw: float) -> np.ndarray:
+    return np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
+
+
+def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    out = np.empty(4)
+    mujoco.mju_mulQuat(out, a, b)
+    return out
+
+
+def _quat_inv(q: np.ndarray) -> np.ndarray:
+    out = np.empty(4)
+    mujoco.mju_negQuat(out, q)
+    return out
+
+
+def _rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    out = np.empty(3)
+    mujoco.mju_rotVecQuat(out, v, q)
+    return out
+
+
+def _yaw_of(q: np.ndarray) -> float:
+    w, x, y, z = q
+    return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+
+
+class TabletopEnv:
+    """The environment; see the module docstring. Call `close()` (or use `with`) to free GL."""
+
+    def __init__(self, cfg: EnvConfig | None = None, catalogue: Catalogue | None = None):
+        self.cfg = cfg or EnvConfig()
+        self.cfg.validate()
+        self.catalogue = catalogue or Catalogue.load()
+        for i, name in enumerate(self.cfg.containers):
+            if name not in self.catalogue.assets:
+                raise config_error(f"env.containers[{i}]", f"unknown asset '{name}'")
+        r = self.cfg.render
+        self._gl = mujoco.GLContext(r.width, r.height)
+        self._gl.make_current()
+        self._con = None
+        self.model = self.data = None
+        self.scene: EnvScene | None = None
+        self.steps = 0
+        self.events: list[ActionEvent] = []
+
+    # -- building ----------------------------------------------------------------
+
+    def reset(self, scene: EnvScene) -> None:
+        """Build `scene`, let it settle, and clear the step counter and the event log."""
+        spec = scene.spec
+        if len(scene.heights) != len(spec.objects):
+            raise GcmpError(f"scene has {len(spec.objects)} objects but {len(scene.heights)} start heights")
+        unknown = [o.asset for o in spec.objects if o.asset not in self.catalogue.assets]
+        if unknown:
+            raise GcmpError(f"scene uses asset '{unknown[0]}' that is not in the catalogue")
+        self.scene = scene
+        self.model = self._compile(scene)
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        self._bodies = np.array([m.body(f"obj{i}").id for i in range(len(spec.objects))])
+        self._welds = np.array([m.equality(f"suction{i}").id for i in range(len(spec.objects))])
+        self._gripper = m.body("gripper").id
+        self._mocap = int(m.body_mocapid[self._gripper])
+        self._geom_object = np.full(m.ngeom, -1, np.int32)
+        for i, b in enumerate(self._bodies):
+            self._geom_object[m.geom_bodyid == b] = i
+        self._heights = np.array([self.catalogue.assets[o.asset].height * self.catalogue.sizes[o.size] for o in spec.objects])
+        self._radii = np.array([self.catalogue.size_of(o.asset, o.size) for o in spec.objects])
+        self._is_container = np.array([o.asset in self.cfg.containers for o in spec.objects])
+        self._camera = camlib.make_camera(self.cfg.render.width, self.cfg.render.height, spec.camera.fovy,
+                                          spec.camera.eye, spec.camera.target)
+        m.cam_pos[0] = self._camera.position
+        m.cam_quat[0] = camlib.mujoco_quat(camlib.world_to_camera(self._camera))
+        self._park()
+        mujoco.mj_forward(m, self.data)
+        self._settle()
+        self.steps = 0
+        self.events = []
+        self._obs: Observation | None = None
+        self._start = self.poses()
+
+    def _compile(self, scene: EnvScene) -> mujoco.MjModel:
+        cfg, cat, spec = self.cfg, self.catalogue, scene.spec
+        s = mujoco.MjSpec()
+        s.option.timestep = cfg.timestep
+        s.stat.extent = 1.0
+        s.stat.center = [0.0, 0.0, 0.0]
+        vis = s.visual
+        vis.global_.offwidth, vis.global_.offheight = cfg.render.width, cfg.render.height
+        vis.quality.shadowsize = cfg.render.shadow_size
+        vis.quality.offsamples = cfg.render.msaa_samples
+        vis.map.znear, vis.map.zfar = 0.01, 10.0
+        light = spec.light
+        vis.headlight.ambient = [light.ambient] * 3
+        vis.headlight.diffuse = [0.15] * 3
+        vis.headlight.specular = [0.0] * 3
+
+        materials = {}
+        for tex in sorted({o.texture for o in spec.objects}):
+            mat = s.add_material(name=f"obj_{tex}", specular=0.25, shininess=0.3)
+            if tex != PLAIN:
+                t = s.add_texture(name=f"tex_{tex}", type=mujoco.mjtTexture.mjTEXTURE_2D, width=256, height=256, nchannel=3)
+                t.data = _object_texture(tex)
+                mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = t.name
+            materials[tex] = mat.name
+        tt = cat.table_textures[spec.table_texture]
+        t = s.add_texture(name="table", type=mujoco.mjtTexture.mjTEXTURE_2D, width=512, height=512, nchannel=3)
+        t.data = _table_texture(tt["pattern"], tuple(tt["dark"]), tuple(tt["light"]))
+        mat = s.add_material(name="table", specular=0.1, shininess=0.1, texuniform=True, texrepeat=[3, 3])
+        mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "table"
+        s.worldbody.add_geom(name="table", type=mujoco.mjtGeom.mjGEOM_PLANE, material="table",
+                             size=[spec.table_size[0] / 2, spec.table_size[1] / 2, 0.05])
+        pos = np.asarray(light.position)
+        s.worldbody.add_light(name="sun", type=mujoco.mjtLightType.mjLIGHT_SPOT, pos=pos.tolist(),
+                              dir=(-pos / np.linalg.norm(pos)).tolist(), castshadow=cfg.render.shadow_size > 0,
+                              cutoff=45.0, exponent=1.0, diffuse=[light.diffuse] * 3, specular=[0.2] * 3)
+        s.worldbody.add_camera(name="view", pos=[0, -1, 1], fovy=spec.camera.fovy)
+
+        gripper = s.worldbody.add_body(name="gripper", mocap=True, pos=[0, 0, 1.0])
+        gripper.add_geom(type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[0.008, 0.01, 0], contype=0, conaffinity=0,
+                         group=_GRIPPER_GROUP, rgba=[0.2, 0.2, 0.2, 1])
+
+        colors = {name: [*rgb, 1.0] for name, rgb in cat.colors.items()}
+        meshes_added: set[str] = set()
+        for i, (obj, height) in enumerate(zip(spec.objects, scene.heights)):
+            scale = cat.sizes[obj.size]
+            container = obj.asset in cfg.containers
+            body = s.worldbody.add_body(name=f"obj{i}", pos=[obj.x, obj.y, height + 0.001], quat=_yaw_quat(obj.yaw).tolist())
+            body.add_freejoint()
+            for k, (mesh, role) in enumerate(cat.meshes(obj.asset, scale)):
+                name = f"{obj.asset}@{obj.size}#{k}"
+                if name not in meshes_added:
+                    m = s.add_mesh(name=name)
+                    m.uservert = mesh.vertices.astype(np.float32).ravel().tolist()
+                    m.usernormal = mesh.normals.astype(np.float32).ravel().tolist()
+                    m.usertexcoord = mesh.uvs.astype(np.float32).ravel().tolist()
+                    m.userface = mesh.faces.astype(np.int32).ravel().tolist()
+                    meshes_added.add(name)
+                body.add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname=name, rgba=colors[role or obj.color],
+                              material=materials[obj.texture if role is None else PLAIN],
+                              density=0.0 if container else _DENSITY,
+                              contype=0 if container else 1, conaffinity=0 if container else 1)
+            if container:
+                self._add_walls(body, cat.assets[obj.asset].footprint * scale, cat.assets[obj.asset].height * scale)
+            s.add_equality(type=mujoco.mjtEq.mjEQ_WELD, objtype=mujoco.mjtObj.mjOBJ_BODY, name=f"suction{i}",
+                           name1="gripper", name2=f"obj{i}", active=False, solref=[0.01, 1.0])
+        try:
+            model = s.compile()
+        except Exception as exc:  # MuJoCo reports model problems as ValueError with its own text
+            raise GcmpError(f"could not build the environment model: {str(exc).strip().splitlines()[0]}") from None
+        self._make_context(model)
+        return model
+
+    @staticmethod
+    def _add_walls(body, radius: float, height: float) -> None:
+        """Floor disc and a ring of slanted wall boxes inside a container's outline (collision only)."""
+        floor_r, thick = 0.6 * radius, max(0.002, 0.12 * height)
+        body.add_geom(type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[floor_r, thick / 2, 0], pos=[0, 0, thick / 2],
+                      group=_HIDDEN_GROUP, density=_CONTAINER_DENSITY, rgba=[0, 0, 0, 0])
+        slant = math.atan2(radius - floor_r, height)
+        length = math.hypot(radius - floor_r, height)
+        mid = (floor_r + radius) / 2
+        half_w = math.pi * radius / _WALLS * 1.1
+        for k in range(_WALLS):
+            a = 2 * math.pi * k / _WALLS
+            # wall k: tangent along y' (after yaw a), leaning outward by `slant` about its tangent
+            quat = _quat_mul(_yaw_quat(a), np.array([math.cos(slant / 2), 0.0, math.sin(slant / 2), 0.0]))
+            body.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.002, half_w, length / 2],
+                          pos=[mid * math.cos(a), mid * math.sin(a), height / 2], quat=quat.tolist(),
+                          group=_HIDDEN_GROUP, density=_CONTAINER_DENSITY, rgba=[0, 0, 0, 0])
+
+    def _make_context(self, model: mujoco.MjModel) -> None:
+        self._gl.make_current()
+        if self._con is not None:
+            self._con.free()
+        self._con = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_50)
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._con)
+        r = self.cfg.render
+        self._scn = mujoco.MjvScene(model, maxgeom=model.ngeom + 16)
+        self._opt = mujoco.MjvOption()
+        self._opt.geomgroup[_HIDDEN_GROUP] = 0
+        self._opt.geomgroup[_GRIPPER_GROUP] = 0
+        self._cam = mujoco.MjvCamera()
+        self._cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
+        self._cam.fixedcamid = 0
+        self._rect = mujoco.MjrRect(0, 0, r.width, r.height)
+        self._rgb = np.empty((r.height, r.width, 3), np.uint8)
+        self._depth = np.empty((r.height, r.width), np.float32)
+        self._seg = np.empty((r.height, r.width, 3), np.uint8)
+
+    # -- state -------------------------------------------------------------------
+
+    @property
+    def num_objects(self) -> int:
+        return len(self._bodies)
+
+    @property
+    def camera(self) -> Camera:
+        """The camera of this scene."""
+        return self._camera
+
+    def is_container(self, i: int) -> bool:
+        """Whether object i is one of the containers."""
+        return bool(self._is_container[i])
+
+    def poses(self) -> list[tuple[np.ndarray, float]]:
+        """(position of the body origin = bottom centre, yaw in radians) of every object."""
+        d = self.data
+        return [(d.xpos[b].copy(), _yaw_of(d.xquat[b])) for b in self._bodies]
+
+    def start_poses(self) -> list[tuple[np.ndarray, float]]:
+        """`poses()` right after `reset`."""
+        return self._start
+
+    def centre(self, i: int) -> np.ndarray:
+        """World centre of object i (half its height above its bottom)."""
+        b = self._bodies[i]
+        return self.data.xpos[b] + self.data.xmat[b].reshape(3, 3) @ np.array([0.0, 0.0, self._heights[i] / 2])
+
+    def container_of(self, i: int, tolerance: float = 0.0, only: int | None = None) -> int | None:
+        """The container object i lies in: its centre above the container's bottom and within its
+        outline (+ `tolerance` m); the nearest one, or None. `only`: consider that container alone."""
+        c = self.centre(i)
+        candidates = [only] if only is not None else np.flatnonzero(self._is_container)
+        best = None
+        for k in candidates:
+            if k == i:
+                continue
+            pos = self.data.xpos[self._bodies[k]]
+            dist = math.hypot(c[0] - pos[0], c[1] - pos[1])
+            if dist <= self._radii[k] + tolerance and c[2] > pos[2] and (best is None or dist < best[0]):
+                best = (dist, int(k))
+        return None if best is None else best[1]
+
+    def in_workspace(self, i: int) -> bool:
+        """Whether object i is still on the table within the workspace."""
+        p = self.data.xpos[self._bodies[i]]
+        hx, hy = self.cfg.workspace
+        return abs(p[0]) <= hx and abs(p[1]) <= hy and p[2] > -0.02
+
+    def radius(self, i: int) -> float:
+        """Footprint radius of object i (m)."""
+        return float(self._radii[i])
+
+    def height(self, i: int) -> float:
+        """Height of object i (m)."""
+        return float(self._heights[i])
+
+    # -- observing ---------------------------------------------------------------
+
+    def observe(self) -> Observation:
+        """RGB, depth, camera and the labelled scene graph of the current state (cached)."""
+        if self._obs is None:
+            image, depth, ids = self._draw()
+            self._obs = Observation(image, depth, self._camera, self._graph(ids))
+        return self._obs
+
+    def _draw(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        m, d, scn, con = self.model, self.data, self._scn, self._con
+        self._gl.make_current()
+        mujoco.mjv_updateScene(m, d, self._opt, None, self._cam, mujoco.mjtCatBit.mjCAT_ALL, scn)
+        mujoco.mjr_render(self._rect, scn, con)
+        mujoco.mjr_readPixels(self._rgb, self._depth, self._rect, con)
+        scn.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = 1
+        scn.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 1
+        try:
+            mujoco.mjr_render(self._rect, scn, con)
+            mujoco.mjr_readPixels(self._seg, None, self._rect, con)
+        finally:
+            scn.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = 0
+            scn.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 0
+        ids = segment_ids(scn, self._seg, self._geom_object)
+        return np.flipud(self._rgb).copy(), linear_depth(m, self._depth), ids
+
+    def _graph(self, ids: np.ndarray) -> SceneGraph:
+        cat, spec = self.catalogue, self.scene.spec
+        objects = []
+        for i, obj in enumerate(spec.objects):
+            bbox, point, count = mask_labels(ids == i)
+            centre = self.centre(i)
+            asset = cat.assets[obj.asset]
+            objects.append(SceneObject(
+                id=i, name=asset.name, shape=asset.shape, color=obj.color, texture=obj.texture, size=obj.size,
+                category=asset.category, facts=asset.facts, position=tuple(float(v) for v in centre),
+                yaw=_yaw_of(self.data.xquat[self._bodies[i]]),
+                cam_position=tuple(float(v) for v in camlib.to_camera_frame(self._camera, centre[None])[0]),
+                bbox=bbox, point=point, visible_pixels=count,
+                referable=count >= self.cfg.render.min_visible_pixels,
+            ))
+        return SceneGraph(objects=tuple(objects), camera=self._camera, meta={"table_texture": spec.table_texture})
+
+    def get_image(self) -> np.ndarray:
+        """The current RGB image."""
+        return self.observe().image
+
+    # -- pixels to world -----------------------------------------------------------
+
+    def pixel_to_world(self, target: Box | Point) -> np.ndarray:
+        """The world point seen at a pixel point (a box: its centre), through depth and the camera."""
+        p = target.center if isinstance(target, Box) else target
+        if not (isinstance(p, Point) and math.isfinite(p.x) and math.isfinite(p.y)):
+            raise GcmpError(f"not a pixel target: {target!r}")
+        return camlib.pixel_to_world(self._camera, self.observe().depth, (p.x, p.y))
+
+    def free_xy(self, rng: np.random.Generator | None = None) -> np.ndarray:
+        """A world (x, y) on the table within the workspace, at least 4 cm from every object's outline
+        (the freest of 200 draws when no such spot exists)."""
+        rng = rng or np.random.default_rng(self.steps)
+        hx, hy = self.cfg.workspace
+        poses = self.poses()
+        best, best_gap = None, -1.0
+        for _ in range(200):
+            xy = rng.uniform([-0.8 * hx, -0.8 * hy], [0.8 * hx, 0.8 * hy])
+            gap = min(math.hypot(*(xy - p[:2])) - r for (p, _), r in zip(poses, self._radii))
+            if gap > best_gap:
+                best, best_gap = xy, gap
+            if gap > 0.04:
+                break
+        return best
+
+    def free_spot(self) -> Point:
+        """`free_xy` as a pixel point."""
+        xy = self.free_xy()
+        uv, _ = camlib.project(self._camera, np.array([[xy[0], xy[1], 0.0]]))
+        return Point(float(uv[0, 0]), float(uv[0, 1]))
+
+    # -- actions -------------------------------------------------------------------
+
+    def pick_place(self, pick: Box | Point, place: Box | Point, yaw: float | None = None) -> bool:
+        """Pick what lies at pixel `pick` and put it at pixel `place` (absolute `yaw` in degrees if given)."""
+        source, target = self.pixel_to_world(pick), self.pixel_to_world(place)
+        return self.pick_place_world(source[:2], target[:2], None if yaw is None else math.radians(yaw))
+
+    def rotate(self, obj: Box | Point, degrees: float) -> bool:
+        """Turn what lies at pixel `obj` in place by `degrees` (counter-clockwise seen from above)."""
+        return self.rotate_world(self.pixel_to_world(obj)[:2], math.radians(float(degrees)))
+
+    def pick_place_world(self, pick_xy, place_xy, yaw: float | None = None) -> bool:
+        """World-frame pick and place (what the oracle policies call): True when something was carried."""
+        held = self._grasp(pick_xy)
+        if held is None:
+            self.events.append(ActionEvent("pick_place", None, None, False))
+            return False
+        turn = 0.0 if yaw is None else _wrap(yaw - _yaw_of(self.data.xquat[self._bodies[held]]))
+        self._carry(held, np.asarray(place_xy, float), turn)
+        self.events.append(ActionEvent("pick_place", held, self.container_of(held), True))
+        return True
+
+    def rotate_world(self, xy, angle: float) -> bool:
+        """World-frame rotation in place of what lies at `xy` by `angle` radians."""
+        held = self._grasp(xy)
+        if held is None:
+            self.events.append(ActionEvent("rotate", None, None, False))
+            return False
+        centre = self.data.xpos[self._bodies[held]][:2].copy()
+        self._carry(held, centre, _wrap(float(angle)), lift=0.03)  # a turn by 370 degrees ends as one by 10
+        self.events.append(ActionEvent("rotate", held, self.container_of(held), True))
+        return True
+
+    def surface(self, xy, exclude: int | None = None) -> tuple[float, int | None]:
+        """Height of the first surface a vertical ray meets at `xy` (passing through object `exclude`),
+        and the object it belongs to (None: the table)."""
+        geom = np.array([-1], np.int32)
+        start = np.array([float(xy[0]), float(xy[1]), 1.0])
+        skip = -1 if exclude is None else int(self._bodies[exclude])
+        dist = mujoco.mj_ray(self.model, self.data, start, np.array([0.0, 0.0, -1.0]), _RAY_GROUPS, 1, skip, geom)
+        if dist < 0:
+            return 0.0, None
+        obj = int(self._geom_object[geom[0]]) if geom[0] >= 0 else -1
+        return 1.0 - dist, (obj if obj >= 0 else None)
+
+    def _grasp(self, xy) -> int | None:
+        """Suction at `xy`: the object whose surface the gripper meets, welded on; None if only table."""
+        z, obj = self.surface(xy)
+        if obj is None:
+            return None
+        d, m = self.data, self.model
+        d.mocap_pos[self._mocap] = [float(xy[0]), float(xy[1]), z]
+        d.mocap_quat[self._mocap] = [1.0, 0.0, 0.0, 0.0]
+        body = self._bodies[obj]
+        # weld relpose: the pose of the object in the gripper frame, so switching on does not jerk
+        q_g = d.mocap_quat[self._mocap].copy()
+        rel_pos = _rotate(_quat_inv(q_g), d.xpos[body] - d.mocap_pos[self._mocap])
+        rel_quat = _quat_mul(_quat_inv(q_g), d.xquat[body])
+        # eq_data of a weld: anchor (3), relpose (7), torque scale
+        m.eq_data[self._welds[obj], :11] = [0.0, 0.0, 0.0, *rel_pos, *rel_quat, 1.0]
+        d.eq_active[self._welds[obj]] = 1
+        self._obs = None
+        return obj
+
+    def _carry(self, held: int, place_xy: np.ndarray, turn: float, lift: float | None = None) -> None:
+        """Move the held object: up, over to `place_xy` turning by `turn`, down, let go, settle."""
+        d = self.data
+        body = self._bodies[held]
+        p0, q0 = d.xpos[body].copy(), d.xquat[body].copy()
+        g_pos, g_quat = d.mocap_pos[self._mocap].copy(), d.mocap_quat[self._mocap].copy()
+        grip_in_obj = _rotate(_quat_inv(q0), g_pos - p0)  # gripper pose in the object frame
+        grip_quat_in_obj = _quat_mul(_quat_inv(q0), g_quat)
+        top = self.cfg.lift_height if lift is None else p0[2] + lift
+        floor, _ = self.surface(place_xy, exclude=held)
+        target_z = floor + self.cfg.release_gap
+        waypoints = [  # (object bottom position, yaw turned so far)
+            (np.array([p0[0], p0[1], max(top, p0[2])]), 0.0),
+            (np.array([place_xy[0], place_xy[1], max(top, p0[2])]), turn),
+            (np.array([place_xy[0], place_xy[1], target_z]), turn),
+        ]
+        pos, ang = p0.copy(), 0.0
+        for goal, goal_ang in waypoints:
+            n = max(3, int(math.ceil(max(np.linalg.norm(goal - pos) / self.cfg.speed,
+                                         abs(goal_ang - ang) / math.radians(self.cfg.turn_speed)) / self.cfg.timestep)))
+            for k in range(1, n + 1):
+                t = k / n
+                q = _quat_mul(_yaw_quat(ang + t * (goal_ang - ang)), q0)
+                d.mocap_pos[self._mocap] = pos + t * (goal - pos) + _rotate(q, grip_in_obj)
+                d.mocap_quat[self._mocap] = _quat_mul(q, grip_quat_in_obj)
+                self._step()
+            pos, ang = goal, goal_ang
+        for _ in range(10):  # let the soft weld catch up before letting go
+            self._step()
+        d.eq_active[self._welds[held]] = 0
+        self._park()
+        self._settle()
+        self._obs = None
+
+    def _park(self) -> None:
+        self.data.mocap_pos[self._mocap] = [0.0, 0.0, 1.0]
+        self.data.mocap_quat[self._mocap] = [1.0, 0.0, 0.0, 0.0]
+
+    def _step(self) -> None:
+        mujoco.mj_step(self.model, self.data)
+        self.steps += 1
+
+    def _settle(self) -> None:
+        # free joints: 3 linear then 3 angular velocities; contacts of flat meshes keep a tiny
+        # angular jitter at this timestep, so rest means slow linear motion and slow turning
+        qvel = self.data.qvel.reshape(-1, 6)
+        for k in range(self.cfg.settle_steps):
+            self._step()
+            if k >= 5 and np.abs(qvel[:, :3]).max() < self.cfg.settle_speed and np.abs(qvel[:, 3:]).max() < 0.5:
+                break
+
+    def close(self) -> None:
+        """Free the render and GL contexts (idempotent)."""
+        if self._gl is not None:
+            self._gl.make_current()
+            if self._con is not None:
+                self._con.free()
+                self._con = None
+            self._gl.free()
+            self._gl = None
+
+    def __enter__(self) -> TabletopEnv:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def _wrap(angle: float) -> float:
+    """`angle` in (-pi, pi]."""
+    return math.atan2(math.sin(angle), math.cos(angle))

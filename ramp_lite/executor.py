@@ -1,0 +1,144 @@
+"""Run a program in one episode: the robot API over the environment and a perceptor, the
+sandbox around the program, the task's success check after it.
+
+`EnvAPI` is the `ramp_lite.api.RobotAPI` that programs call: perception goes to the
+perceptor (on the current observation), actions to the environment. `execute`
+resets the environment to the episode, runs the program through
+`ramp_lite.sandbox.run_program` (which checks it before anything runs, so a
+rejected program leaves the scene untouched) and returns an `EpisodeResult` with
+the success and, on failure, a short reason (counted in reports) and the full error.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass
+
+from gcmp.errors import GcmpError
+from ramp_lite.api import Box, Point
+from ramp_lite.env import TabletopEnv
+from ramp_lite.perceptors import Perceptor
+from ramp_lite.sandbox import ProgramFailed, SandboxLimit, SandboxLimits, SandboxViolation, run_program
+from ramp_lite.tasks import Episode, Suite
+
+SAME_ATTRIBUTES = {"shape": "shape", "color": "color", "colour": "color", "texture": "texture", "pattern": "texture"}
+_SAME_IOU = 0.7  # a box this close to the reference's box is the reference itself
+
+
+class NoTarget(GcmpError):
+    """An action got no target (usually: the perception found nothing, `locate` gave None)."""
+
+
+def _target(value, what: str) -> Box | Point:
+    if value is None:
+        raise NoTarget(f"{what} is None: the perception found no object")
+    if not isinstance(value, (Box, Point)):
+        raise GcmpError(f"{what} must be a Box or a Point, got {type(value).__name__}")
+    return value
+
+
+class EnvAPI:
+    """The robot API of one episode (see `ramp_lite.api.RobotAPI`)."""
+
+    def __init__(self, env: TabletopEnv, perceptor: Perceptor):
+        self.env, self.perceptor = env, perceptor
+
+    def detect(self, query: str) -> list[Box]:
+        return self.perceptor.detect(_text(query, "detect"), self.env.observe())
+
+    def locate(self, query: str) -> Point | None:
+        obs = self.env.observe()
+        locate = getattr(self.perceptor, "locate", None)
+        if locate is not None:
+            return locate(_text(query, "locate"), obs)
+        boxes = self.perceptor.detect(_text(query, "locate"), obs)
+        return boxes[0].center if boxes else None
+
+    def detect_same(self, attribute: str, reference_query: str) -> list[Box]:
+        attr = SAME_ATTRIBUTES.get(str(attribute).lower())
+        if attr is None:
+            raise GcmpError(f"detect_same: attribute must be shape, color or texture, got {attribute!r}")
+        ref = _text(reference_query, "detect_same").strip()
+        if not ref.lower().startswith("the "):
+            ref = "the " + ref
+        obs = self.env.observe()
+        boxes = self.perceptor.detect(f"all objects with the same {attr} as {ref}", obs)
+        reference = self.perceptor.detect(ref, obs)
+        if reference:
+            boxes = [b for b in boxes if _iou(b, reference[0]) < _SAME_IOU]
+        return boxes
+
+    def pick_place(self, pick: Box | Point, place: Box | Point, yaw: float | None = None) -> bool:
+        return self.env.pick_place(_target(pick, "pick_place: pick"), _target(place, "pick_place: place"),
+                                   None if yaw is None else float(yaw))
+
+    def rotate(self, obj: Box | Point, degrees: float) -> bool:
+        return self.env.rotate(_target(obj, "rotate: obj"), float(degrees))
+
+    def free_spot(self) -> Point:
+        return self.env.free_spot()
+
+    def get_image(self):
+        return self.env.get_image()
+
+
+def _text(value, where: str) -> str:
+    if not isinstance(value, str):
+        raise GcmpError(f"{where}: the query must be a string, got {type(value).__name__}")
+    return value
+
+
+def _iou(a: Box, b: Box) -> float:
+    w = min(a.x2, b.x2) - max(a.x1, b.x1)
+    h = min(a.y2, b.y2) - max(a.y1, b.y1)
+    if w <= 0 or h <= 0:
+        return 0.0
+    inter = w * h
+    return inter / (a.width * a.height + b.width * b.height - inter)
+
+
+@dataclass
+class EpisodeResult:
+    """The outcome of one program in one episode."""
+
+    task: str
+    seed: int
+    variant: str
+    instruction: str
+    success: bool
+    reason: str | None  # short failure reason (counted in reports)
+    error: str | None  # the full message
+    code: str | None
+    api_calls: int = 0
+    steps: int = 0
+    seconds: float = 0.0
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def execute(suite: Suite, env: TabletopEnv, perceptor: Perceptor, episode: Episode, code: str, variant: str = "plain",
+            limits: SandboxLimits | None = None) -> EpisodeResult:
+    """Reset `env` to `episode`, run `code` against the robot API, check the task."""
+    start = time.monotonic()
+    env.reset(episode.scene)
+    result = EpisodeResult(episode.task, episode.seed, variant, episode.instruction(variant), False, None, None, code)
+    try:
+        run = run_program(code, EnvAPI(env, perceptor), limits)
+        result.api_calls = run.api_calls
+    except SandboxViolation as exc:
+        result.reason, result.error = "sandbox: program rejected", str(exc)
+    except SandboxLimit as exc:
+        result.reason, result.error = "sandbox: limit exceeded", str(exc)
+    except ProgramFailed as exc:
+        result.reason, result.error = f"program raised {exc.reason.split(':', 1)[0]}", str(exc)
+    if result.reason is None:
+        result.success, result.reason = suite.check(env, episode)
+        result.error = result.reason
+    result.steps, result.seconds = env.steps, time.monotonic() - start
+    return result
+
+
+def failed(episode: Episode, variant: str, reason: str, error: str) -> EpisodeResult:
+    """The result of an episode whose program could not even be made (e.g. generation failed)."""
+    return EpisodeResult(episode.task, episode.seed, variant, episode.instruction(variant), False, reason, error, None)

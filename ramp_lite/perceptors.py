@@ -1,0 +1,148 @@
+"""Perceptors behind the robot API's `detect`: text query + observation -> pixel boxes.
+
+- `oracle`: the simulator's ground truth. The query is read by the data engine's
+  expression engine (`gcmp.data_gen.expressions.resolve`) on the environment's
+  scene graph; boxes come from the segmentation render. One phrase the engine's
+  language lacks is read here: "the X on top of the Y" (stacked objects), from the
+  objects' 3D positions.
+- `name-only`: the closed-vocabulary baseline of gcmp's evaluation
+  (`gcmp.eval.baselines.name_only`): every object whose color, texture, shape or
+  category words occur in the query; no relations, no knowledge.
+- `gcmp:CKPT`: a trained GCMP checkpoint, `GCMP.from_pretrained(CKPT).predict(...)`
+  on the RGB image, boxes sorted by score.
+
+`make_perceptor("oracle" | "name-only" | "gcmp:CKPT")` builds one by name.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from typing import Protocol
+
+from gcmp.data_gen.expressions import resolve
+from gcmp.data_gen.scene_graph import SceneGraph
+from gcmp.errors import GcmpError
+from ramp_lite.api import Box, Point
+from ramp_lite.env import Observation
+
+_ON_TOP_RE = re.compile(r"^(?:the |an? )?(?P<what>.+?) (?:lying |that is |which is )?on top of (?P<anchor>.+)$")
+_GENERIC = {"object", "thing", "objects", "things"}
+_STACK_XY = 0.03  # m: a stacked object's centre lies this close (in x, y) to its support's
+_STACK_Z = 0.008  # m: ... and this much higher
+
+
+class PerceptionError(GcmpError):
+    """The perceptor cannot answer a query (e.g. the oracle does not understand it)."""
+
+
+class Perceptor(Protocol):
+    """What the robot API asks for. A perceptor may also have `locate(query, obs) -> Point | None`
+    (default: the centre of the first box)."""
+
+    name: str
+
+    def detect(self, query: str, obs: Observation) -> list[Box]:
+        """Boxes of the objects matching `query`, best first; [] when none."""
+
+
+def _box(graph: SceneGraph, i: int) -> Box | None:
+    bbox = graph.by_id(i).bbox
+    return None if bbox is None else Box(*bbox)
+
+
+class OraclePerceptor:
+    """Ground truth through the expression engine; see the module docstring."""
+
+    name = "oracle"
+
+    def ids(self, query: str, graph: SceneGraph) -> list[int]:
+        """Object ids `query` refers to on `graph`."""
+        ids = resolve(query, graph)
+        if ids is None:
+            ids = self._on_top(query, graph)
+        if ids is None:
+            raise PerceptionError(f"oracle perceptor: the query '{query}' is not understood")
+        return [i for i in ids if graph.by_id(i).referable]
+
+    def detect(self, query: str, obs: Observation) -> list[Box]:
+        graph = obs.graph
+        return [b for b in (_box(graph, i) for i in self.ids(query, graph)) if b is not None]
+
+    def locate(self, query: str, obs: Observation) -> Point | None:
+        """The visible point (mask interior) of the first object `query` refers to."""
+        for i in self.ids(query, obs.graph):
+            point = obs.graph.by_id(i).point
+            if point is not None:
+                return Point(*point)
+        return None
+
+    def _on_top(self, query: str, graph: SceneGraph) -> list[int] | None:
+        found = _ON_TOP_RE.match(query.strip().lower().rstrip(".?!"))
+        if not found:
+            return None
+        anchors = resolve(found["anchor"], graph)
+        if not anchors or len(anchors) != 1:
+            return None if anchors is None else []
+        what = found["what"]
+        pool = [o.id for o in graph.objects] if what in _GENERIC else resolve(f"every {what}", graph)
+        if pool is None:
+            return None
+        a = graph.by_id(anchors[0])
+        return [i for i in pool if i != a.id
+                and math.dist(graph.by_id(i).position[:2], a.position[:2]) < _STACK_XY
+                and graph.by_id(i).position[2] > a.position[2] + _STACK_Z]
+
+
+class NameOnlyPerceptor:
+    """Closed vocabulary: objects named by the query's attribute words (gcmp's evaluation baseline)."""
+
+    name = "name-only"
+
+    def detect(self, query: str, obs: Observation) -> list[Box]:
+        from gcmp.eval.baselines import name_only
+
+        objects = [{"name": o.name, "shape": o.shape, "category": o.category, "color": o.color, "texture": o.texture,
+                    "referable": o.referable, "bbox": o.bbox} for o in obs.graph.objects]
+        boxes, scores = name_only(query, objects)
+        return [Box(*b, score=s) for b, s in zip(boxes, scores)]
+
+    def locate(self, query: str, obs: Observation) -> Point | None:
+        """The visible point of the object of the first box (the baseline's boxes are the true ones)."""
+        boxes = self.detect(query, obs)
+        if not boxes:
+            return None
+        first = (boxes[0].x1, boxes[0].y1, boxes[0].x2, boxes[0].y2)
+        for o in obs.graph.objects:
+            if o.bbox == first and o.point is not None:
+                return Point(*o.point)
+        return boxes[0].center
+
+
+class GCMPPerceptor:
+    """A trained GCMP checkpoint predicting boxes from the RGB image and the query."""
+
+    def __init__(self, checkpoint: str):
+        from gcmp.model import GCMP
+
+        self.name = f"gcmp:{checkpoint}"
+        self.model = GCMP.from_pretrained(checkpoint)  # a missing or corrupt folder is a GcmpError naming it
+
+    def detect(self, query: str, obs: Observation) -> list[Box]:
+        (pred,) = self.model.predict([obs.image], [query], mode="box")
+        ranked = sorted(zip(pred.scores, pred.boxes), key=lambda sb: -float(sb[0]))
+        return [Box(*(float(v) for v in box[:4]), score=float(score)) for score, box in ranked]
+
+
+PERCEPTORS = ("oracle", "name-only", "gcmp:CKPT")
+
+
+def make_perceptor(spec: str) -> Perceptor:
+    """`oracle`, `name-only` or `gcmp:CKPT` (a checkpoint folder)."""
+    if spec == "oracle":
+        return OraclePerceptor()
+    if spec == "name-only":
+        return NameOnlyPerceptor()
+    if spec.startswith("gcmp:") and len(spec) > 5:
+        return GCMPPerceptor(spec[5:])
+    raise GcmpError(f"unknown perceptor '{spec}' (choose {', '.join(PERCEPTORS)})")

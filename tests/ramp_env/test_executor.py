@@ -1,0 +1,80 @@
+"""The executor: generated programs end to end, and failures with their reasons."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ramp_lite.executor import EnvAPI, execute
+from ramp_lite.generators import TemplateGenerator
+from ramp_lite.perceptors import OraclePerceptor
+from ramp_lite.planner import Planner, PlannerConfig
+from ramp_lite.prompt import Prompt
+
+
+@pytest.fixture(scope="module")
+def planner():
+    # TF-IDF without the reranker: no SentenceBERT needed for these tests
+    return Planner(PlannerConfig(rerank=False), generator=TemplateGenerator())
+
+
+@pytest.mark.parametrize("name,variant", [("visual_manipulation", "plain"), ("same_color", "enriched"),
+                                          ("interfering_manipulation", "plain")])
+def test_generated_program_succeeds(suite, env, planner, name, variant):
+    episode = suite.episode(name, 0)
+    template = suite.task(name).templates[episode.template]
+    # the first paraphrase is one the rule rewriter covers (the enriched set also has some it does not)
+    instruction = episode.plain if variant == "plain" else template.enriched[0].format(**episode.slots)
+    plan = planner.plan(instruction)
+    result = execute(suite, env, OraclePerceptor(), episode, plan.code, variant)
+    assert result.success, result.error
+    assert result.api_calls >= 3 and result.steps > 0 and result.reason is None
+
+
+def test_wrong_program_fails_with_the_checks_reason(suite, env):
+    episode = suite.episode("interfering_manipulation", 0)
+    # ignores the object lying on the target: the suction takes the blocker instead
+    code = f'pick_place(detect("the {episode.slots["obj"]}")[0], detect("the {episode.slots["container"]}")[0])\n'
+    result = execute(suite, env, OraclePerceptor(), episode, code)
+    assert not result.success
+    assert result.reason == "a distractor was moved into a goal container"
+
+
+def test_sandbox_violation_fails_and_leaves_the_scene_untouched(suite, env):
+    episode = suite.episode("visual_manipulation", 0)
+    code = 'pick_place(detect("the bowl")[0], free_spot())\nimport os\nos.system("true")\n'
+    result = execute(suite, env, OraclePerceptor(), episode, code)
+    assert not result.success and result.reason == "sandbox: program rejected"
+    assert "line 2" in result.error and "import" in result.error
+    assert env.steps == 0 and env.events == [] and result.api_calls == 0
+    assert all(np.allclose(a[0], b[0]) for a, b in zip(env.poses(), env.start_poses()))
+
+
+@pytest.mark.parametrize("code,reason", [
+    ('detect("something edible that does not exist here")[0]\n', "program raised"),
+    ('pick_place(locate("the purple unicorn"), free_spot())\n', "program raised"),
+    ('while True:\n    x = 1\n', "sandbox: limit exceeded"),
+    ('().__class__.__mro__\n', "sandbox: program rejected"),
+])
+def test_failing_programs_are_failures_with_reasons(suite, env, code, reason):
+    result = execute(suite, env, OraclePerceptor(), suite.episode("knowledge", 0), code)
+    assert not result.success and result.reason.startswith(reason), result.error
+
+
+def test_detect_same_excludes_the_reference(suite, env):
+    episode = suite.episode("same_shape", 0)
+    env.reset(episode.scene)
+    api = EnvAPI(env, OraclePerceptor())
+    same = api.detect_same("shape", episode.slots["ref"])
+    graph = env.observe().graph
+    expected = sorted(tuple(graph.by_id(i).bbox) for i in episode.goal.into)
+    assert sorted((b.x1, b.y1, b.x2, b.y2) for b in same) == expected
+    with pytest.raises(Exception, match="attribute"):
+        api.detect_same("smell", episode.slots["ref"])
+
+
+def test_prompt_demonstrations_make_runnable_code(suite, env, planner):
+    episode = suite.episode("rotate", 1)
+    demos = planner.retrieve(episode.plain).demonstrations
+    code = TemplateGenerator().generate(Prompt(instruction=episode.plain, demonstrations=demos))
+    assert execute(suite, env, OraclePerceptor(), episode, code).success

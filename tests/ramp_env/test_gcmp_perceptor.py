@@ -1,0 +1,51 @@
+"""The gcmp perceptor: a (tiny, untrained) checkpoint through `from_pretrained` and `predict`."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from gcmp.config import from_dict
+from gcmp.errors import GcmpError
+from gcmp.model import GCMP, GCMPConfig
+from gcmp.model.tokenizer import build_tokenizer
+from ramp_lite.api import Box
+from ramp_lite.executor import execute
+from ramp_lite.perceptors import make_perceptor
+
+TINY = {
+    "vision": {"name": "vit_tiny_patch16_224", "freeze": False,
+               "model_kwargs": {"img_size": 32, "patch_size": 8, "depth": 2, "embed_dim": 32, "num_heads": 2}},
+    "projector": {"kind": "mlp2x_gelu", "layer_norm": True},
+    "lm": {"t5_config": {"d_model": 32, "d_ff": 64, "d_kv": 8, "num_heads": 4, "num_layers": 2,
+                         "num_decoder_layers": 2, "dropout_rate": 0.0}},
+}
+
+
+@pytest.fixture(scope="module")
+def checkpoint(tmp_path_factory):
+    torch.manual_seed(0)
+    model = GCMP.build(from_dict(GCMPConfig, TINY), build_tokenizer(["the red block", "the green bowl"]))
+    folder = tmp_path_factory.mktemp("gcmp") / "tiny"
+    model.save_pretrained(folder)
+    return folder
+
+
+def test_gcmp_perceptor_answers_boxes_and_runs_programs(suite, env, checkpoint):
+    perceptor = make_perceptor(f"gcmp:{checkpoint}")
+    episode = suite.episode("visual_manipulation", 0)
+    env.reset(episode.scene)
+    boxes = perceptor.detect(f"the {episode.slots['obj']}", env.observe())
+    assert all(isinstance(b, Box) for b in boxes)
+    assert [b.score for b in boxes] == sorted((b.score for b in boxes), reverse=True)
+    code = f'pick_place(locate("the {episode.slots["obj"]}"), locate("the {episode.slots["container"]}"))\n'
+    result = execute(suite, env, perceptor, episode, code)
+    # an untrained model points anywhere: the episode completes with a task outcome, not a crash
+    assert result.success or result.reason in {"program raised NoTarget", "a target is not in its goal container",
+                                               "a distractor was moved into a goal container",
+                                               "an object left the workspace"}, result.error
+
+
+def test_missing_checkpoint_is_a_clear_error(tmp_path):
+    with pytest.raises(GcmpError, match="not found"):
+        make_perceptor(f"gcmp:{tmp_path / 'nope'}")

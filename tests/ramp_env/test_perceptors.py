@@ -1,0 +1,60 @@
+"""Perceptors on the environment's scene graph: oracle (expression engine) and name-only."""
+
+from __future__ import annotations
+
+import pytest
+
+from ramp_lite.perceptors import NameOnlyPerceptor, OraclePerceptor, PerceptionError, make_perceptor
+
+
+def _box_of(graph, i):
+    return tuple(graph.by_id(i).bbox)
+
+
+def test_oracle_reads_relations_and_knowledge(suite, env):
+    oracle = OraclePerceptor()
+    episode = suite.episode("spatial", 0)
+    env.reset(episode.scene)
+    obs = env.observe()
+    (target,) = episode.goal.into
+    s = episode.slots
+    boxes = oracle.detect(f"the {s['obj']} {s['relation']} the {s['anchor']}", obs)
+    assert [(b.x1, b.y1, b.x2, b.y2) for b in boxes] == [_box_of(obs.graph, target)]
+    point = oracle.locate(f"the {s['obj']} {s['relation']} the {s['anchor']}", obs)
+    assert tuple(obs.graph.by_id(target).point) == (point.x, point.y)
+
+    episode = suite.episode("knowledge", 0)
+    env.reset(episode.scene)
+    obs = env.observe()
+    (target,) = episode.goal.into
+    boxes = oracle.detect(f"something {episode.slots['fact_np']}", obs)
+    assert [(b.x1, b.y1, b.x2, b.y2) for b in boxes] == [_box_of(obs.graph, target)]
+    with pytest.raises(PerceptionError, match="not understood"):
+        oracle.detect("the frobnicator that glows", obs)
+
+
+def test_oracle_finds_the_object_on_top(suite, env):
+    episode = suite.episode("interfering_manipulation", 0)
+    env.reset(episode.scene)
+    obs = env.observe()
+    (blocker,) = episode.goal.clear
+    boxes = OraclePerceptor().detect(f"the object on top of the {episode.slots['obj']}", obs)
+    assert [(b.x1, b.y1, b.x2, b.y2) for b in boxes] == [_box_of(obs.graph, blocker)]
+
+
+def test_name_only_knows_words_but_no_knowledge(suite, env):
+    episode = suite.episode("knowledge", 0)
+    env.reset(episode.scene)
+    obs = env.observe()
+    name_only = NameOnlyPerceptor()
+    assert name_only.detect(f"something {episode.slots['fact_np']}", obs) == []
+    box = name_only.detect(f"the {episode.slots['container']}", obs)[0]
+    (container,) = set(episode.goal.into.values())
+    assert (box.x1, box.y1, box.x2, box.y2) == _box_of(obs.graph, container)
+
+
+def test_make_perceptor_names():
+    assert make_perceptor("oracle").name == "oracle"
+    assert make_perceptor("name-only").name == "name-only"
+    with pytest.raises(Exception, match="unknown perceptor"):
+        make_perceptor("sam-clip")
