@@ -129,3 +129,13 @@ def test_bad_user_asset_names_the_file(tmp_path, capsys):
     assert _generate(tmp_path / "o2", f"catalogue_extra=[{missing}]") == 2
     assert "vase.obj" in capsys.readouterr().err
     assert not (tmp_path / "o1").exists() and not (tmp_path / "o2").exists()
+
+
+def test_empty_color_list_names_the_entry(tmp_path, capsys):
+    extra = tmp_path / "colorless.yaml"
+    extra.write_text(yaml.safe_dump({"assets": {"my_block": {
+        "kind": "shape", "shape": "block", "colors": [], "parts": [{"box": [0.02, 0.02, 0.02]}]}}}))
+    assert _generate(tmp_path / "o", f"catalogue_extra=[{extra}]") == 2
+    err = capsys.readouterr().err
+    assert "colorless.yaml" in err and "my_block" in err and "colors" in err
+    assert not (tmp_path / "o").exists()
