@@ -4,16 +4,8 @@ from __future__ import annotations
 
 import json
 
-import pytest
 
 from ramp_lite import cli
-
-
-@pytest.fixture(autouse=True)
-def commands(monkeypatch):
-    # the commands module is registered in ramp_lite/cli.py; add it here if it is not (yet)
-    modules = tuple(dict.fromkeys((*cli.COMMAND_MODULES, "ramp_lite.commands")))
-    monkeypatch.setattr(cli, "COMMAND_MODULES", modules)
 
 
 def test_exec_prints_success_and_error(tmp_path, capsys, suite):

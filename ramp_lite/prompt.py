@@ -1,0 +1,79 @@
+"""The planner prompt: API documentation, demonstrations (most relevant last), the task.
+
+Layout of `Prompt.text()` (paper §3.2.3 and appendix D):
+
+    <system line>
+    <API_DOC>
+    # Examples
+    # Instruction: <demonstration 1 instruction>
+    <demonstration 1 code>
+    ...                                   (most relevant demonstration last)
+    # Task
+    # Instruction: <the instruction>
+    <nothing: the model continues with code>
+
+`Prompt.messages()` gives the same as OpenAI-style chat messages, with the scene image
+as a base64 PNG part for multimodal models.
+"""
+
+from __future__ import annotations
+
+import base64
+import io
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ramp_lite.api import API_DOC
+from ramp_lite.codebase import Program
+
+SYSTEM = ("You control a robot arm by writing short Python programs that use only the robot API below. "
+          "No imports. Answer with the program only.")
+
+
+@dataclass
+class Prompt:
+    """Everything a generator needs for one instruction."""
+
+    instruction: str
+    demonstrations: list[Program]  # most relevant last
+    rewritten: str | None = None
+    image: Any = None  # H x W x 3 uint8 array of the scene, for multimodal generators
+    api_doc: str = field(default=API_DOC)
+
+    def examples_text(self) -> str:
+        """The demonstrations as instruction comments followed by code."""
+        blocks = [f"# Instruction: {p.instruction}\n{p.example_code.rstrip()}" for p in self.demonstrations]
+        return "\n\n".join(blocks)
+
+    def task_text(self) -> str:
+        return f"# Task\n# Instruction: {self.instruction}\n"
+
+    def text(self) -> str:
+        """The whole prompt as one string (for completion models)."""
+        return f"{SYSTEM}\n\n{self.api_doc}\n# Examples\n{self.examples_text()}\n\n{self.task_text()}"
+
+    def messages(self, with_image: bool = True) -> list[dict]:
+        """Chat messages: system + API docs, then the examples, task and (optionally) the image."""
+        user_text = f"# Examples\n{self.examples_text()}\n\n{self.task_text()}"
+        content: Any = user_text
+        if with_image and self.image is not None:
+            content = [
+                {"type": "text", "text": user_text},
+                {"type": "image_url", "image_url": {"url": image_data_url(self.image)}},
+            ]
+        return [{"role": "system", "content": f"{SYSTEM}\n\n{self.api_doc}"}, {"role": "user", "content": content}]
+
+
+def image_data_url(image: Any) -> str:
+    """An `H x W x 3` uint8 array (or PNG bytes) as a `data:image/png;base64,...` URL."""
+    if isinstance(image, (bytes, bytearray)):
+        png = bytes(image)
+    else:
+        from PIL import Image
+
+        buffer = io.BytesIO()
+        Image.fromarray(np.asarray(image, dtype=np.uint8)).save(buffer, format="PNG")
+        png = buffer.getvalue()
+    return "data:image/png;base64," + base64.b64encode(png).decode("ascii")
