@@ -27,7 +27,16 @@ def _score(args: argparse.Namespace) -> None:
     if not 0 <= args.score_threshold <= 1:
         raise GcmpError(f"--score-threshold must be in [0, 1], got {args.score_threshold}")
     predictions = read_predictions(args.predictions)
-    truths = [t for split in args.split for t in load_truth(args.data, split)]
+    if args.limit is not None and args.limit < 0:
+        raise GcmpError(f"--limit must be non-negative, got {args.limit}")
+    per_split = [load_truth(args.data, split) for split in args.split]
+    # The first N expressions per split, in dataset order: the ones `predict --limit N` answers.
+    truths = [t for split_truths in per_split for t in split_truths[: args.limit]]
+    if args.limit is not None:
+        # Predictions outside the view are left out; ones for unknown expressions still fail.
+        view = {t.key for t in truths}
+        known = {t.key for split_truths in per_split for t in split_truths}
+        predictions = [p for p in predictions if p.key in view or p.key not in known]
     metrics = score_predictions(truths, predictions, score_threshold=args.score_threshold)
     metrics = {"predictions": str(args.predictions), "data": str(args.data), **metrics}
     atomic_write_json(args.out, metrics, indent=2)
@@ -97,6 +106,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--split", nargs="+", default=["test"], help="one or more splits (adds by_split)")
     p.add_argument("--out", required=True)
     p.add_argument("--score-threshold", type=float, default=0.5)
+    p.add_argument("--limit", type=int, default=None,
+                   help="score only the first N expressions of each split (those `predict --limit N` answers)")
     p.set_defaults(run=_score)
 
     p = sub.add_parser("baseline", help="write predictions of an offline baseline perceptor")
@@ -129,3 +140,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 def cli() -> None:
     """Console-script wrapper: one-line errors, exit code 2."""
     sys.exit(run_cli(main))
+
+
+if __name__ == "__main__":
+    cli()

@@ -269,7 +269,7 @@ def _html_table(table: Table) -> str:
     return "\n".join(out)
 
 
-_CSS = """
+CSS = """
 body { font-family: -apple-system, 'Segoe UI', Helvetica, Arial, sans-serif; color: #1d1d1f;
        max-width: 1120px; margin: 2em auto; padding: 0 1.5em; line-height: 1.45; }
 h1 { font-size: 1.7em; margin-bottom: 0.2em; }
@@ -372,6 +372,6 @@ def write_report(
     if examples:
         body.append(_html_gallery(examples))
     page = (f"<!DOCTYPE html>\n<html lang='en'><head><meta charset='utf-8'><title>{title}</title>"
-            f"<style>{_CSS}</style></head><body>\n" + "\n".join(body) + "\n</body></html>\n")
+            f"<style>{CSS}</style></head><body>\n" + "\n".join(body) + "\n</body></html>\n")
     atomic_write_text(out_dir / "report.html", page)
     return out_dir / "report.html"

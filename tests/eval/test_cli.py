@@ -40,6 +40,21 @@ def test_score_several_splits_adds_by_split(dataset_dir, tmp_path):
     assert metrics["overall"]["n_predicted"] == 0
 
 
+def test_score_limit_scores_the_predicted_view(dataset_dir, tmp_path):
+    full = tmp_path / "name-only.jsonl"
+    main(["baseline", "--kind", "name-only", "--data", str(dataset_dir), "--split", "test", "--out", str(full)])
+    lines = full.read_text().splitlines()
+    (tmp_path / "first.jsonl").write_text("\n".join(lines[:5]) + "\n")
+    args = ["--data", str(dataset_dir), "--split", "test"]
+    main(["score", "--predictions", str(tmp_path / "first.jsonl"), *args, "--out", str(tmp_path / "a.json"),
+          "--limit", "5"])
+    main(["score", "--predictions", str(full), *args, "--out", str(tmp_path / "b.json"), "--limit", "5"])
+    main(["score", "--predictions", str(tmp_path / "first.jsonl"), *args, "--out", str(tmp_path / "c.json")])
+    a, b, c = (json.loads((tmp_path / f"{n}.json").read_text())["overall"] for n in "abc")
+    assert a["n_expressions"] == b["n_expressions"] == 5 and a == b  # extra predictions are outside the view
+    assert c["n_expressions"] == len(lines) and c["mAP@0.5"] < a["mAP@0.5"]  # without --limit: misses
+
+
 @pytest.mark.parametrize(
     "content, message",
     [
