@@ -34,9 +34,11 @@ class SplitConfig:
     """
 
     fractions: dict[str, float] = field(default_factory=_default_fractions)
-    heldout_combos: list[tuple[str, str]] = field(default_factory=list)
-    heldout_objects: list[str] = field(default_factory=list)
-    heldout_templates: list[str] = field(default_factory=list)
+    heldout_combos: list[tuple[str, str]] = field(
+        default_factory=lambda: [("heart", "red"), ("star", "blue"), ("block", "green"), ("cup", "yellow")])
+    heldout_objects: list[str] = field(default_factory=lambda: ["pentagon", "orange"])
+    heldout_templates: list[str] = field(default_factory=lambda: [
+        "simple_see", "attr_same_every", "spatial_ordinal_counting", "spatial_between_that", "know_all"])
 
     def validate(self) -> None:
         for name, value in self.fractions.items():

@@ -139,3 +139,10 @@ def test_empty_color_list_names_the_entry(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "colorless.yaml" in err and "my_block" in err and "colors" in err
     assert not (tmp_path / "o").exists()
+
+
+def test_built_in_defaults_generate_without_a_config_file(tmp_path):
+    out = tmp_path / "defaults"
+    assert run_cli(main, ["generate", "--out", str(out), "--num-scenes", "6", "--no-progress",
+                          "render.width=64", "render.height=64", "expressions.per_scene=2"]) == 0
+    assert len(datasets.load_dataset(str(out))) == 6
