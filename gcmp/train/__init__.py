@@ -1,0 +1,1 @@
+"""GCMP training: config, data pipeline, accelerate loop, feature cache and checkpoints."""

@@ -1,0 +1,42 @@
+# A tiny GCMP (~1.2M parameters) trained from scratch on CPU: ~150 samples/s on 2 cores.
+# It checks the whole pipeline in minutes; from scratch it learns the output format, "none"
+# and layout priors first, and localizes only after many epochs on a large dataset.
+# gcmp-train --config configs/train/tiny_cpu.yaml data_dir=DATA output_dir=runs/tiny
+data_dir: ""
+output_dir: runs/tiny_cpu
+seed: 0
+epochs: 20
+batch_size: 16
+effective_batch_size: 16
+mixed_precision: "no"
+checkpoint_every: 200
+keep_checkpoints: 2
+model:
+  vision:
+    name: vit_tiny_patch16_224
+    pretrained: false
+    layer: -2
+    freeze: false
+    model_kwargs: {img_size: 128, patch_size: 16, depth: 4, embed_dim: 96, num_heads: 3, mlp_ratio: 2.0}
+  projector: {kind: mlp2x_gelu, layer_norm: true}
+  lm:
+    name: null
+    t5_config: {d_model: 128, d_ff: 256, d_kv: 32, num_heads: 4, num_layers: 2, num_decoder_layers: 2,
+                dropout_rate: 0.0, feed_forward_proj: gated-gelu}
+    freeze: false
+    lora: {enabled: false}
+  tokenizer: null          # built from the training split's text into OUTPUT_DIR/tokenizer
+  max_prompt_tokens: 48
+  max_target_tokens: 96
+data: {train_split: train, val_split: val, point_ratio: 0.2, num_workers: 0}
+optim:
+  lr_projector: 1.0e-3
+  lr_lm: 1.0e-3
+  lr_vision: 1.0e-3
+  lr_lora: 1.0e-3
+  weight_decay: 0.01
+  warmup_steps: 50
+  min_lr_ratio: 0.1
+  max_grad_norm: 1.0
+eval: {every: 200, val_samples: 64, num_beams: 1, max_new_tokens: 64}
+tracking: {log_with: [], project: gcmp-tiny, log_every: 10}

@@ -1,0 +1,158 @@
+"""The training config: one typed dataclass tree, loaded with `gcmp.config.load_config`."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+from gcmp.config import config_error
+from gcmp.model.gcmp import GCMPConfig
+
+
+@dataclass
+class DataConfig:
+    """Args:
+    train_split: split the model trains on.
+    val_split: split the validation sample is drawn from.
+    point_ratio: fraction of training pairs asked as a point instead of a box.
+    max_train_pairs: use at most this many (image, expression) pairs (null = all).
+    num_workers: DataLoader worker processes.
+    """
+
+    train_split: str = "train"
+    val_split: str = "val"
+    point_ratio: float = 0.2
+    max_train_pairs: int | None = None
+    num_workers: int = 0
+
+    def validate(self) -> None:
+        if not 0.0 <= self.point_ratio <= 1.0:
+            raise config_error("data.point_ratio", f"must be in [0, 1], got {self.point_ratio}")
+        if self.max_train_pairs is not None and self.max_train_pairs <= 0:
+            raise config_error("data.max_train_pairs", "must be positive or null")
+        if self.num_workers < 0:
+            raise config_error("data.num_workers", "must be >= 0")
+
+
+@dataclass
+class OptimConfig:
+    """Args:
+    lr_projector, lr_lora, lr_lm, lr_vision: learning rate of each trainable part's parameter group.
+    weight_decay: AdamW weight decay (all groups).
+    betas: AdamW betas.
+    warmup_steps: linear warmup (optimizer steps) before the cosine decay.
+    min_lr_ratio: the cosine decays to this fraction of each group's learning rate.
+    max_grad_norm: gradient clipping norm (0 = off).
+    """
+
+    lr_projector: float = 3e-5
+    lr_lora: float = 1e-4
+    lr_lm: float = 1e-4
+    lr_vision: float = 1e-5
+    weight_decay: float = 0.0
+    betas: tuple[float, float] = (0.9, 0.999)
+    warmup_steps: int = 0
+    min_lr_ratio: float = 0.0
+    max_grad_norm: float = 1.0
+
+    def validate(self) -> None:
+        if self.warmup_steps < 0:
+            raise config_error("optim.warmup_steps", "must be >= 0")
+        if not 0.0 <= self.min_lr_ratio <= 1.0:
+            raise config_error("optim.min_lr_ratio", "must be in [0, 1]")
+
+
+@dataclass
+class EvalConfig:
+    """Args:
+    every: run validation every this many optimizer steps (0 = only at the end).
+    val_samples: size of the validation sample (0 = no validation).
+    num_beams: beam width for the Acc@0.5 predictions.
+    max_new_tokens: generation limit for the Acc@0.5 predictions.
+    """
+
+    every: int = 0
+    val_samples: int = 64
+    num_beams: int = 1
+    max_new_tokens: int = 64
+
+    def validate(self) -> None:
+        if self.every < 0 or self.val_samples < 0 or self.num_beams < 1 or self.max_new_tokens < 1:
+            raise config_error("eval", "every/val_samples must be >= 0, num_beams/max_new_tokens >= 1")
+
+
+@dataclass
+class TrackingConfig:
+    """Args:
+    log_with: accelerate trackers to use (`wandb`, `tensorboard`); metrics.jsonl is always written.
+    project: tracker project name.
+    log_every: log the training loss every this many optimizer steps.
+    """
+
+    log_with: list[Literal["wandb", "tensorboard"]] = field(default_factory=list)
+    project: str = "gcmp"
+    log_every: int = 10
+
+    def validate(self) -> None:
+        if self.log_every <= 0:
+            raise config_error("tracking.log_every", "must be positive")
+
+
+@dataclass
+class TrainConfig:
+    """Args:
+    data_dir: the dataset folder (`gcmp-data generate --out DIR`).
+    output_dir: where checkpoints/, final/, metrics.jsonl and config.yaml go.
+    seed: seeds model init, data order and the box/point mix.
+    epochs: passes over the training pairs (ignored when max_steps is set).
+    max_steps: total optimizer steps (null = from epochs).
+    batch_size: micro-batch per process.
+    effective_batch_size: pairs per optimizer step over all processes (gradient accumulation fills it).
+    mixed_precision: `auto` = bf16 on a GPU that supports it, else no.
+    gradient_checkpointing: trade compute for memory in the LM (and a trainable encoder).
+    cache_vision_features: compute a frozen encoder's features once into on-disk shards.
+    cache_dir: where the feature cache goes (null = OUTPUT_DIR/feature_cache).
+    cache_dtype: dtype the cached features are stored in.
+    checkpoint_every: save the full training state every this many optimizer steps (0 = never).
+    keep_checkpoints: how many step checkpoints to keep (oldest deleted first).
+    model: the GCMP model.
+    """
+
+    data_dir: str = ""
+    output_dir: str = "runs/gcmp"
+    seed: int = 0
+    epochs: int = 1
+    max_steps: int | None = None
+    batch_size: int = 8
+    effective_batch_size: int = 8
+    mixed_precision: Literal["auto", "no", "bf16", "fp16"] = "auto"
+    gradient_checkpointing: bool = False
+    cache_vision_features: bool = False
+    cache_dir: str | None = None
+    cache_dtype: Literal["float32", "bfloat16", "float16"] = "float32"
+    checkpoint_every: int = 0
+    keep_checkpoints: int = 3
+    model: GCMPConfig = field(default_factory=GCMPConfig)
+    data: DataConfig = field(default_factory=DataConfig)
+    optim: OptimConfig = field(default_factory=OptimConfig)
+    eval: EvalConfig = field(default_factory=EvalConfig)
+    tracking: TrackingConfig = field(default_factory=TrackingConfig)
+
+    def validate(self) -> None:
+        if not self.data_dir:
+            raise config_error("data_dir", "is required (the dataset folder)")
+        if self.epochs <= 0:
+            raise config_error("epochs", "must be positive")
+        if self.max_steps is not None and self.max_steps <= 0:
+            raise config_error("max_steps", "must be positive or null")
+        if self.batch_size <= 0:
+            raise config_error("batch_size", "must be positive")
+        if self.effective_batch_size % self.batch_size:
+            raise config_error(
+                "effective_batch_size",
+                f"{self.effective_batch_size} is not a multiple of batch_size {self.batch_size}",
+            )
+        if self.checkpoint_every < 0 or self.keep_checkpoints < 1:
+            raise config_error("checkpoint_every", "checkpoint_every must be >= 0 and keep_checkpoints >= 1")
+        if self.cache_vision_features and not self.model.vision.freeze:
+            raise config_error("cache_vision_features", "needs a frozen vision encoder (model.vision.freeze: true)")

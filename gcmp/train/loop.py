@@ -1,0 +1,354 @@
+"""The training loop: one explicit loop on `accelerate.Accelerator`.
+
+Per optimizer step: `ga` micro-batches (gradients synchronised only on the last),
+clipping, AdamW over per-part parameter groups, a cosine schedule with warmup.
+Data order, the box/point mix and all RNG state are reproducible from the seed and
+the checkpoint, so `resume=True` continues exactly where a killed run stopped.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from accelerate import Accelerator
+from accelerate.utils import DistributedType, set_seed
+from torch.optim.lr_scheduler import LambdaLR
+from torch.utils.data import DataLoader
+from torchvision.ops import box_iou
+from tqdm.auto import tqdm
+
+from gcmp.config import save_config, to_dict
+from gcmp.errors import GcmpError
+from gcmp.model.gcmp import GCMP
+from gcmp.model.tokenizer import build_tokenizer, load_tokenizer
+from gcmp.train.cache import FeatureCache, cache_fingerprint
+from gcmp.train.checkpoint import keep_trainable_only, list_checkpoints, load_checkpoint, save_checkpoint
+from gcmp.train.config import TrainConfig
+from gcmp.train.data import Collator, PairDataset, load_pairs
+
+METRICS_FILE = "metrics.jsonl"
+
+
+def resolve_mixed_precision(value: str) -> str:
+    """`auto` -> bf16 on a GPU that supports it, otherwise no mixed precision."""
+    if value != "auto":
+        return value
+    return "bf16" if torch.cuda.is_available() and torch.cuda.is_bf16_supported() else "no"
+
+
+def cosine_with_warmup(warmup: int, total: int, min_ratio: float):
+    """LR multiplier at optimizer step s: linear warmup, then cosine down to `min_ratio`."""
+
+    def factor(s: int) -> float:
+        if s < warmup:
+            return (s + 1) / (warmup + 1)
+        progress = min(1.0, (s - warmup) / max(1, total - warmup))
+        return min_ratio + (1.0 - min_ratio) * 0.5 * (1.0 + math.cos(math.pi * progress))
+
+    return factor
+
+
+def epoch_indices(
+    num_pairs: int, seed: int, epoch: int, per_epoch: int, rank: int, world: int, batch_size: int
+) -> list[int]:
+    """This process's pair indices for `epoch`, in micro-batch order.
+
+    A seeded permutation cut to `per_epoch`; global micro-batch k is its k-th run of
+    `batch_size * world` pairs and this process takes slice `rank` of it, so the pairs
+    of an optimizer step do not depend on how many processes share them.
+    """
+    perm = np.random.default_rng([seed, epoch, 7]).permutation(num_pairs)[:per_epoch]
+    return [int(i) for i in perm.reshape(-1, world, batch_size)[:, rank].reshape(-1)]
+
+
+def example_mean_loss(logits: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
+    """Cross-entropy averaged over each target's tokens, then over the examples.
+
+    Every expression weighs the same whatever its target's length, and the mean over a
+    batch split across processes or micro-batches equals the mean over the whole batch.
+    """
+    tokens = F.cross_entropy(logits.float().transpose(1, 2), labels, ignore_index=-100, reduction="none")
+    mask = labels != -100
+    return ((tokens * mask).sum(1) / mask.sum(1).clamp(min=1)).mean()
+
+
+def _flat(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Config as flat scalars (trackers such as tensorboard's hparams accept nothing else)."""
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict):
+            out.update(_flat(v, key + "."))
+        elif isinstance(v, (int, float, str, bool)) or v is None:
+            out[key] = "null" if v is None else v
+        else:
+            out[key] = json.dumps(v)
+    return out
+
+
+class Trainer:
+    """Holds the pieces of one training run; `run()` trains and returns a summary."""
+
+    def __init__(self, cfg: TrainConfig, resume: bool = False):
+        self.cfg = cfg
+        self.resume = resume
+        self.out = Path(cfg.output_dir)
+        # several processes without a GPU: accelerate only picks gloo (MULTI_CPU) when told cpu=True
+        multi_cpu = torch.cuda.device_count() == 0 and int(os.environ.get("WORLD_SIZE", "1")) > 1
+        self.accelerator = Accelerator(
+            cpu=multi_cpu,
+            mixed_precision=resolve_mixed_precision(cfg.mixed_precision),
+            log_with=list(cfg.tracking.log_with) or None,
+            project_dir=str(self.out),
+        )
+        acc = self.accelerator
+        self.train_ds, self.pairs = load_pairs(cfg.data_dir, cfg.data.train_split, cfg.data.max_train_pairs)
+        self.tokenizer = self._tokenizer()
+        set_seed(cfg.seed)  # the same initial weights on every process and on resume
+        model = GCMP.build(cfg.model, self.tokenizer)
+        if cfg.gradient_checkpointing:
+            model.base_lm.activation_checkpointing_enable(activation_checkpointing_kwargs={"use_reentrant": False})
+            if not cfg.model.vision.freeze:
+                model.vision.model.set_grad_checkpointing(True)
+        self.model_ref = model
+
+        world = acc.num_processes
+        if cfg.effective_batch_size % (cfg.batch_size * world):
+            raise GcmpError(
+                f"effective_batch_size {cfg.effective_batch_size} is not a multiple of "
+                f"batch_size {cfg.batch_size} x {world} processes"
+            )
+        self.ga = cfg.effective_batch_size // (cfg.batch_size * world)
+        self.steps_per_epoch = len(self.pairs) // cfg.effective_batch_size
+        if self.steps_per_epoch == 0:
+            raise GcmpError(
+                f"{len(self.pairs)} training pairs in {cfg.data_dir} are fewer than one "
+                f"effective batch ({cfg.effective_batch_size}); lower effective_batch_size"
+            )
+        self.total_steps = cfg.max_steps or cfg.epochs * self.steps_per_epoch
+
+        lrs = {"vision": cfg.optim.lr_vision, "projector": cfg.optim.lr_projector,
+               "lora": cfg.optim.lr_lora, "lm": cfg.optim.lr_lm}
+        groups = [{"params": ps, "lr": lrs[name], "name": name} for name, ps in model.parameter_groups().items()]
+        if not groups:
+            raise GcmpError("nothing to train: every part of the model is frozen")
+        optimizer = torch.optim.AdamW(groups, betas=tuple(cfg.optim.betas), weight_decay=cfg.optim.weight_decay)
+        self.scheduler = LambdaLR(
+            optimizer, cosine_with_warmup(cfg.optim.warmup_steps, self.total_steps, cfg.optim.min_lr_ratio)
+        )
+        self.model, self.optimizer = acc.prepare(model, optimizer)
+        acc.register_for_checkpointing(self.scheduler)
+        keep_trainable_only(acc)
+
+        features = self._feature_cache() if cfg.cache_vision_features else None
+        self.dataset = PairDataset(
+            self.train_ds, self.pairs, model.preprocess, cfg.seed, cfg.data.point_ratio, features
+        )
+        self.collate = Collator(self.tokenizer, cfg.model.max_prompt_tokens, cfg.model.max_target_tokens)
+        self.val = self._val_sample() if cfg.eval.val_samples > 0 else None
+
+    # ---- setup helpers ----------------------------------------------------------------------------
+    def _tokenizer(self):
+        cfg, acc = self.cfg, self.accelerator
+        source = cfg.model.tokenizer or cfg.model.lm.name
+        if source is not None:
+            return load_tokenizer(source)
+        path = self.out / "tokenizer"
+        if acc.is_main_process and not (path / "tokenizer.json").is_file():
+            tmp = self.out / "tokenizer.tmp"
+            build_tokenizer(p.text for p in self.pairs).save_pretrained(str(tmp))
+            tmp.rename(path)
+        acc.wait_for_everyone()
+        return load_tokenizer(path)
+
+    def _feature_cache(self) -> FeatureCache:
+        cfg, acc, model = self.cfg, self.accelerator, self.model_ref
+        scene_ids = list(self.train_ds["scene_id"])
+        fingerprint = cache_fingerprint(cfg.model.vision, model.vision.image_size, scene_ids, cfg.cache_dtype)
+        directory = Path(cfg.cache_dir) if cfg.cache_dir else self.out / "feature_cache" / cfg.data.train_split
+        cache = FeatureCache(directory, fingerprint)
+        if not cache.is_complete():
+            device = acc.device
+
+            def encode(rows: list[int]) -> torch.Tensor:
+                pixels = model.preprocess([self.train_ds[r]["image"] for r in rows]).to(device)
+                with acc.autocast():
+                    return model.encode_images(pixels)
+
+            bar = tqdm(total=len(scene_ids), desc="feature cache", disable=not acc.is_local_main_process)
+            cache.build(encode, acc.process_index, acc.num_processes, cfg.batch_size, bar.update)
+            bar.close()
+            acc.wait_for_everyone()
+            if acc.is_main_process:
+                cache.finish()
+        acc.wait_for_everyone()
+        return cache
+
+    def _val_sample(self):
+        cfg = self.cfg
+        ds, pairs = load_pairs(cfg.data_dir, cfg.data.val_split)
+        take = np.linspace(0, len(pairs) - 1, num=min(cfg.eval.val_samples, len(pairs))).round().astype(int)
+        pairs = [pairs[i] for i in sorted(set(take.tolist()))]
+        return PairDataset(ds, pairs, self.model_ref.preprocess, cfg.seed, 0.0, fixed_mode="box")
+
+    # ---- evaluation --------------------------------------------------------------------------
+    @torch.no_grad()
+    def evaluate(self) -> dict[str, float]:
+        """Validation loss (box prompts) and top-1 Acc@0.5 on single-target expressions."""
+        model = self.accelerator.unwrap_model(self.model)
+        was_training = model.training
+        model.eval()
+        device = self.accelerator.device
+        losses, counts = [], []
+        loader = DataLoader(self.val, batch_size=self.cfg.batch_size, collate_fn=self.collate)
+        for batch in loader:
+            batch = {k: v.to(device) for k, v in batch.items()}
+            with self.accelerator.autocast():
+                losses.append(float(example_mean_loss(model(**batch).logits, batch["labels"])) * len(batch["labels"]))
+            counts.append(len(batch["labels"]))
+        single = [p for p in self.val.pairs if len(p.boxes) == 1]
+        hits = 0
+        if single:
+            with self.accelerator.autocast():
+                preds = model.predict(
+                    [self.val.image(p.row) for p in single], [p.text for p in single], mode="box",
+                    num_beams=self.cfg.eval.num_beams, max_new_tokens=self.cfg.eval.max_new_tokens,
+                    batch_size=self.cfg.batch_size,
+                )
+            for pair, pred in zip(single, preds):
+                if pred.boxes:
+                    top = pred.boxes[int(np.argmax(pred.scores))]
+                    iou = box_iou(torch.tensor([top]), torch.tensor([list(pair.boxes[0])]))[0, 0]
+                    hits += int(iou >= 0.5)
+        model.train(was_training)
+        return {"val_loss": sum(losses) / max(1, sum(counts)), "val_acc50": hits / max(1, len(single))}
+
+    # ---- logging ------------------------------------------------------------------------------
+    def _log(self, metrics: dict[str, Any], step: int) -> None:
+        acc = self.accelerator
+        if acc.is_main_process:
+            with open(self.out / METRICS_FILE, "a", encoding="utf-8") as fh:
+                fh.write(json.dumps({"step": step, **metrics}) + "\n")
+        if self.cfg.tracking.log_with:
+            acc.log(metrics, step=step)
+
+    def _truncate_metrics(self, step: int) -> None:
+        """After a resume, drop metric lines written after the checkpoint (they are redone)."""
+        path = self.out / METRICS_FILE
+        if not self.accelerator.is_main_process or not path.is_file():
+            return
+        lines = [ln for ln in path.read_text(encoding="utf-8").splitlines() if ln.strip()]
+        kept = [ln for ln in lines if json.loads(ln).get("step", 0) <= step]
+        path.write_text("".join(ln + "\n" for ln in kept), encoding="utf-8")
+
+    # ---- the loop -----------------------------------------------------------------------------
+    def run(self) -> dict[str, Any]:
+        cfg, acc = self.cfg, self.accelerator
+        step, epoch, micro = 0, 0, 0
+        if acc.is_main_process:
+            self.out.mkdir(parents=True, exist_ok=True)
+            save_config(cfg, self.out / "config.yaml")
+        if self.resume:
+            found = list_checkpoints(self.out)
+            if found:
+                state = load_checkpoint(acc, found[-1][1])
+                step, epoch, micro = state["step"], state["epoch"], state["micro"]
+                self._truncate_metrics(step)
+                acc.print(f"resumed from {found[-1][1]} at step {step}")
+            else:
+                acc.print(f"no checkpoint in {self.out / 'checkpoints'}; starting from step 0")
+        if cfg.tracking.log_with:
+            acc.init_trackers(cfg.tracking.project, config=_flat(to_dict(cfg)),
+                              init_kwargs={"wandb": {"dir": str(self.out)}})
+
+        bs, ga = cfg.batch_size, self.ga
+        micro_per_epoch = self.steps_per_epoch * ga
+        per_epoch = micro_per_epoch * bs * acc.num_processes
+        bar = tqdm(total=self.total_steps, initial=step, desc="train", disable=not acc.is_local_main_process)
+        window_loss = torch.zeros((), device=acc.device)
+        window_micro, window_start, window_cpu = 0, time.perf_counter(), time.process_time()
+        last: dict[str, Any] = {}
+        self.model.train()
+        while step < self.total_steps:
+            self.dataset.set_epoch(epoch)
+            indices = epoch_indices(
+                len(self.pairs), cfg.seed, epoch, per_epoch, acc.process_index, acc.num_processes, bs
+            )
+            loader = DataLoader(
+                self.dataset, batch_size=bs, sampler=indices[micro * bs:], collate_fn=self.collate,
+                num_workers=cfg.data.num_workers, generator=torch.Generator().manual_seed(cfg.seed + epoch),
+            )
+            for batch in loader:
+                batch = {k: v.to(acc.device) for k, v in batch.items()}
+                sync = (micro + 1) % ga == 0
+                with contextlib.nullcontext() if sync else acc.no_sync(self.model):
+                    loss = example_mean_loss(self.model(**batch).logits, batch["labels"])
+                    acc.backward(loss / ga)
+                window_loss += loss.detach().float()
+                window_micro += 1
+                micro += 1
+                if not sync:
+                    continue
+                if cfg.optim.max_grad_norm > 0:
+                    acc.clip_grad_norm_(self.model.parameters(), cfg.optim.max_grad_norm)
+                self.optimizer.step()
+                self.scheduler.step()
+                self.optimizer.zero_grad(set_to_none=True)
+                step += 1
+                bar.update(1)
+                if step % cfg.tracking.log_every == 0 or step == self.total_steps:
+                    mean_loss = acc.reduce(window_loss / window_micro, reduction="mean").item()
+                    elapsed = time.perf_counter() - window_start
+                    cpu = time.process_time() - window_cpu
+                    samples = window_micro * bs * acc.num_processes
+                    # per CPU-second of this process: comparable across runs on a shared machine
+                    last = {"loss": mean_loss, "epoch": epoch, "samples_per_s": samples / max(elapsed, 1e-9),
+                            "samples_per_cpu_s": window_micro * bs / max(cpu, 1e-9)}
+                    last.update({f"lr_{g['name']}": g["lr"] for g in self.optimizer.param_groups})
+                    self._log(last, step)
+                    bar.set_postfix(loss=f"{mean_loss:.4f}")
+                    window_loss.zero_()
+                    window_micro, window_start, window_cpu = 0, time.perf_counter(), time.process_time()
+                if self.val is not None and (
+                    (cfg.eval.every and step % cfg.eval.every == 0) or step == self.total_steps
+                ):
+                    if acc.is_main_process:
+                        metrics = self.evaluate()
+                        last.update(metrics)
+                        self._log(metrics, step)
+                    acc.wait_for_everyone()
+                if cfg.checkpoint_every and step % cfg.checkpoint_every == 0:
+                    at_epoch_end = micro == micro_per_epoch
+                    state = {"step": step, "epoch": epoch + 1 if at_epoch_end else epoch,
+                             "micro": 0 if at_epoch_end else micro, "total_steps": self.total_steps}
+                    save_checkpoint(acc, self.out, step, state, cfg.keep_checkpoints)
+                if step >= self.total_steps:
+                    break
+            if micro >= micro_per_epoch:
+                epoch, micro = epoch + 1, 0
+        bar.close()
+
+        final = self.out / "final"
+        acc.wait_for_everyone()
+        # FSDP shards the parameters: gather a full state dict (every process takes part)
+        state = acc.get_state_dict(self.model) if acc.distributed_type == DistributedType.FSDP else None
+        if acc.is_main_process:
+            acc.unwrap_model(self.model).save_pretrained(final, state_dict=state)
+        acc.wait_for_everyone()
+        if cfg.tracking.log_with:
+            acc.end_training()
+        return {"steps": step, "final_dir": str(final), **last}
+
+
+def train(cfg: TrainConfig, resume: bool = False) -> dict[str, Any]:
+    """Train a GCMP as configured; returns a summary (steps, final_dir, last metrics)."""
+    return Trainer(cfg, resume).run()
