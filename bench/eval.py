@@ -30,7 +30,7 @@ def bench_scoring(work: Path, n: int) -> dict:
     import numpy as np
 
     from gcmp.data_gen.reader import load_split
-    from gcmp.data_gen.writer import make_synthetic_dataset
+    from gcmp.data_gen.synthetic import make_synthetic_dataset
     from gcmp.eval.baselines import ROW_COLUMNS, run_baseline
     from gcmp.eval.metrics import score_predictions
     from gcmp.eval.predictions import PredictionRecord, read_predictions, write_predictions
@@ -71,7 +71,7 @@ def bench_predict(work: Path, n: int, batch_size: int, num_beams: int, max_new_t
 
     from gcmp.config import from_dict
     from gcmp.data_gen.reader import iter_refs
-    from gcmp.data_gen.writer import make_synthetic_dataset
+    from gcmp.data_gen.synthetic import make_synthetic_dataset
     from gcmp.eval.predict import predict_split
     from gcmp.model import GCMP, GCMPConfig
     from gcmp.model.tokenizer import build_tokenizer

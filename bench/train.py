@@ -118,7 +118,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
 
     from gcmp.data_gen.reader import iter_refs
-    from gcmp.data_gen.writer import make_synthetic_dataset
+    from gcmp.data_gen.synthetic import make_synthetic_dataset
 
     results: dict = {"device": "cpu", "torch_threads": torch.get_num_threads()}
     with tempfile.TemporaryDirectory(prefix="gcmp-bench-") as tmp:

@@ -11,6 +11,7 @@ saved beside every output.
 from __future__ import annotations
 
 import dataclasses
+import re
 import types
 import typing
 from pathlib import Path
@@ -21,6 +22,7 @@ import yaml
 from gcmp.errors import ConfigError
 
 T = TypeVar("T")
+_FLOAT_TEXT = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?")
 
 
 def config_error(key: str, message: str) -> ConfigError:
@@ -84,6 +86,9 @@ def _convert(tp: Any, value: Any, key: str) -> Any:
             raise config_error(key, f"expected an integer, got {value!r}")
         return value
     if tp is float:
+        if isinstance(value, str) and _FLOAT_TEXT.fullmatch(value.strip()):
+            # YAML 1.1 reads "2e-3" (no dot) as a string; it is a number to anyone writing it.
+            return float(value)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise config_error(key, f"expected a number, got {value!r}")
         return float(value)

@@ -406,6 +406,3 @@ def iter_rows(data_dir: str | Path, split: str, columns: Sequence[str] | None = 
         parquet = pq.ParquetFile(path)
         for batch in parquet.iter_batches(batch_size=64, columns=list(columns) if columns else None):
             yield from batch.to_pylist()
-
-
-from gcmp.data_gen.synthetic import make_synthetic_dataset  # noqa: E402  (re-exported for fixtures)

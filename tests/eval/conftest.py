@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from gcmp.data_gen.writer import make_synthetic_dataset
+from gcmp.data_gen.synthetic import make_synthetic_dataset
 
 
 @pytest.fixture(scope="session")

@@ -73,5 +73,12 @@ def test_save_round_trip(tmp_path):
     assert again == cfg and to_dict(again)["inner"] == {"rate": 0.5, "names": ["a"]}
 
 
+def test_exponent_without_dot_is_a_number():
+    cfg = load_config(Outer, None, ["inner.rate=5e-1"])
+    assert cfg.inner.rate == 0.5
+    with pytest.raises(ConfigError, match="expected a number"):
+        load_config(Outer, None, ["inner.rate=abc"])
+
+
 def test_parse_overrides_nested():
     assert parse_overrides(["a.b=1", "a.c=x", "d=[1, 2]"]) == {"a": {"b": 1, "c": "x"}, "d": [1, 2]}

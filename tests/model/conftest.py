@@ -61,6 +61,6 @@ def images():
 
 @pytest.fixture(scope="session")
 def synthetic_data(tmp_path_factory):
-    from gcmp.data_gen.writer import make_synthetic_dataset
+    from gcmp.data_gen.synthetic import make_synthetic_dataset
 
     return make_synthetic_dataset(tmp_path_factory.mktemp("data"), num_scenes=8, seed=0, splits=("train", "val"))

@@ -17,7 +17,7 @@ TINY_CONFIG = REPO / "configs" / "train" / "tiny_cpu.yaml"
 
 @pytest.fixture(scope="session")
 def data_dir(tmp_path_factory) -> Path:
-    from gcmp.data_gen.writer import make_synthetic_dataset
+    from gcmp.data_gen.synthetic import make_synthetic_dataset
 
     return make_synthetic_dataset(tmp_path_factory.mktemp("data"), num_scenes=12, seed=0, image_size=48,
                                   splits=("train", "train", "val"))
