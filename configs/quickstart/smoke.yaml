@@ -1,0 +1,13 @@
+# `gcmp quickstart --smoke`: every stage on a few dozen scenes and a few training steps (tests).
+seed: 0
+data_config: configs/data/default.yaml
+num_scenes: 36
+workers: 1
+train_config: configs/train/tiny_cpu.yaml
+train_overrides: [max_steps=4, eval.every=0, eval.val_samples=8, checkpoint_every=2, tracking.log_every=1]
+eval_limit: 16
+eval_batch_size: 16
+eval_num_beams: 1
+ramp_episodes: 1
+ablate_episodes: 1
+ramp_tasks: [visual_manipulation, spatial, knowledge]
