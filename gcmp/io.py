@@ -52,3 +52,16 @@ def atomic_write_json(path: str | os.PathLike, obj: Any, indent: int | None = No
     """Write `obj` as JSON (keys in insertion order, no NaN) to `path` atomically."""
     text = json.dumps(obj, indent=indent, allow_nan=False, ensure_ascii=False)
     atomic_write_text(path, text + "\n")
+
+
+def read_json(path: str | os.PathLike, what: str = "file") -> Any:
+    """Parse a JSON file; a missing or corrupt file is a `GcmpError` naming it and what it is."""
+    from gcmp.errors import GcmpError
+
+    path = Path(path)
+    if not path.is_file():
+        raise GcmpError(f"{what} not found: {path}")
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise GcmpError(f"corrupt {what} {path}: {exc}") from None

@@ -7,7 +7,6 @@ clear error that names the path.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterator, Sequence
@@ -18,6 +17,7 @@ import pyarrow.parquet as pq
 
 from gcmp.data_gen.writer import FEATURES, LABEL_COLUMNS, split_files
 from gcmp.errors import GcmpError
+from gcmp.io import read_json
 
 REQUIRED_COLUMNS = ("scene_id", "scene_index", "split", "image", "width", "height", "objects", "expressions")
 
@@ -101,13 +101,7 @@ def load_split(data_dir: str | Path, split: str, columns: Sequence[str] | None =
 
 def load_coco(data_dir: str | Path, split: str) -> dict[str, Any]:
     """The COCO annotation dict (with `refs`) of a split."""
-    path = _check_dir(data_dir) / "annotations" / f"{split}.json"
-    if not path.is_file():
-        raise GcmpError(f"annotation file not found: {path}")
-    try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except json.JSONDecodeError as exc:
-        raise GcmpError(f"corrupt annotation file {path}: {exc}") from None
+    return read_json(_check_dir(data_dir) / "annotations" / f"{split}.json", "annotation file")
 
 
 def refs_from_row(row: dict[str, Any]) -> Iterator[RefRecord]:

@@ -10,7 +10,6 @@ boxes. Values are percentages; "–" marks a metric a subset cannot measure.
 from __future__ import annotations
 
 import html
-import json
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,6 +22,7 @@ from PIL import Image, ImageDraw
 from gcmp.data_gen.reader import load_split
 from gcmp.data_gen.templates import TYPES
 from gcmp.errors import GcmpError
+from gcmp.io import read_json
 from gcmp.eval.metrics import MAP_KEYS, pair_predictions, per_expression
 from gcmp.eval.predictions import read_predictions
 from gcmp.eval.references import RefTruth, load_truth
@@ -55,12 +55,7 @@ def load_metrics(paths: Sequence[str | os.PathLike], names: Sequence[str] | None
     entries = []
     for i, path in enumerate(paths):
         path = Path(path)
-        if not path.is_file():
-            raise GcmpError(f"metrics file not found: {path}")
-        try:
-            metrics = json.loads(path.read_text(encoding="utf-8"))
-        except json.JSONDecodeError as exc:
-            raise GcmpError(f"corrupt metrics file {path}: {exc}") from None
+        metrics = read_json(path, "metrics file")
         if "overall" not in metrics or "by_group" not in metrics:
             raise GcmpError(f"{path} is not a gcmp-eval metrics file (no 'overall' / 'by_group')")
         entries.append((names[i] if names else path.stem, metrics))
