@@ -217,3 +217,20 @@ def save_config(obj: Any, path: str | Path) -> None:
     from gcmp.io import atomic_write_text
 
     atomic_write_text(path, yaml.safe_dump(to_dict(obj), sort_keys=False))
+
+
+def parse_args_with_overrides(parser, argv: Sequence[str] | None = None):
+    """`parser.parse_args`, but `key=value` overrides may stand anywhere among the flags.
+
+    The parser (or the chosen subparser) declares a positional `overrides` (nargs="*");
+    overrides that argparse could not place there are appended to it.
+    """
+    args, extra = parser.parse_known_args(argv)
+    stray = [item for item in extra if item.startswith("-") or "=" not in item]
+    if stray:
+        parser.error(f"unrecognized arguments: {' '.join(stray)}")
+    if extra:
+        if not hasattr(args, "overrides"):
+            parser.error(f"unrecognized arguments: {' '.join(extra)}")
+        args.overrides = [*(args.overrides or []), *extra]
+    return args

@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Callable, Sequence
 
 from gcmp import __version__
-from gcmp.config import load_config, save_config, to_dict
+from gcmp.config import load_config, parse_args_with_overrides, save_config, to_dict
 from gcmp.errors import GcmpError, run_cli
 from gcmp.io import atomic_write_json, atomic_write_text
 
@@ -227,7 +227,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of `gcmp`."""
-    args = build_parser().parse_args(argv)
+    args = parse_args_with_overrides(build_parser(), argv)
     config = args.config or CONFIGS / ("smoke.yaml" if args.smoke else "default.yaml")
     cfg = load_config(QuickstartConfig, config, args.overrides)
     out = Path(args.out)

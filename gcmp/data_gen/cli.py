@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
+from gcmp.config import parse_args_with_overrides
 from gcmp.errors import GcmpError, run_cli
 
 def _parser() -> argparse.ArgumentParser:
@@ -79,7 +80,7 @@ def _stats(data_dir: str) -> dict:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of `gcmp-data`."""
-    args = _parser().parse_args(argv)
+    args = parse_args_with_overrides(_parser(), argv)
     if args.command == "generate":
         from gcmp.data_gen.generate import generate
 

@@ -238,13 +238,15 @@ def _categories(cfg: DataConfig) -> list[tuple[str, str]]:
 def _check_fresh_or_resumable(cfg: DataConfig, out_dir: Path, resume: bool) -> None:
     import yaml
 
-    saved = out_dir / WORK_DIR / "config.yaml"
     if resume:
-        if saved.is_file():
-            previous = yaml.safe_load(saved.read_text())
-            if previous != to_dict(cfg):
-                diff = sorted(k for k in set(previous) | set(to_dict(cfg)) if previous.get(k) != to_dict(cfg).get(k))
-                raise GcmpError(f"--resume: config differs from the interrupted run in {out_dir} (keys: {', '.join(diff)})")
+        # An unfinished run keeps its config in .work/, a finished one beside the data.
+        for saved in (out_dir / WORK_DIR / "config.yaml", out_dir / "config.yaml"):
+            if saved.is_file():
+                previous, current = yaml.safe_load(saved.read_text()), to_dict(cfg)
+                if previous != current:
+                    diff = sorted(k for k in set(previous) | set(current) if previous.get(k) != current.get(k))
+                    raise GcmpError(f"--resume: config differs from the run in {out_dir} (keys: {', '.join(diff)})")
+                break
         return
     if out_dir.exists() and any(out_dir.iterdir()):
         raise GcmpError(f"output folder {out_dir} is not empty; use --resume to continue a run there, or another --out")
@@ -274,8 +276,12 @@ def generate(
     from gcmp.data_gen.catalogue import Catalogue
     from gcmp.data_gen.expressions import ExpressionEngine
 
+    from gcmp.data_gen.scene import check_scene_setup
+
     catalogue = Catalogue.load(extra=cfg.catalogue_extra)
-    split_rules(cfg, catalogue, ExpressionEngine(cfg.expressions, templates_path=cfg.templates_file).template_ids())
+    engine = ExpressionEngine(cfg.expressions, templates_path=cfg.templates_file)
+    for rules in split_rules(cfg, catalogue, engine.template_ids()).values():
+        check_scene_setup(cfg.scene, catalogue, rules.pool)
     _check_fresh_or_resumable(cfg, out_dir, resume)
     if resume and (out_dir / "README.md").is_file() and not (out_dir / WORK_DIR).exists():
         return None if num_shards > 1 else {"already_complete": True}

@@ -12,7 +12,7 @@ import os
 import sys
 from typing import Sequence
 
-from gcmp.config import load_config
+from gcmp.config import load_config, parse_args_with_overrides
 from gcmp.errors import run_cli
 from gcmp.train.config import TrainConfig
 
@@ -27,7 +27,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Parse arguments, load the config and train; prints a JSON summary line."""
-    args = build_parser().parse_args(argv)
+    args = parse_args_with_overrides(build_parser(), argv)
     cfg = load_config(TrainConfig, args.config, args.overrides)
     os.environ.setdefault("TOKENIZERS_PARALLELISM", "false")
     from gcmp.train.loop import train  # heavy imports after the config is known to be valid

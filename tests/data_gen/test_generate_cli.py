@@ -88,8 +88,12 @@ def test_resume_after_kill(reference, tmp_path):
     done = list((out / ".work").glob("chunk-*.parquet"))
     assert 2 <= len(done) < 6, "the kill should land in the middle of the run"
     assert _generate(out, "--workers", "1") == 2  # without --resume the folder is refused
+    assert _generate(out, "--workers", "1", "--resume", "expressions.per_scene=3") == 2  # another config
     assert _generate(out, "--workers", "1", "--resume") == 0
     assert _files(out) == _files(reference)
+    assert _generate(out, "--workers", "1", "--resume") == 0  # already complete: nothing changes
+    assert _files(out) == _files(reference)
+    assert _generate(out, "--workers", "1", "--resume", "render.width=64") == 2
 
 
 def test_preview_and_stats_commands(reference, tmp_path, capsys):

@@ -82,3 +82,20 @@ def test_exponent_without_dot_is_a_number():
 
 def test_parse_overrides_nested():
     assert parse_overrides(["a.b=1", "a.c=x", "d=[1, 2]"]) == {"a": {"b": 1, "c": "x"}, "d": [1, 2]}
+
+
+def test_overrides_may_stand_among_flags():
+    import argparse
+
+    from gcmp.config import parse_args_with_overrides
+
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--resume", action="store_true")
+    parser.add_argument("--out")
+    parser.add_argument("overrides", nargs="*")
+    args = parse_args_with_overrides(parser, ["a=1", "--resume", "b=2", "--out", "x", "c.d=3"])
+    assert args.resume and args.out == "x" and args.overrides == ["a=1", "b=2", "c.d=3"]
+    with pytest.raises(SystemExit):
+        parse_args_with_overrides(parser, ["a=1", "--bogus"])
+    with pytest.raises(SystemExit):
+        parse_args_with_overrides(parser, ["a=1", "--out", "x", "plainword"])
