@@ -13,6 +13,7 @@ A saved GCMP is a folder:
                             LM is frozen and re-loaded by name
     vision.safetensors      encoder weights -- absent when the encoder is frozen and loaded from
                             timm pretrained weights or a checkpoint_path (a reference)
+    aux.safetensors         the dense auxiliary head (`model.aux.enabled`; training only)
     tokenizer/              the tokenizer
 """
 
@@ -35,6 +36,7 @@ from transformers import PreTrainedTokenizerBase, T5Config, T5ForConditionalGene
 from gcmp.config import config_error, from_dict, to_dict
 from gcmp.errors import GcmpError
 from gcmp.io import atomic_path, atomic_write_json
+from gcmp.model.aux_head import AuxConfig, DenseAuxHead
 from gcmp.model.box_codec import MODES, BoxCodec
 from gcmp.model.language import LMConfig, finish_lm, load_base_lm, scratch_t5_config
 from gcmp.model.projector import ProjectorConfig, build_projector
@@ -54,6 +56,7 @@ class GCMPConfig:
     tokenizer: a tokenizer folder or hub name; null uses the LM's own (`lm.name`).
     max_prompt_tokens: prompts are truncated to this many tokens.
     max_target_tokens: targets are truncated to this many tokens in training.
+    aux: the dense per-patch auxiliary head (off by default).
     """
 
     vision: VisionConfig = field(default_factory=VisionConfig)
@@ -62,6 +65,7 @@ class GCMPConfig:
     tokenizer: str | None = None
     max_prompt_tokens: int = 64
     max_target_tokens: int = 96
+    aux: AuxConfig = field(default_factory=AuxConfig)
 
     def validate(self) -> None:
         if self.max_prompt_tokens <= 0 or self.max_target_tokens <= 0:
@@ -147,6 +151,7 @@ class GCMP(nn.Module):
         self.projector = projector
         self.lm = lm
         self.tokenizer = tokenizer
+        self.aux_head = DenseAuxHead(config.aux, lm.config.d_model) if config.aux.enabled else None
 
     # ---- construction -------------------------------------------------------------------
     @classmethod
@@ -184,12 +189,14 @@ class GCMP(nn.Module):
         return self.lm.get_base_model() if hasattr(self.lm, "get_base_model") else self.lm
 
     def parameter_groups(self) -> dict[str, list[nn.Parameter]]:
-        """Trainable parameters by part: `vision`, `projector`, `lora`, `lm` (empty groups dropped)."""
+        """Trainable parameters by part: `vision`, `projector` (+ aux head), `lora`, `lm` (empty groups dropped)."""
         groups: dict[str, list[nn.Parameter]] = {"vision": [], "projector": [], "lora": [], "lm": []}
         for p in self.vision.parameters():
             if p.requires_grad:
                 groups["vision"].append(p)
         groups["projector"] = [p for p in self.projector.parameters() if p.requires_grad]
+        if self.aux_head is not None:  # trained at the projector's learning rate
+            groups["projector"] += list(self.aux_head.parameters())
         for name, p in self.lm.named_parameters():
             if p.requires_grad:
                 groups["lora" if "lora_" in name else "lm"].append(p)
@@ -246,10 +253,20 @@ class GCMP(nn.Module):
         labels: torch.Tensor | None = None,
         pixel_values: torch.Tensor | None = None,
         vision_features: torch.Tensor | None = None,
+        aux_labels: torch.Tensor | None = None,
     ):
-        """Seq2seq output (with `.loss` when `labels` are given; padding in labels is -100)."""
+        """Seq2seq output (with `.loss` when `labels` are given; padding in labels is -100).
+
+        With the aux head enabled and `aux_labels` (B, num_image_tokens, 2 or 3) given (see
+        `gcmp.model.aux_head`), the output also carries `.aux_loss`.
+        """
         embeds, mask = self._encoder_inputs(input_ids, attention_mask, pixel_values, vision_features)
-        return self.lm(inputs_embeds=embeds, attention_mask=mask, labels=labels)
+        out = self.lm(inputs_embeds=embeds, attention_mask=mask, labels=labels)
+        if self.aux_head is not None and aux_labels is not None:
+            n = aux_labels.shape[1]
+            tokens = out.encoder_last_hidden_state if self.config.aux.on == "encoder" else embeds
+            out["aux_loss"] = self.aux_head.loss(tokens[:, :n], aux_labels)
+        return out
 
     # ---- prediction -----------------------------------------------------------------------
     @torch.no_grad()
@@ -365,6 +382,8 @@ class GCMP(nn.Module):
         _save_state(self.projector, directory / "projector.safetensors", _part(state_dict, "projector."))
         if not self.config.vision.is_reference:
             _save_state(self.vision.model, directory / "vision.safetensors", _part(state_dict, "vision.model."))
+        if self.aux_head is not None:
+            _save_state(self.aux_head, directory / "aux.safetensors", _part(state_dict, "aux_head."))
         self.tokenizer.save_pretrained(str(directory / "tokenizer"))
         # config.json last: a folder without it is visibly incomplete
         atomic_write_json(directory / CONFIG_FILE, meta, indent=2)
@@ -406,6 +425,8 @@ class GCMP(nn.Module):
             model = cls._assemble(config, vision, base, tokenizer)
             _load_state(model.lm, directory / "lm.safetensors")
         _load_state(model.projector, directory / "projector.safetensors")
+        if model.aux_head is not None:
+            _load_state(model.aux_head, directory / "aux.safetensors")
         model.eval()
         return model
 

@@ -94,7 +94,8 @@ class VisionEncoder(nn.Module):
         self.mean = tuple(float(v) for v in data_cfg["mean"])
         self.std = tuple(float(v) for v in data_cfg["std"])
         reduction = int(info[self.layer_index]["reduction"])
-        self.num_tokens = (self.image_size[0] // reduction) * (self.image_size[1] // reduction)
+        self.grid = (self.image_size[0] // reduction, self.image_size[1] // reduction)
+        self.num_tokens = self.grid[0] * self.grid[1]
         if hasattr(self.model, "prune_intermediate_layers"):
             # drop the layers after the one we read: less compute, and no unused parameters under DDP
             self.model.prune_intermediate_layers([self.layer_index], prune_norm=True, prune_head=True)

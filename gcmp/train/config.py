@@ -113,6 +113,9 @@ class TrainConfig:
     cache_vision_features: compute a frozen encoder's features once into on-disk shards.
     cache_dir: where the feature cache goes (null = OUTPUT_DIR/feature_cache).
     cache_dtype: dtype the cached features are stored in.
+    flush_denormal: `torch.set_flush_denormal(True)` (CPU: keeps small-model training from slowing
+      down as weights and activations get tiny).
+    num_threads: torch intra-op threads (null = torch's default).
     checkpoint_every: save the full training state every this many optimizer steps (0 = never).
     keep_checkpoints: how many step checkpoints to keep (oldest deleted first).
     model: the GCMP model.
@@ -130,6 +133,8 @@ class TrainConfig:
     cache_vision_features: bool = False
     cache_dir: str | None = None
     cache_dtype: Literal["float32", "bfloat16", "float16"] = "float32"
+    flush_denormal: bool = False
+    num_threads: int | None = None
     checkpoint_every: int = 0
     keep_checkpoints: int = 3
     model: GCMPConfig = field(default_factory=GCMPConfig)
@@ -145,6 +150,8 @@ class TrainConfig:
             raise config_error("epochs", "must be positive")
         if self.max_steps is not None and self.max_steps <= 0:
             raise config_error("max_steps", "must be positive or null")
+        if self.num_threads is not None and self.num_threads <= 0:
+            raise config_error("num_threads", "must be positive or null")
         if self.batch_size <= 0:
             raise config_error("batch_size", "must be positive")
         if self.effective_batch_size % self.batch_size:

@@ -19,6 +19,7 @@ from torch.utils.data import Dataset
 
 from gcmp.data_gen.reader import load_split, refs_from_row
 from gcmp.errors import GcmpError
+from gcmp.model.aux_head import target_patch_labels
 from gcmp.model.box_codec import BoxCodec
 
 
@@ -70,7 +71,10 @@ class PairDataset(Dataset):
     """Pairs as model inputs: pixel values (or cached vision features), prompt and target text.
 
     `features[row] -> Tensor` (a `FeatureCache`) replaces the image with cached encoder features.
-    `set_epoch` changes the box/point draw per epoch.
+    `aux_labels[row] -> Tensor` (per-patch labels, `gcmp.model.aux_head.patch_labels`) adds
+    `aux_labels` to each item; with `aux_target_grid` (gh, gw) each item's labels get a third
+    column marking the patches inside the pair's target boxes. `set_epoch` changes the
+    box/point draw per epoch.
     """
 
     def __init__(
@@ -82,6 +86,8 @@ class PairDataset(Dataset):
         point_ratio: float,
         features: Any = None,
         fixed_mode: str | None = None,
+        aux_labels: Any = None,
+        aux_target_grid: tuple[int, int] | None = None,
     ):
         self.split_ds = split_ds
         self.pairs = list(pairs)
@@ -90,6 +96,8 @@ class PairDataset(Dataset):
         self.point_ratio = point_ratio
         self.features = features
         self.fixed_mode = fixed_mode
+        self.aux_labels = aux_labels
+        self.aux_target_grid = aux_target_grid
         self.epoch = 0
 
     def set_epoch(self, epoch: int) -> None:
@@ -110,6 +118,12 @@ class PairDataset(Dataset):
             item["vision_features"] = self.features[pair.row]
         else:
             item["pixel_values"] = self.preprocess([self.image(pair.row)])[0]
+        if self.aux_labels is not None:
+            labels = self.aux_labels[pair.row]
+            if self.aux_target_grid is not None:
+                target = target_patch_labels(pair.boxes, pair.width, pair.height, self.aux_target_grid)
+                labels = torch.cat([labels, target[:, None]], 1)
+            item["aux_labels"] = labels
         return item
 
 
@@ -134,4 +148,6 @@ class Collator:
         batch = {"input_ids": enc["input_ids"], "attention_mask": enc["attention_mask"], "labels": labels}
         key = "vision_features" if "vision_features" in items[0] else "pixel_values"
         batch[key] = torch.stack([it[key] for it in items])
+        if "aux_labels" in items[0]:
+            batch["aux_labels"] = torch.stack([it["aux_labels"] for it in items])
         return batch

@@ -28,6 +28,7 @@ from tqdm.auto import tqdm
 
 from gcmp.config import save_config, to_dict
 from gcmp.errors import GcmpError
+from gcmp.model.aux_head import patch_labels
 from gcmp.model.gcmp import GCMP
 from gcmp.model.tokenizer import build_tokenizer, load_tokenizer
 from gcmp.train.cache import FeatureCache, cache_fingerprint
@@ -111,8 +112,15 @@ class Trainer:
             project_dir=str(self.out),
         )
         acc = self.accelerator
+        if cfg.flush_denormal:
+            torch.set_flush_denormal(True)
+        if cfg.num_threads:
+            torch.set_num_threads(cfg.num_threads)
         self.train_ds, self.pairs = load_pairs(cfg.data_dir, cfg.data.train_split, cfg.data.max_train_pairs)
         self.tokenizer = self._tokenizer()
+        objects = self.train_ds["objects"] if cfg.model.aux.enabled else None
+        if objects is not None:
+            self._fill_aux_vocab(objects)
         set_seed(cfg.seed)  # the same initial weights on every process and on resume
         model = GCMP.build(cfg.model, self.tokenizer)
         if cfg.gradient_checkpointing:
@@ -150,13 +158,32 @@ class Trainer:
         keep_trainable_only(acc)
 
         features = self._feature_cache() if cfg.cache_vision_features else None
+        aux_labels = self._aux_labels(objects, model.vision.grid) if objects is not None else None
         self.dataset = PairDataset(
-            self.train_ds, self.pairs, model.preprocess, cfg.seed, cfg.data.point_ratio, features
+            self.train_ds, self.pairs, model.preprocess, cfg.seed, cfg.data.point_ratio, features,
+            aux_labels=aux_labels, aux_target_grid=model.vision.grid if cfg.model.aux.target else None,
         )
         self.collate = Collator(self.tokenizer, cfg.model.max_prompt_tokens, cfg.model.max_target_tokens)
         self.val = self._val_sample() if cfg.eval.val_samples > 0 else None
 
     # ---- setup helpers ----------------------------------------------------------------------------
+    def _fill_aux_vocab(self, objects: list[list[dict]]) -> None:
+        """Empty aux vocabularies get the training split's colours/shapes (saved with the model config)."""
+        aux = self.cfg.model.aux
+        if not aux.colors:
+            aux.colors = sorted({o["color"] for scene in objects for o in scene})
+        if not aux.shapes:
+            aux.shapes = sorted({o["shape"] for scene in objects for o in scene})
+
+    def _aux_labels(self, objects: list[list[dict]], grid: tuple[int, int]) -> torch.Tensor:
+        """Per-patch labels (rows, gh*gw, 2) of every training scene, from its objects' boxes."""
+        aux = self.cfg.model.aux
+        sizes = self.train_ds.select_columns(["width", "height"])
+        return torch.stack([
+            patch_labels(scene, size["width"], size["height"], grid, aux.colors, aux.shapes)
+            for scene, size in zip(objects, sizes)
+        ])
+
     def _tokenizer(self):
         cfg, acc = self.cfg, self.accelerator
         source = cfg.model.tokenizer or cfg.model.lm.name
@@ -275,6 +302,7 @@ class Trainer:
         per_epoch = micro_per_epoch * bs * acc.num_processes
         bar = tqdm(total=self.total_steps, initial=step, desc="train", disable=not acc.is_local_main_process)
         window_loss = torch.zeros((), device=acc.device)
+        window_aux = torch.zeros((), device=acc.device)
         window_micro, window_start, window_cpu = 0, time.perf_counter(), time.process_time()
         last: dict[str, Any] = {}
         self.model.train()
@@ -291,8 +319,13 @@ class Trainer:
                 batch = {k: v.to(acc.device) for k, v in batch.items()}
                 sync = (micro + 1) % ga == 0
                 with contextlib.nullcontext() if sync else acc.no_sync(self.model):
-                    loss = example_mean_loss(self.model(**batch).logits, batch["labels"])
-                    acc.backward(loss / ga)
+                    out = self.model(**batch)
+                    loss = example_mean_loss(out.logits, batch["labels"])
+                    total = loss
+                    if "aux_loss" in out:
+                        total = loss + cfg.model.aux.weight * out["aux_loss"]
+                        window_aux += out["aux_loss"].detach().float()
+                    acc.backward(total / ga)
                 window_loss += loss.detach().float()
                 window_micro += 1
                 micro += 1
@@ -314,6 +347,9 @@ class Trainer:
                     last = {"loss": mean_loss, "epoch": epoch, "samples_per_s": samples / max(elapsed, 1e-9),
                             "samples_per_cpu_s": window_micro * bs / max(cpu, 1e-9)}
                     last.update({f"lr_{g['name']}": g["lr"] for g in self.optimizer.param_groups})
+                    if cfg.model.aux.enabled:
+                        last["aux_loss"] = acc.reduce(window_aux / window_micro, reduction="mean").item()
+                        window_aux.zero_()
                     self._log(last, step)
                     bar.set_postfix(loss=f"{mean_loss:.4f}")
                     window_loss.zero_()

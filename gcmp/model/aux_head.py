@@ -1,0 +1,112 @@
+"""Dense auxiliary supervision: per-patch colour and shape classes of the scene's objects.
+
+A generator knows where every object is, so each image patch gets free labels: the
+colour and the shape word of the object whose visible box holds the patch centre
+(the smallest such box, i.e. usually the nearer object), or background. A linear
+head on the image tokens predicts them and its cross-entropy is added to the
+training loss; it teaches the tokens what lies where, which the box text alone
+does not do in a short CPU run. With `target`, a third classifier on the LM encoder's
+outputs (which see the expression) marks the patches inside the expression's target
+boxes: a direct, text-conditioned grounding signal. The head is not used by `GCMP.predict`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Literal, Sequence
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from gcmp.config import config_error
+
+BACKGROUND = 0
+IGNORE = -100
+
+
+@dataclass
+class AuxConfig:
+    """Args:
+    enabled: add the per-patch head and its loss in training.
+    weight: weight of the head's loss (colour + shape cross-entropy) next to the token loss.
+    on: which image tokens the head reads: `projector` (the projected vision tokens) or
+      `encoder` (the LM encoder's outputs at the image positions, what the decoder attends to).
+    colors, shapes: class vocabularies (class 0 is background); empty lists are filled from
+      the training split when training starts, and saved with the model.
+    target: also classify each patch as inside / outside the expression's target boxes
+      (needs `on: encoder`, the only image tokens that see the text).
+    """
+
+    enabled: bool = False
+    weight: float = 0.5
+    on: Literal["projector", "encoder"] = "projector"
+    colors: list[str] = field(default_factory=list)
+    shapes: list[str] = field(default_factory=list)
+    target: bool = False
+
+    def validate(self) -> None:
+        if self.weight < 0:
+            raise config_error("model.aux.weight", f"must be >= 0, got {self.weight}")
+        if self.target and self.on != "encoder":
+            raise config_error("model.aux.target", "needs model.aux.on: encoder (projected tokens do not see the text)")
+
+
+class DenseAuxHead(nn.Module):
+    """Linear per-patch classifiers over image tokens (B, N, D): colour, shape (and target)."""
+
+    def __init__(self, cfg: AuxConfig, dim: int):
+        super().__init__()
+        self.color = nn.Linear(dim, len(cfg.colors) + 1)
+        self.shape = nn.Linear(dim, len(cfg.shapes) + 1)
+        self.target = nn.Linear(dim, 2) if cfg.target else None
+
+    def loss(self, tokens: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
+        """Sum of the mean per-patch cross-entropies; `labels` (B, N, 2 or 3) as
+        [colour, shape(, target)] classes, -100 ignored (no third column: no target loss)."""
+        tokens = tokens.float()
+        heads = [self.color, self.shape] + ([self.target] if self.target is not None else [])
+        heads = heads[: labels.shape[-1]]
+        return sum(
+            F.cross_entropy(head(tokens).flatten(0, 1), labels[..., i].flatten(), ignore_index=IGNORE)
+            for i, head in enumerate(heads)
+        )
+
+
+def patch_labels(
+    objects: Sequence[dict[str, Any]],
+    width: float,
+    height: float,
+    grid: tuple[int, int],
+    colors: Sequence[str],
+    shapes: Sequence[str],
+) -> torch.Tensor:
+    """(gh*gw, 2) long tensor of [colour class, shape class] per patch, row-major.
+
+    A patch takes the referable object whose bbox contains the patch centre (smallest box
+    wins); classes are 1 + index in `colors`/`shapes`, 0 background, -100 for a value
+    missing from the vocabulary.
+    """
+    gh, gw = grid
+    ys = (torch.arange(gh, dtype=torch.float32) + 0.5) * (height / gh)
+    xs = (torch.arange(gw, dtype=torch.float32) + 0.5) * (width / gw)
+    cy, cx = torch.meshgrid(ys, xs, indexing="ij")
+    labels = torch.zeros(gh, gw, 2, dtype=torch.long)
+    color_ids = {c: i + 1 for i, c in enumerate(colors)}
+    shape_ids = {s: i + 1 for i, s in enumerate(shapes)}
+    visible = [o for o in objects
+               if o.get("referable", True) and o["bbox"][2] > o["bbox"][0] and o["bbox"][3] > o["bbox"][1]]
+    # paint the largest first so smaller (usually nearer) boxes end on top
+    for obj in sorted(visible, key=lambda o: -(o["bbox"][2] - o["bbox"][0]) * (o["bbox"][3] - o["bbox"][1])):
+        x1, y1, x2, y2 = (float(v) for v in obj["bbox"])
+        inside = (cx >= x1) & (cx <= x2) & (cy >= y1) & (cy <= y2)
+        labels[inside, 0] = color_ids.get(obj["color"], IGNORE)
+        labels[inside, 1] = shape_ids.get(obj["shape"], IGNORE)
+    return labels.reshape(gh * gw, 2)
+
+
+def target_patch_labels(boxes: Sequence[Sequence[float]], width: float, height: float,
+                        grid: tuple[int, int]) -> torch.Tensor:
+    """(gh*gw,) long tensor: 1 for patches whose centre lies in one of `boxes`, else 0."""
+    objects = [{"color": "", "shape": "", "bbox": list(b)} for b in boxes]
+    return (patch_labels(objects, width, height, grid, [""], [""])[:, 0] == 1).long()
