@@ -15,6 +15,7 @@ A saved GCMP is a folder:
                             timm pretrained weights or a checkpoint_path (a reference)
     aux.safetensors         the dense auxiliary head (`model.aux.enabled`; training only)
     tokenizer/              the tokenizer
+    README.md               the model card (parts, parameter counts, how to load)
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ from gcmp.config import config_error, from_dict, to_dict
 from gcmp.errors import GcmpError
 from gcmp.io import atomic_path, atomic_write_json
 from gcmp.model.aux_head import AuxConfig, DenseAuxHead
+from gcmp.model.card import write_model_card
 from gcmp.model.box_codec import MODES, BoxCodec
 from gcmp.model.language import LMConfig, finish_lm, load_base_lm, scratch_t5_config
 from gcmp.model.projector import ProjectorConfig, build_projector
@@ -385,6 +387,7 @@ class GCMP(nn.Module):
         if self.aux_head is not None:
             _save_state(self.aux_head, directory / "aux.safetensors", _part(state_dict, "aux_head."))
         self.tokenizer.save_pretrained(str(directory / "tokenizer"))
+        write_model_card(self, directory)
         # config.json last: a folder without it is visibly incomplete
         atomic_write_json(directory / CONFIG_FILE, meta, indent=2)
 

@@ -100,6 +100,14 @@ def test_save_load_reproduces_outputs_exactly(tiny_model, images, tmp_path):
     assert tiny_model.predict(images, texts, **kwargs) == loaded.predict(images, texts, **kwargs)
 
 
+def test_checkpoint_has_a_model_card(tiny_model, tmp_path):
+    tiny_model.save_pretrained(tmp_path / "m")
+    card = (tmp_path / "m" / "README.md").read_text()
+    assert card.startswith("---\nlibrary_name: gcmp")
+    total = sum(p.numel() for p in tiny_model.projector.parameters())
+    assert f"| projector | {total:,} |" in card and "GCMP.from_pretrained" in card
+
+
 def test_reference_parts_are_not_copied(tiny_config, tokenizer, images, tmp_path):
     """Frozen encoder from a checkpoint_path and a frozen LM by name: only projector + LoRA adapter saved."""
     torch.manual_seed(1)
@@ -120,7 +128,7 @@ def test_reference_parts_are_not_copied(tiny_config, tokenizer, images, tmp_path
                 p.normal_()
     model.save_pretrained(tmp_path / "m")
     files = {p.name for p in (tmp_path / "m").iterdir()}
-    assert files == {"config.json", "projector.safetensors", "lm_adapter", "tokenizer"}
+    assert files == {"config.json", "projector.safetensors", "lm_adapter", "tokenizer", "README.md"}
     loaded = GCMP.from_pretrained(tmp_path / "m")
     batch = _batch(model, images, ["the red block"] * 3)
     with torch.no_grad():
