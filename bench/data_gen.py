@@ -90,31 +90,33 @@ def bare_loop(processes: int, threads: int, scenes: int, size: int) -> float:
 
 
 def pipeline(workers: int, threads: int, scenes: int, size: int) -> tuple[float, float]:
-    """(scenes/s, expressions/s) of the full generator writing chunk files."""
+    """(scenes/s, expressions/s) of the full generator writing chunk files, in steady state.
+
+    Two runs, a short one (one chunk per worker) and a long one, pay the same start-up
+    (spawning workers, imports, GL contexts); the rate is their difference in scenes over
+    their difference in time, comparable to the bare loop's warmed-up figure.
+    """
     from gcmp.config import load_config
     from gcmp.data_gen.config import DataConfig
     from gcmp.data_gen.generate import _run_chunks, chunk_indices, num_chunks
-    from gcmp.data_gen.writer import finished_chunks, _read_chunk
+    from gcmp.data_gen.writer import _read_chunk, finished_chunks
 
     per_chunk = max(1, scenes // (4 * workers))
-    cfg = load_config(DataConfig, None, [f"num_scenes={scenes + per_chunk * workers}", f"scenes_per_chunk={per_chunk}",
-                                         f"render.width={size}", f"render.height={size}"])
-    with tempfile.TemporaryDirectory() as tmp:
-        out = Path(tmp)
-        chunks = list(range(num_chunks(cfg)))
-        warm, rest = chunks[:workers], chunks[workers:]
-        # The first chunk of each worker pays for imports and the GL context; time the rest.
-        start = time.perf_counter()
-        _run_chunks(cfg, out, chunks, workers, threads, progress=False)
-        total = time.perf_counter() - start
-        done = finished_chunks(out)
-        exprs = sum(sum(len(e) for e in _read_chunk(done[c], ["expressions"]).column("expressions").to_pylist())
-                    for c in rest)
-        n_rest = sum(len(chunk_indices(cfg, c)) for c in rest)
-        n_warm = sum(len(chunk_indices(cfg, c)) for c in warm)
-    # Estimate the warm-up cost as one chunk's worth per worker; report the steady-state rate.
-    steady = total * n_rest / (n_rest + n_warm)
-    return n_rest / steady, exprs / steady
+    config = Path(__file__).resolve().parents[1] / "configs" / "data" / "default.yaml"
+    cfg = load_config(DataConfig, config, [f"num_scenes={scenes + per_chunk * workers}",
+                                           f"scenes_per_chunk={per_chunk}", f"render.width={size}",
+                                           f"render.height={size}"])
+    runs = []
+    for chunks in (list(range(workers)), list(range(num_chunks(cfg)))):
+        with tempfile.TemporaryDirectory() as tmp:
+            start = time.perf_counter()
+            _run_chunks(cfg, Path(tmp), chunks, workers, threads, progress=False)
+            seconds = time.perf_counter() - start
+            done = finished_chunks(tmp)
+            exprs = sum(len(e) for c in chunks for e in _read_chunk(done[c], ["expressions"]).column("expressions").to_pylist())
+        runs.append((sum(len(chunk_indices(cfg, c)) for c in chunks), exprs, seconds))
+    (n0, e0, t0), (n1, e1, t1) = runs
+    return (n1 - n0) / (t1 - t0), (e1 - e0) / (t1 - t0)
 
 
 def pipeline_in_child(workers: int, threads: int, scenes: int, size: int) -> tuple[float, float]:
