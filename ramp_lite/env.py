@@ -28,7 +28,7 @@ from dataclasses import dataclass, field, replace
 from functools import lru_cache
 
 # render sets MUJOCO_GL before mujoco is imported
-from gcmp.data_gen.render import RenderConfig, linear_depth, mask_labels, segment_ids
+from gcmp.data_gen.render import RenderConfig, draw_frame, mask_labels
 
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
@@ -402,21 +402,9 @@ class TabletopEnv:
         return self._obs
 
     def _draw(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        m, d, scn, con = self.model, self.data, self._scn, self._con
         self._gl.make_current()
-        mujoco.mjv_updateScene(m, d, self._opt, None, self._cam, mujoco.mjtCatBit.mjCAT_ALL, scn)
-        mujoco.mjr_render(self._rect, scn, con)
-        mujoco.mjr_readPixels(self._rgb, self._depth, self._rect, con)
-        scn.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = 1
-        scn.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 1
-        try:
-            mujoco.mjr_render(self._rect, scn, con)
-            mujoco.mjr_readPixels(self._seg, None, self._rect, con)
-        finally:
-            scn.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = 0
-            scn.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 0
-        ids = segment_ids(scn, self._seg, self._geom_object)
-        return np.flipud(self._rgb).copy(), linear_depth(m, self._depth), ids
+        return draw_frame(self.model, self.data, self._opt, self._cam, self._scn, self._con, self._rect,
+                          (self._rgb, self._depth, self._seg), self._geom_object)
 
     def _graph(self, ids: np.ndarray) -> SceneGraph:
         cat, spec = self.catalogue, self.scene.spec

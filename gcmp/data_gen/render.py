@@ -125,6 +125,30 @@ def linear_depth(model: mujoco.MjModel, zbuffer: np.ndarray) -> np.ndarray:
     return np.flipud(depth).astype(np.float32)
 
 
+def draw_frame(model: mujoco.MjModel, data: mujoco.MjData, option: mujoco.MjvOption, camera: mujoco.MjvCamera,
+               scene: mujoco.MjvScene, context: mujoco.MjrContext, rect: mujoco.MjrRect,
+               buffers: tuple[np.ndarray, np.ndarray, np.ndarray], geom_object: np.ndarray,
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(RGB image, depth in metres, object id per pixel) of one view, top row first.
+
+    One color + depth pass, then one segmentation pass into the reused `buffers`
+    (rgb uint8 HxWx3, depth float32 HxW, seg uint8 HxWx3); the GL context must be current.
+    """
+    rgb, zbuffer, seg = buffers
+    mujoco.mjv_updateScene(model, data, option, None, camera, mujoco.mjtCatBit.mjCAT_ALL, scene)
+    mujoco.mjr_render(rect, scene, context)
+    mujoco.mjr_readPixels(rgb, zbuffer, rect, context)
+    scene.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = 1
+    scene.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 1
+    try:
+        mujoco.mjr_render(rect, scene, context)
+        mujoco.mjr_readPixels(seg, None, rect, context)
+    finally:
+        scene.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = 0
+        scene.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 0
+    return np.flipud(rgb).copy(), linear_depth(model, zbuffer), segment_ids(scene, seg, geom_object)
+
+
 def mask_labels(mask: np.ndarray) -> tuple[tuple[float, float, float, float] | None, tuple[float, float] | None, int]:
     """(tight box at pixel edges, distance-transform-maximum point at a pixel centre, pixel count).
 
@@ -393,21 +417,9 @@ class SceneRenderer:
         return self._label(spec, protos, camera, image, depth, ids)
 
     def _draw(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        m, d, scn, con = self._model, self._data, self._scene, self._con
         self._gl.make_current()
-        mujoco.mjv_updateScene(m, d, self._option, None, self._cam, mujoco.mjtCatBit.mjCAT_ALL, scn)
-        mujoco.mjr_render(self._rect, scn, con)
-        mujoco.mjr_readPixels(self._rgb, self._depth, self._rect, con)
-        scn.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = 1
-        scn.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 1
-        try:
-            mujoco.mjr_render(self._rect, scn, con)
-            mujoco.mjr_readPixels(self._seg, None, self._rect, con)
-        finally:
-            scn.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = 0
-            scn.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 0
-        ids = segment_ids(scn, self._seg, self._geom_object)
-        return np.flipud(self._rgb).copy(), linear_depth(m, self._depth), ids
+        return draw_frame(self._model, self._data, self._option, self._cam, self._scene, self._con, self._rect,
+                          (self._rgb, self._depth, self._seg), self._geom_object)
 
     def _label(self, spec, protos, camera, image, depth, ids) -> RenderedScene:
         m, d, cat = self._model, self._data, self.catalogue
