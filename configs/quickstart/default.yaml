@@ -4,7 +4,7 @@ data_config: configs/data/default.yaml
 num_scenes: 1500
 workers: 2
 train_config: configs/train/tiny_cpu.yaml
-train_overrides: [max_steps=5000]   # about 11 minutes at ~120 samples/s (batch 16) on 2 idle cores
+train_overrides: [max_steps=3000]   # about 10 minutes: measured 5.0-5.6 steps/s (batch 16) on 2 cores
 eval_limit: 300
 eval_batch_size: 32
 eval_num_beams: 1
