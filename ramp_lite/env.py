@@ -28,7 +28,7 @@ from dataclasses import dataclass, field, replace
 from functools import lru_cache
 
 # render sets MUJOCO_GL before mujoco is imported
-from gcmp.data_gen.render import RenderConfig, draw_frame, mask_labels
+from gcmp.data_gen.render import RenderConfig, draw_frame, free_contexts, mask_labels
 
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
@@ -575,13 +575,8 @@ class TabletopEnv:
 
     def close(self) -> None:
         """Free the render and GL contexts (idempotent)."""
-        if self._gl is not None:
-            self._gl.make_current()
-            if self._con is not None:
-                self._con.free()
-                self._con = None
-            self._gl.free()
-            self._gl = None
+        free_contexts(self._gl, self._con)
+        self._gl = self._con = None
 
     def __enter__(self) -> TabletopEnv:
         return self

@@ -149,6 +149,15 @@ def draw_frame(model: mujoco.MjModel, data: mujoco.MjData, option: mujoco.MjvOpt
     return np.flipud(rgb).copy(), linear_depth(model, zbuffer), segment_ids(scene, seg, geom_object)
 
 
+def free_contexts(gl, context) -> None:
+    """Free an MjrContext and the GL context it lives in (either may be None)."""
+    if gl is not None:
+        gl.make_current()
+        if context is not None:
+            context.free()
+        gl.free()
+
+
 def mask_labels(mask: np.ndarray) -> tuple[tuple[float, float, float, float] | None, tuple[float, float] | None, int]:
     """(tight box at pixel edges, distance-transform-maximum point at a pixel centre, pixel count).
 
@@ -474,13 +483,8 @@ class SceneRenderer:
 
     def close(self) -> None:
         """Free the render context and the GL context (idempotent)."""
-        if self._gl is not None:
-            self._gl.make_current()
-            if self._con is not None:
-                self._con.free()
-                self._con = None
-            self._gl.free()
-            self._gl = None
+        free_contexts(self._gl, self._con)
+        self._gl = self._con = None
 
     def __enter__(self) -> SceneRenderer:
         return self
