@@ -117,10 +117,14 @@ def from_dict(cls: type[T], data: dict[str, Any], prefix: str = "", validate: bo
         raise config_error(prefix or "<root>", f"expected a mapping, got {data!r}")
     hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
-    unknown = sorted(set(data) - set(fields))
+    unknown = sorted(set(data) - set(fields), key=str)
     if unknown:
-        where = f"{prefix}.{unknown[0]}" if prefix else unknown[0]
-        raise config_error(where, f"unknown key (known keys: {', '.join(sorted(fields))})")
+        where = f"{prefix}.{unknown[0]}" if prefix else str(unknown[0])
+        hint = ""
+        if isinstance(unknown[0], bool):  # YAML 1.1 reads on/off/yes/no keys as booleans
+            words = [w for w in ("on", "off", "yes", "no", "y", "n") if w in fields]
+            hint = f"; YAML reads the key {words[0]!r} as a boolean, quote it" if words else ""
+        raise config_error(where, f"unknown key (known keys: {', '.join(sorted(fields))}){hint}")
     kwargs = {}
     for name, value in data.items():
         key = f"{prefix}.{name}" if prefix else name

@@ -99,3 +99,17 @@ def test_overrides_may_stand_among_flags():
         parse_args_with_overrides(parser, ["a=1", "--bogus"])
     with pytest.raises(SystemExit):
         parse_args_with_overrides(parser, ["a=1", "--out", "x", "plainword"])
+
+
+@dataclass
+class WithOn:
+    on: str = "projector"
+
+
+def test_a_yaml_boolean_key_gets_a_hint(tmp_path):
+    path = tmp_path / "c.yaml"
+    path.write_text("on: encoder\n")  # YAML 1.1: the key is True
+    with pytest.raises(ConfigError, match="YAML reads the key 'on' as a boolean, quote it"):
+        load_config(WithOn, path)
+    path.write_text("'on': encoder\n")
+    assert load_config(WithOn, path).on == "encoder"
