@@ -13,7 +13,7 @@ boxes: a direct, text-conditioned grounding signal. The head is not used by `GCM
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Literal, Sequence
+from typing import Any, Callable, Literal, Sequence
 
 import torch
 import torch.nn.functional as F
@@ -36,6 +36,10 @@ class AuxConfig:
       the training split when training starts, and saved with the model.
     target: also classify each patch as inside / outside the expression's target boxes
       (needs `on: encoder`, the only image tokens that see the text).
+    tie_words: the colour and shape classes' weights are the LM's input embeddings of the
+      colour and shape words (mean over a word's tokens), so a patch showing a red block is
+      pulled towards the embeddings of "red" and "block", which the text tokens also use;
+      background keeps a learned weight.
     """
 
     enabled: bool = False
@@ -44,6 +48,7 @@ class AuxConfig:
     colors: list[str] = field(default_factory=list)
     shapes: list[str] = field(default_factory=list)
     target: bool = False
+    tie_words: bool = False
 
     def validate(self) -> None:
         if self.weight < 0:
@@ -52,13 +57,49 @@ class AuxConfig:
             raise config_error("model.aux.target", "needs model.aux.on: encoder (projected tokens do not see the text)")
 
 
-class DenseAuxHead(nn.Module):
-    """Linear per-patch classifiers over image tokens (B, N, D): colour, shape (and target)."""
+class WordTiedClassifier(nn.Module):
+    """Per-patch class logits against word embeddings: class 0 (background) learned, class k the
+    mean input embedding of word k's tokens (read from the LM at each call, so it trains with it)."""
 
-    def __init__(self, cfg: AuxConfig, dim: int):
+    def __init__(self, dim: int, word_token_ids: Sequence[Sequence[int]], embedding: nn.Embedding):
         super().__init__()
-        self.color = nn.Linear(dim, len(cfg.colors) + 1)
-        self.shape = nn.Linear(dim, len(cfg.shapes) + 1)
+        self.background = nn.Parameter(torch.zeros(1, dim))
+        self.bias = nn.Parameter(torch.zeros(len(word_token_ids) + 1))
+        self.scale = nn.Parameter(torch.tensor(1.0))
+        width = max(1, max((len(ids) for ids in word_token_ids), default=1))
+        ids = torch.zeros(len(word_token_ids), width, dtype=torch.long)
+        weights = torch.zeros(len(word_token_ids), width)
+        for k, word in enumerate(word_token_ids):
+            ids[k, : len(word)] = torch.tensor(list(word), dtype=torch.long)
+            weights[k, : len(word)] = 1.0 / max(1, len(word))
+        self.register_buffer("word_ids", ids, persistent=False)
+        self.register_buffer("word_weights", weights, persistent=False)
+        self._embedding = [embedding]  # a reference, not a submodule: its weights are the LM's
+
+    def forward(self, tokens: torch.Tensor) -> torch.Tensor:
+        words = (self._embedding[0](self.word_ids).float() * self.word_weights[..., None]).sum(1)
+        classes = torch.cat([self.background, words], 0)
+        return self.scale * tokens @ classes.t() / tokens.shape[-1] ** 0.5 + self.bias
+
+
+class DenseAuxHead(nn.Module):
+    """Per-patch classifiers over image tokens (B, N, D): colour, shape (and target).
+
+    Linear, or with `tie_words` scored against the word embeddings of the class names:
+    `word_ids(name) -> token ids` and the LM's `embedding` are then needed.
+    """
+
+    def __init__(self, cfg: AuxConfig, dim: int, word_ids: Callable[[str], list[int]] | None = None,
+                 embedding: nn.Embedding | None = None):
+        super().__init__()
+        if cfg.tie_words:
+            if word_ids is None or embedding is None:
+                raise ValueError("tie_words needs the tokenizer's word ids and the LM's input embedding")
+            self.color = WordTiedClassifier(dim, [word_ids(c) for c in cfg.colors], embedding)
+            self.shape = WordTiedClassifier(dim, [word_ids(s) for s in cfg.shapes], embedding)
+        else:
+            self.color = nn.Linear(dim, len(cfg.colors) + 1)
+            self.shape = nn.Linear(dim, len(cfg.shapes) + 1)
         self.target = nn.Linear(dim, 2) if cfg.target else None
 
     def loss(self, tokens: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:

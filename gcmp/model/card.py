@@ -25,6 +25,8 @@ def model_card(model: "GCMP") -> str:
     parts = {"vision encoder": model.vision, "projector": model.projector, "language model": model.lm}
     if getattr(model, "aux_head", None) is not None:
         parts["auxiliary head"] = model.aux_head
+    if getattr(model, "pointer_head", None) is not None:
+        parts["pointer head"] = model.pointer_head
     rows = []
     for name, module in parts.items():
         total, trainable = _count(module)
@@ -40,7 +42,10 @@ def model_card(model: "GCMP") -> str:
         f"{cfg.vision.layer} of `{cfg.vision.name}` → `{cfg.projector.kind}` projector → `{lm}`"
         + (f" with LoRA (r={lora.r}, alpha={lora.alpha}, on {', '.join(lora.target_modules)})" if lora.enabled else "")
         + ". Answers are text in gcmp's BoxCodec format: `x1,y1,x2,y2` on a 0–999 grid of the image, "
-        "targets joined by `;`, `none` for no target.", "",
+        "targets joined by `;`, `none` for no target."
+        + (" The decoder points at image patches (one pointer token per target, "
+           f"{model.vision.grid[0]}x{model.vision.grid[1]} grid) and each box is read from the pointed "
+           "patch by the pointer head, then written in that format." if cfg.pointer.enabled else ""), "",
         "| part | parameters | trainable when saved |", "|---|---:|---:|", *rows, "",
         "```python", "from gcmp.model import GCMP",
         "model = GCMP.from_pretrained('path/to/this/folder')",

@@ -14,6 +14,7 @@ A saved GCMP is a folder:
     vision.safetensors      encoder weights -- absent when the encoder is frozen and loaded from
                             timm pretrained weights or a checkpoint_path (a reference)
     aux.safetensors         the dense auxiliary head (`model.aux.enabled`; training only)
+    pointer.safetensors     the pointer head (`model.pointer.enabled`, see `gcmp.model.pointer`)
     tokenizer/              the tokenizer
     README.md               the model card (parts, parameter counts, how to load)
 """
@@ -33,6 +34,7 @@ from safetensors import SafetensorError
 from safetensors.torch import _remove_duplicate_names, load_model, save_file, save_model
 from torch import nn
 from transformers import PreTrainedTokenizerBase, T5Config, T5ForConditionalGeneration
+from transformers.modeling_outputs import Seq2SeqLMOutput
 
 from gcmp.config import config_error, from_dict, to_dict
 from gcmp.errors import GcmpError
@@ -41,6 +43,7 @@ from gcmp.model.aux_head import AuxConfig, DenseAuxHead
 from gcmp.model.card import write_model_card
 from gcmp.model.box_codec import MODES, BoxCodec
 from gcmp.model.language import LMConfig, finish_lm, load_base_lm, scratch_t5_config
+from gcmp.model.pointer import PointerConfig, PointerHead, read_boxes
 from gcmp.model.projector import ProjectorConfig, build_projector
 from gcmp.model.tokenizer import load_tokenizer
 from gcmp.model.vision import VisionConfig, VisionEncoder, create_timm_model
@@ -59,6 +62,7 @@ class GCMPConfig:
     max_prompt_tokens: prompts are truncated to this many tokens.
     max_target_tokens: targets are truncated to this many tokens in training.
     aux: the dense per-patch auxiliary head (off by default).
+    pointer: pointer location tokens over the image patches (off by default: boxes as digits).
     """
 
     vision: VisionConfig = field(default_factory=VisionConfig)
@@ -68,6 +72,7 @@ class GCMPConfig:
     max_prompt_tokens: int = 64
     max_target_tokens: int = 96
     aux: AuxConfig = field(default_factory=AuxConfig)
+    pointer: PointerConfig = field(default_factory=PointerConfig)
 
     def validate(self) -> None:
         if self.max_prompt_tokens <= 0 or self.max_target_tokens <= 0:
@@ -153,7 +158,15 @@ class GCMP(nn.Module):
         self.projector = projector
         self.lm = lm
         self.tokenizer = tokenizer
-        self.aux_head = DenseAuxHead(config.aux, lm.config.d_model) if config.aux.enabled else None
+        self.aux_head = DenseAuxHead(
+            config.aux, lm.config.d_model, word_ids=self._word_ids, embedding=lm.get_input_embeddings()
+        ) if config.aux.enabled else None
+        self.pointer_head = PointerHead(lm.config.d_model, config.pointer.word_match) \
+            if config.pointer.enabled else None
+
+    def _word_ids(self, word: str) -> list[int]:
+        """Token ids of `word` as it appears inside a prompt (no special tokens)."""
+        return self.tokenizer(" " + word, add_special_tokens=False)["input_ids"] or [self.tokenizer.unk_token_id]
 
     # ---- construction -------------------------------------------------------------------
     @classmethod
@@ -197,8 +210,9 @@ class GCMP(nn.Module):
             if p.requires_grad:
                 groups["vision"].append(p)
         groups["projector"] = [p for p in self.projector.parameters() if p.requires_grad]
-        if self.aux_head is not None:  # trained at the projector's learning rate
-            groups["projector"] += list(self.aux_head.parameters())
+        for head in (self.aux_head, self.pointer_head):  # trained at the projector's learning rate
+            if head is not None:
+                groups["projector"] += list(head.parameters())
         for name, p in self.lm.named_parameters():
             if p.requires_grad:
                 groups["lora" if "lora_" in name else "lm"].append(p)
@@ -235,11 +249,14 @@ class GCMP(nn.Module):
         attention_mask: torch.Tensor,
         pixel_values: torch.Tensor | None,
         vision_features: torch.Tensor | None,
+        image_index: torch.Tensor | None = None,
     ) -> tuple[torch.Tensor, torch.Tensor]:
         if vision_features is None:
             if pixel_values is None:
                 raise ValueError("give pixel_values or vision_features")
             vision_features = self.encode_images(pixel_values)
+        if image_index is not None:  # several prompts about one image: encode it once
+            vision_features = vision_features[image_index]
         embed = self.lm.get_input_embeddings()
         text = embed(input_ids)
         image = self.projector(vision_features.to(text.dtype))
@@ -256,19 +273,142 @@ class GCMP(nn.Module):
         pixel_values: torch.Tensor | None = None,
         vision_features: torch.Tensor | None = None,
         aux_labels: torch.Tensor | None = None,
+        dense_targets: torch.Tensor | None = None,
+        image_index: torch.Tensor | None = None,
     ):
         """Seq2seq output (with `.loss` when `labels` are given; padding in labels is -100).
 
         With the aux head enabled and `aux_labels` (B, num_image_tokens, 2 or 3) given (see
-        `gcmp.model.aux_head`), the output also carries `.aux_loss`.
+        `gcmp.model.aux_head`), the output also carries `.aux_loss`. A pointer model's logits
+        cover the words and then one entry per image patch (`pointer_offset + cell`);
+        `dense_targets` (B, num_image_tokens, 8) adds its weighted dense loss as `.pointer_loss`.
+        `image_index` (B,): prompt b is about image `image_index[b]` of `pixel_values` /
+        `vision_features` (fewer images than prompts; each is encoded once).
         """
-        embeds, mask = self._encoder_inputs(input_ids, attention_mask, pixel_values, vision_features)
-        out = self.lm(inputs_embeds=embeds, attention_mask=mask, labels=labels)
+        embeds, mask = self._encoder_inputs(input_ids, attention_mask, pixel_values, vision_features, image_index)
+        if self.pointer_head is not None:
+            out = self._pointer_forward(embeds, mask, labels, attention_mask)
+            if dense_targets is not None:
+                cfg = self.config.pointer
+                out["pointer_loss"] = self.pointer_head.dense_loss(
+                    self._dense_inputs(out.encoder_last_hidden_state, embeds), dense_targets,
+                    cfg.box_weight, cfg.centre_weight,
+                )
+        else:
+            out = self.lm(inputs_embeds=embeds, attention_mask=mask, labels=labels)
         if self.aux_head is not None and aux_labels is not None:
             n = aux_labels.shape[1]
             tokens = out.encoder_last_hidden_state if self.config.aux.on == "encoder" else embeds
             out["aux_loss"] = self.aux_head.loss(tokens[:, :n], aux_labels)
         return out
+
+    # ---- pointer decoding -------------------------------------------------------------------
+    @property
+    def pointer_offset(self) -> int:
+        """Label / logit index of pointer cell 0 (the LM's output vocabulary comes first)."""
+        return self.base_lm.config.vocab_size
+
+    def _decoder_embeddings(self, ids: torch.Tensor, patches: torch.Tensor) -> torch.Tensor:
+        """Decoder input embeddings: word embeddings, or the pointer head's embedding of the pointed patch."""
+        offset = self.pointer_offset
+        ids = ids.masked_fill(ids < 0, self.base_lm.config.pad_token_id)
+        is_pointer = ids >= offset
+        words = self.lm.get_input_embeddings()(ids.masked_fill(is_pointer, 0))
+        pointed = self.pointer_head.embeddings(patches, (ids - offset).clamp(min=0)).to(words.dtype)
+        return torch.where(is_pointer[..., None], pointed, words)
+
+    def _joint_logits(self, states: torch.Tensor, patches: torch.Tensor, bias: torch.Tensor | None) -> torch.Tensor:
+        """(B, T, vocab + N) logits: the LM head's words, then the pointer over patches (+ `bias`)."""
+        base = self.base_lm
+        scaled = states * (base.config.d_model**-0.5) if base.config.scale_decoder_outputs else states
+        words = base.lm_head(scaled)
+        return torch.cat([words.float(), self.pointer_head.logits(states, patches, bias)], -1)
+
+    def _dense_inputs(self, enc: torch.Tensor, embeds: torch.Tensor) -> torch.Tensor:
+        """The per-patch tokens the pointer head's dense outputs read (see `PointerConfig.dense_skip`)."""
+        n = self.vision.num_tokens
+        return enc[:, :n] + embeds[:, :n] if self.config.pointer.dense_skip else enc[:, :n]
+
+    def _pointer_encode(self, embeds: torch.Tensor, mask: torch.Tensor, prompt_mask: torch.Tensor):
+        """LM encoder outputs (B, N + L, D) and the pointer's word-match bias (B, N) or None."""
+        enc = self.base_lm.encoder(inputs_embeds=embeds, attention_mask=mask).last_hidden_state
+        n = self.vision.num_tokens
+        bias = self.pointer_head.word_match(embeds[:, :n], embeds[:, n:], enc[:, n:], prompt_mask)
+        return enc, bias
+
+    def _decode_states(self, decoder_ids: torch.Tensor, enc: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+        n = self.vision.num_tokens
+        dec = self.base_lm.decoder(
+            inputs_embeds=self._decoder_embeddings(decoder_ids, enc[:, :n]),
+            encoder_hidden_states=enc, encoder_attention_mask=mask,
+        )
+        return dec.last_hidden_state
+
+    def _pointer_forward(self, embeds, mask, labels: torch.Tensor | None, prompt_mask: torch.Tensor):
+        enc, bias = self._pointer_encode(embeds, mask, prompt_mask)
+        if labels is None:
+            raise ValueError("a pointer GCMP's forward needs labels (use predict to decode)")
+        start = torch.full_like(labels[:, :1], self.base_lm.config.decoder_start_token_id)
+        decoder_ids = torch.cat([start, labels[:, :-1]], 1)
+        states = self._decode_states(decoder_ids, enc, mask)
+        logits = self._joint_logits(states, enc[:, : self.vision.num_tokens], bias)
+        return Seq2SeqLMOutput(logits=logits, encoder_last_hidden_state=enc)
+
+    def _predict_pointer_batch(self, pils, exprs, mode, max_new_tokens) -> list[Prediction]:
+        """Greedy decoding over words + pointers; boxes/points read from the pointed cells' dense outputs.
+
+        A pointer's score is its probability at the step it was chosen; a cell is pointed at
+        most once per expression; at most `model.pointer.max_targets` pointers are decoded.
+        """
+        device = self.device
+        pixel_values = self.preprocess(pils).to(device)
+        enc_in = self.tokenize_prompts(exprs, mode).to(device)
+        embeds, mask = self._encoder_inputs(enc_in["input_ids"], enc_in["attention_mask"], pixel_values, None)
+        enc, bias = self._pointer_encode(embeds, mask, enc_in["attention_mask"])
+        n, offset, eos = self.vision.num_tokens, self.pointer_offset, self.base_lm.config.eos_token_id
+        patches = enc[:, :n]
+        dense = self.pointer_head.dense_outputs(self._dense_inputs(enc, embeds)).cpu()
+        b = len(pils)
+        ids = torch.full((b, 1), self.base_lm.config.decoder_start_token_id, dtype=torch.long, device=device)
+        done = torch.zeros(b, dtype=torch.bool, device=device)
+        cells: list[list[tuple[int, float]]] = [[] for _ in range(b)]
+        words: list[list[int]] = [[] for _ in range(b)]
+        used = torch.zeros(b, n, dtype=torch.bool, device=device)
+        for _ in range(max_new_tokens):
+            logits = self._joint_logits(self._decode_states(ids, enc, mask)[:, -1:], patches, bias)[:, 0]
+            logits[:, offset:][used] = float("-inf")
+            full = torch.tensor([len(c) >= self.config.pointer.max_targets for c in cells], device=device)
+            logits[full, offset:] = float("-inf")
+            probs = logits.softmax(-1)
+            nxt = probs.argmax(-1)
+            for i in range(b):
+                if done[i]:
+                    continue
+                t = int(nxt[i])
+                if t == eos:
+                    done[i] = True
+                elif t >= offset:
+                    cells[i].append((t - offset, float(probs[i, t])))
+                    used[i, t - offset] = True
+                else:
+                    words[i].append(t)
+            nxt = nxt.masked_fill(done, self.base_lm.config.pad_token_id)
+            ids = torch.cat([ids, nxt[:, None]], 1)
+            if bool(done.all()):
+                break
+        preds = []
+        for i, pil in enumerate(pils):
+            grid_cells = [c for c, _ in cells[i]]
+            boxes, points = read_boxes(dense[i], grid_cells, pil.width, pil.height, self.vision.grid)
+            scores = [p for _, p in cells[i]]
+            targets = boxes if mode == "box" else points
+            text = BoxCodec.encode(targets, pil.width, pil.height, mode) if targets else \
+                self.tokenizer.decode(words[i], skip_special_tokens=True)
+            if mode == "box":
+                preds.append(Prediction(boxes=boxes, scores=scores, raw_text=text))
+            else:
+                preds.append(Prediction(boxes=[], scores=scores, raw_text=text, points=points))
+        return preds
 
     # ---- prediction -----------------------------------------------------------------------
     @torch.no_grad()
@@ -289,6 +429,10 @@ class GCMP(nn.Module):
         end-of-sequence excluded), i.e. exp(mean token log-probability), so boxes of
         different text lengths compare fairly. When other beams contain the same box
         (same grid coordinates), its score is the maximum over those beams.
+
+        A pointer model (`model.pointer.enabled`) decodes greedily (`num_beams` does not
+        apply): each box is read from the patch its pointer token chose and scored by that
+        pointer's probability; `raw_text` is the boxes written by the `BoxCodec`.
         """
         if mode not in MODES:
             raise GcmpError(f"predict mode must be one of {list(MODES)}, got {mode!r}")
@@ -301,7 +445,10 @@ class GCMP(nn.Module):
             for start in range(0, len(images), batch_size):
                 pils = [_to_pil(im) for im in images[start : start + batch_size]]
                 exprs = list(expressions[start : start + batch_size])
-                results += self._predict_batch(pils, exprs, mode, num_beams, max_new_tokens)
+                if self.pointer_head is not None:
+                    results += self._predict_pointer_batch(pils, exprs, mode, max_new_tokens)
+                else:
+                    results += self._predict_batch(pils, exprs, mode, num_beams, max_new_tokens)
         finally:
             self.train(was_training)
         return results
@@ -386,6 +533,8 @@ class GCMP(nn.Module):
             _save_state(self.vision.model, directory / "vision.safetensors", _part(state_dict, "vision.model."))
         if self.aux_head is not None:
             _save_state(self.aux_head, directory / "aux.safetensors", _part(state_dict, "aux_head."))
+        if self.pointer_head is not None:
+            _save_state(self.pointer_head, directory / "pointer.safetensors", _part(state_dict, "pointer_head."))
         self.tokenizer.save_pretrained(str(directory / "tokenizer"))
         write_model_card(self, directory)
         # config.json last: a folder without it is visibly incomplete
@@ -430,6 +579,8 @@ class GCMP(nn.Module):
         _load_state(model.projector, directory / "projector.safetensors")
         if model.aux_head is not None:
             _load_state(model.aux_head, directory / "aux.safetensors")
+        if model.pointer_head is not None:
+            _load_state(model.pointer_head, directory / "pointer.safetensors")
         model.eval()
         return model
 

@@ -17,6 +17,14 @@ class DataConfig:
     point_ratio: fraction of training pairs asked as a point instead of a box.
     max_train_pairs: use at most this many (image, expression) pairs (null = all).
     num_workers: DataLoader worker processes.
+    pairs_per_image: the epoch order puts up to this many pairs of one scene next to each
+      other (a random subset, the groups shuffled), and a batch encodes each image once:
+      with 8 expressions per scene and 4 here, the vision encoder runs about 4x less.
+      1 = pairs in a plain random order.
+    hflip: mirror each training scene left-right with probability 1/2 per epoch (image,
+      boxes, points, dense labels, and "left"/"right"/"leftmost"/"rightmost" in the text;
+      left/right are camera-frame x in the data engine, so the mirrored pair is correct).
+      Chiral shapes (the L-block, the letter E) become their mirror images.
     """
 
     train_split: str = "train"
@@ -24,6 +32,8 @@ class DataConfig:
     point_ratio: float = 0.2
     max_train_pairs: int | None = None
     num_workers: int = 0
+    pairs_per_image: int = 1
+    hflip: bool = False
 
     def validate(self) -> None:
         if not 0.0 <= self.point_ratio <= 1.0:
@@ -32,6 +42,8 @@ class DataConfig:
             raise config_error("data.max_train_pairs", "must be positive or null")
         if self.num_workers < 0:
             raise config_error("data.num_workers", "must be >= 0")
+        if self.pairs_per_image < 1:
+            raise config_error("data.pairs_per_image", f"must be >= 1, got {self.pairs_per_image}")
 
 
 @dataclass
@@ -163,3 +175,5 @@ class TrainConfig:
             raise config_error("checkpoint_every", "checkpoint_every must be >= 0 and keep_checkpoints >= 1")
         if self.cache_vision_features and not self.model.vision.freeze:
             raise config_error("cache_vision_features", "needs a frozen vision encoder (model.vision.freeze: true)")
+        if self.cache_vision_features and self.data.hflip:
+            raise config_error("data.hflip", "cannot mirror cached vision features (cache_vision_features: true)")

@@ -10,17 +10,21 @@ by construction).
 
 from __future__ import annotations
 
+import dataclasses
+import re
 from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
 import numpy as np
 import torch
+from PIL import ImageOps
 from torch.utils.data import Dataset
 
 from gcmp.data_gen.reader import load_split, refs_from_row
 from gcmp.errors import GcmpError
 from gcmp.model.aux_head import target_patch_labels
 from gcmp.model.box_codec import BoxCodec
+from gcmp.model.pointer import pointer_cells
 
 
 @dataclass(frozen=True)
@@ -60,6 +64,36 @@ def load_pairs(data_dir: str, split: str, limit: int | None = None):
     return ds, pairs
 
 
+_SIDE = re.compile(r"\b(left|right)(most)?\b")
+
+
+def mirror_text(text: str) -> str:
+    """`text` for the horizontally mirrored image: left <-> right (leftmost <-> rightmost)."""
+    return _SIDE.sub(lambda m: ("right" if m.group(1) == "left" else "left") + (m.group(2) or ""), text)
+
+
+def mirror_pair(pair: "Pair") -> "Pair":
+    """The pair for the horizontally mirrored image: x coordinates mirrored, left/right swapped."""
+    w = pair.width
+    boxes = tuple((w - b[2], b[1], w - b[0], b[3]) for b in pair.boxes)
+    points = tuple((w - p[0], p[1]) for p in pair.points)
+    return dataclasses.replace(pair, text=mirror_text(pair.text), boxes=boxes, points=points)
+
+
+def mirror_cells(labels: torch.Tensor, grid: tuple[int, int]) -> torch.Tensor:
+    """Per-cell labels (gh*gw, C) of the mirrored image (columns reversed)."""
+    gh, gw = grid
+    return labels.reshape(gh, gw, -1).flip(1).reshape(gh * gw, -1)
+
+
+def mirror_dense(dense: torch.Tensor, grid: tuple[int, int]) -> torch.Tensor:
+    """`gcmp.model.pointer.dense_targets` of the mirrored image: cells reversed, x offsets negated."""
+    out = mirror_cells(dense, grid).clone()
+    x1, x2 = out[:, 2].clone(), out[:, 4].clone()
+    out[:, 2], out[:, 4], out[:, 6] = -x2, -x1, -out[:, 6]
+    return out
+
+
 def pair_mode(seed: int, epoch: int, index: int, point_ratio: float) -> str:
     """Box or point for pair `index` in `epoch` (deterministic)."""
     if point_ratio <= 0.0:
@@ -73,8 +107,13 @@ class PairDataset(Dataset):
     `features[row] -> Tensor` (a `FeatureCache`) replaces the image with cached encoder features.
     `aux_labels[row] -> Tensor` (per-patch labels, `gcmp.model.aux_head.patch_labels`) adds
     `aux_labels` to each item; with `aux_target_grid` (gh, gw) each item's labels get a third
-    column marking the patches inside the pair's target boxes. `set_epoch` changes the
-    box/point draw per epoch.
+    column marking the patches inside the pair's target boxes. With `pointer_grid` (gh, gw)
+    (a pointer model, `gcmp.model.pointer`) each item carries `pointer_cells`, its targets'
+    centre cells (the target text is then only used for `none`), and with `dense[row] ->
+    Tensor` its scene's `dense_targets`. With `hflip`, each scene is mirrored left-right
+    with probability 1/2 per epoch (a function of seed, epoch and row, so all pairs of a
+    scene in a batch agree): image, boxes, points, per-cell labels (on the token `grid`), and
+    the words left/right in the expression. `set_epoch` changes the box/point and flip draws per epoch.
     """
 
     def __init__(
@@ -88,6 +127,10 @@ class PairDataset(Dataset):
         fixed_mode: str | None = None,
         aux_labels: Any = None,
         aux_target_grid: tuple[int, int] | None = None,
+        pointer_grid: tuple[int, int] | None = None,
+        dense: Any = None,
+        hflip: bool = False,
+        grid: tuple[int, int] | None = None,
     ):
         self.split_ds = split_ds
         self.pairs = list(pairs)
@@ -98,6 +141,12 @@ class PairDataset(Dataset):
         self.fixed_mode = fixed_mode
         self.aux_labels = aux_labels
         self.aux_target_grid = aux_target_grid
+        self.pointer_grid = pointer_grid
+        self.dense = dense
+        self.hflip = hflip
+        self.grid = grid or pointer_grid or aux_target_grid
+        if hflip and (aux_labels is not None or dense is not None) and self.grid is None:
+            raise ValueError("hflip with per-cell labels needs the image-token grid")
         self.epoch = 0
 
     def set_epoch(self, epoch: int) -> None:
@@ -110,30 +159,55 @@ class PairDataset(Dataset):
         """The PIL image of scene row `row`."""
         return self.split_ds[row]["image"]
 
+    def flipped(self, row: int) -> bool:
+        """Whether scene `row` is mirrored in the current epoch."""
+        return self.hflip and bool(np.random.default_rng([self.seed, self.epoch, row, 11]).random() < 0.5)
+
     def __getitem__(self, index: int) -> dict[str, Any]:
         pair = self.pairs[index]
+        flip = self.flipped(pair.row)
+        if flip:
+            pair = mirror_pair(pair)
         mode = self.fixed_mode or pair_mode(self.seed, self.epoch, index, self.point_ratio)
-        item = {"prompt": BoxCodec.prompt(pair.text, mode), "target": pair.target(mode)}
+        item = {"prompt": BoxCodec.prompt(pair.text, mode), "target": pair.target(mode), "row": pair.row}
         if self.features is not None:
+            if flip:
+                raise GcmpError("data.hflip cannot mirror cached vision features")
             item["vision_features"] = self.features[pair.row]
         else:
-            item["pixel_values"] = self.preprocess([self.image(pair.row)])[0]
+            image = self.image(pair.row)
+            item["pixel_values"] = self.preprocess([ImageOps.mirror(image) if flip else image])[0]
         if self.aux_labels is not None:
             labels = self.aux_labels[pair.row]
+            if flip:
+                labels = mirror_cells(labels, self.grid)
             if self.aux_target_grid is not None:
                 target = target_patch_labels(pair.boxes, pair.width, pair.height, self.aux_target_grid)
                 labels = torch.cat([labels, target[:, None]], 1)
             item["aux_labels"] = labels
+        if self.pointer_grid is not None:
+            item["pointer_cells"] = pointer_cells(pair.boxes, pair.width, pair.height, self.pointer_grid)
+        if self.dense is not None:
+            dense = self.dense[pair.row]
+            item["dense_targets"] = mirror_dense(dense, self.pointer_grid) if flip else dense
         return item
 
 
 class Collator:
-    """Stacks images/features and tokenizes prompts and targets (padding in labels is -100)."""
+    """Stacks images/features and tokenizes prompts and targets (padding in labels is -100).
 
-    def __init__(self, tokenizer, max_prompt_tokens: int, max_target_tokens: int):
+    Items with non-empty `pointer_cells` get the labels `pointer_offset + cell` ... then
+    end-of-sequence instead of their tokenized target text. With `share_images`, items of the
+    same scene row share one `pixel_values` entry and the batch gets `image_index`.
+    """
+
+    def __init__(self, tokenizer, max_prompt_tokens: int, max_target_tokens: int, pointer_offset: int | None = None,
+                 share_images: bool = False):
         self.tokenizer = tokenizer
         self.max_prompt_tokens = max_prompt_tokens
         self.max_target_tokens = max_target_tokens
+        self.pointer_offset = pointer_offset
+        self.share_images = share_images
 
     def __call__(self, items: list[dict[str, Any]]) -> dict[str, torch.Tensor]:
         enc = self.tokenizer(
@@ -145,9 +219,30 @@ class Collator:
             max_length=self.max_target_tokens, return_tensors="pt",
         )
         labels = tgt["input_ids"].masked_fill(tgt["attention_mask"] == 0, -100)
+        if self.pointer_offset is not None and any(it.get("pointer_cells") for it in items):
+            labels = self._pointer_labels(items, labels)
         batch = {"input_ids": enc["input_ids"], "attention_mask": enc["attention_mask"], "labels": labels}
         key = "vision_features" if "vision_features" in items[0] else "pixel_values"
-        batch[key] = torch.stack([it[key] for it in items])
-        if "aux_labels" in items[0]:
-            batch["aux_labels"] = torch.stack([it["aux_labels"] for it in items])
+        if self.share_images and key == "pixel_values":
+            first: dict[int, int] = {}
+            for i, it in enumerate(items):
+                first.setdefault(it["row"], i)
+            slot = {row: k for k, row in enumerate(first)}
+            batch[key] = torch.stack([items[i][key] for i in first.values()])
+            batch["image_index"] = torch.tensor([slot[it["row"]] for it in items], dtype=torch.long)
+        else:
+            batch[key] = torch.stack([it[key] for it in items])
+        for key in ("aux_labels", "dense_targets"):
+            if key in items[0]:
+                batch[key] = torch.stack([it[key] for it in items])
         return batch
+
+    def _pointer_labels(self, items: list[dict[str, Any]], text_labels: torch.Tensor) -> torch.Tensor:
+        eos = self.tokenizer.eos_token_id
+        rows = []
+        for it, text in zip(items, text_labels.tolist()):
+            cells = it.get("pointer_cells")
+            row = [self.pointer_offset + c for c in cells] + [eos] if cells else [t for t in text if t != -100]
+            rows.append(row[: self.max_target_tokens])
+        width = max(len(r) for r in rows)
+        return torch.tensor([r + [-100] * (width - len(r)) for r in rows], dtype=torch.long)

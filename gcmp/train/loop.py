@@ -14,7 +14,7 @@ import math
 import os
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 import torch
@@ -29,6 +29,7 @@ from tqdm.auto import tqdm
 from gcmp.config import save_config, to_dict
 from gcmp.errors import GcmpError
 from gcmp.model.aux_head import patch_labels
+from gcmp.model.pointer import dense_targets
 from gcmp.model.gcmp import GCMP
 from gcmp.model.tokenizer import build_tokenizer, load_tokenizer
 from gcmp.train.cache import FeatureCache, cache_fingerprint
@@ -37,6 +38,9 @@ from gcmp.train.config import TrainConfig
 from gcmp.train.data import Collator, PairDataset, load_pairs
 
 METRICS_FILE = "metrics.jsonl"
+
+
+AUX_LOSSES = ("aux_loss", "pointer_loss")
 
 
 def resolve_mixed_precision(value: str) -> str:
@@ -59,15 +63,29 @@ def cosine_with_warmup(warmup: int, total: int, min_ratio: float):
 
 
 def epoch_indices(
-    num_pairs: int, seed: int, epoch: int, per_epoch: int, rank: int, world: int, batch_size: int
+    num_pairs: int, seed: int, epoch: int, per_epoch: int, rank: int, world: int, batch_size: int,
+    rows: Sequence[int] | None = None, pairs_per_image: int = 1,
 ) -> list[int]:
     """This process's pair indices for `epoch`, in micro-batch order.
 
     A seeded permutation cut to `per_epoch`; global micro-batch k is its k-th run of
     `batch_size * world` pairs and this process takes slice `rank` of it, so the pairs
-    of an optimizer step do not depend on how many processes share them.
+    of an optimizer step do not depend on how many processes share them. With
+    `pairs_per_image` > 1 and the pairs' scene `rows`, each scene's pairs are shuffled and
+    cut into groups of that many, and the permutation is over the groups.
     """
-    perm = np.random.default_rng([seed, epoch, 7]).permutation(num_pairs)[:per_epoch]
+    rng = np.random.default_rng([seed, epoch, 7])
+    if pairs_per_image > 1 and rows is not None:
+        by_row: dict[int, list[int]] = {}
+        for index, row in enumerate(rows):
+            by_row.setdefault(int(row), []).append(index)
+        groups = []
+        for members in by_row.values():
+            members = [members[i] for i in rng.permutation(len(members))]
+            groups += [members[i : i + pairs_per_image] for i in range(0, len(members), pairs_per_image)]
+        perm = np.array([i for g in rng.permutation(len(groups)) for i in groups[g]])[:per_epoch]
+    else:
+        perm = rng.permutation(num_pairs)[:per_epoch]
     return [int(i) for i in perm.reshape(-1, world, batch_size)[:, rank].reshape(-1)]
 
 
@@ -118,8 +136,9 @@ class Trainer:
             torch.set_num_threads(cfg.num_threads)
         self.train_ds, self.pairs = load_pairs(cfg.data_dir, cfg.data.train_split, cfg.data.max_train_pairs)
         self.tokenizer = self._tokenizer()
-        objects = self.train_ds["objects"] if cfg.model.aux.enabled else None
-        if objects is not None:
+        pointer = cfg.model.pointer.enabled
+        objects = self.train_ds["objects"] if cfg.model.aux.enabled or pointer else None
+        if cfg.model.aux.enabled:
             self._fill_aux_vocab(objects)
         set_seed(cfg.seed)  # the same initial weights on every process and on resume
         model = GCMP.build(cfg.model, self.tokenizer)
@@ -158,12 +177,19 @@ class Trainer:
         keep_trainable_only(acc)
 
         features = self._feature_cache() if cfg.cache_vision_features else None
-        aux_labels = self._aux_labels(objects, model.vision.grid) if objects is not None else None
+        grid = model.vision.grid
+        aux_labels = self._aux_labels(objects, grid) if cfg.model.aux.enabled else None
+        self.pointer_grid = grid if pointer else None
         self.dataset = PairDataset(
             self.train_ds, self.pairs, model.preprocess, cfg.seed, cfg.data.point_ratio, features,
-            aux_labels=aux_labels, aux_target_grid=model.vision.grid if cfg.model.aux.target else None,
+            aux_labels=aux_labels, aux_target_grid=grid if cfg.model.aux.target else None,
+            pointer_grid=self.pointer_grid, dense=self._dense_targets(objects, grid) if pointer else None,
+            hflip=cfg.data.hflip, grid=grid,
         )
-        self.collate = Collator(self.tokenizer, cfg.model.max_prompt_tokens, cfg.model.max_target_tokens)
+        self.collate = Collator(self.tokenizer, cfg.model.max_prompt_tokens, cfg.model.max_target_tokens,
+                                pointer_offset=model.pointer_offset if pointer else None,
+                                share_images=cfg.data.pairs_per_image > 1)
+        self.pair_rows = [p.row for p in self.pairs]
         self.val = self._val_sample() if cfg.eval.val_samples > 0 else None
 
     # ---- setup helpers ----------------------------------------------------------------------------
@@ -183,6 +209,12 @@ class Trainer:
             patch_labels(scene, size["width"], size["height"], grid, aux.colors, aux.shapes)
             for scene, size in zip(objects, sizes)
         ])
+
+    def _dense_targets(self, objects: list[list[dict]], grid: tuple[int, int]) -> torch.Tensor:
+        """Per-cell pointer-head targets (rows, gh*gw, 8) of every training scene."""
+        sizes = self.train_ds.select_columns(["width", "height"])
+        return torch.stack([dense_targets(scene, size["width"], size["height"], grid)
+                            for scene, size in zip(objects, sizes)])
 
     def _tokenizer(self):
         cfg, acc = self.cfg, self.accelerator
@@ -225,7 +257,8 @@ class Trainer:
         ds, pairs = load_pairs(cfg.data_dir, cfg.data.val_split)
         take = np.linspace(0, len(pairs) - 1, num=min(cfg.eval.val_samples, len(pairs))).round().astype(int)
         pairs = [pairs[i] for i in sorted(set(take.tolist()))]
-        return PairDataset(ds, pairs, self.model_ref.preprocess, cfg.seed, 0.0, fixed_mode="box")
+        return PairDataset(ds, pairs, self.model_ref.preprocess, cfg.seed, 0.0, fixed_mode="box",
+                           pointer_grid=self.pointer_grid)
 
     # ---- evaluation --------------------------------------------------------------------------
     @torch.no_grad()
@@ -298,18 +331,20 @@ class Trainer:
                               init_kwargs={"wandb": {"dir": str(self.out)}})
 
         bs, ga = cfg.batch_size, self.ga
+        pointer = cfg.model.pointer.enabled
         micro_per_epoch = self.steps_per_epoch * ga
         per_epoch = micro_per_epoch * bs * acc.num_processes
         bar = tqdm(total=self.total_steps, initial=step, desc="train", disable=not acc.is_local_main_process)
         window_loss = torch.zeros((), device=acc.device)
-        window_aux = torch.zeros((), device=acc.device)
+        window_aux = {k: torch.zeros((), device=acc.device) for k in AUX_LOSSES}
         window_micro, window_start, window_cpu = 0, time.perf_counter(), time.process_time()
         last: dict[str, Any] = {}
         self.model.train()
         while step < self.total_steps:
             self.dataset.set_epoch(epoch)
             indices = epoch_indices(
-                len(self.pairs), cfg.seed, epoch, per_epoch, acc.process_index, acc.num_processes, bs
+                len(self.pairs), cfg.seed, epoch, per_epoch, acc.process_index, acc.num_processes, bs,
+                rows=self.pair_rows, pairs_per_image=cfg.data.pairs_per_image,
             )
             loader = DataLoader(
                 self.dataset, batch_size=bs, sampler=indices[micro * bs:], collate_fn=self.collate,
@@ -322,9 +357,10 @@ class Trainer:
                     out = self.model(**batch)
                     loss = example_mean_loss(out.logits, batch["labels"])
                     total = loss
-                    if "aux_loss" in out:
-                        total = loss + cfg.model.aux.weight * out["aux_loss"]
-                        window_aux += out["aux_loss"].detach().float()
+                    for key, weight in (("aux_loss", cfg.model.aux.weight), ("pointer_loss", 1.0)):
+                        if key in out:  # the pointer loss is weighted inside (model.pointer.*_weight)
+                            total = total + weight * out[key]
+                            window_aux[key] += out[key].detach().float()
                     acc.backward(total / ga)
                 window_loss += loss.detach().float()
                 window_micro += 1
@@ -347,9 +383,10 @@ class Trainer:
                     last = {"loss": mean_loss, "epoch": epoch, "samples_per_s": samples / max(elapsed, 1e-9),
                             "samples_per_cpu_s": window_micro * bs / max(cpu, 1e-9)}
                     last.update({f"lr_{g['name']}": g["lr"] for g in self.optimizer.param_groups})
-                    if cfg.model.aux.enabled:
-                        last["aux_loss"] = acc.reduce(window_aux / window_micro, reduction="mean").item()
-                        window_aux.zero_()
+                    for key, enabled in (("aux_loss", cfg.model.aux.enabled), ("pointer_loss", pointer)):
+                        if enabled:
+                            last[key] = acc.reduce(window_aux[key] / window_micro, reduction="mean").item()
+                            window_aux[key].zero_()
                     self._log(last, step)
                     bar.set_postfix(loss=f"{mean_loss:.4f}")
                     window_loss.zero_()

@@ -97,3 +97,29 @@ def test_target_patch_labels_and_loss(tiny_config, tokenizer, images):
 def test_target_needs_encoder_tokens(tiny_config):
     with pytest.raises(ConfigError, match="model.aux.target"):
         tiny_config(**AUX, **{"aux.target": True})
+
+
+def test_word_tied_aux_head_scores_patches_against_the_word_embeddings(tiny_config, tokenizer, images, tmp_path):
+    torch.manual_seed(0)
+    model = GCMP.build(tiny_config(**AUX, **{"aux.tie_words": True}), tokenizer)
+    head = model.aux_head.color
+    emb = model.lm.get_input_embeddings()
+    red = tokenizer(" red", add_special_tokens=False)["input_ids"]
+    assert head.word_ids[0, : len(red)].tolist() == red
+    # a token equal to the embedding of "red" scores "red" (class 1) above "blue"
+    with torch.no_grad():
+        emb.weight[red[0]] = 3.0 * torch.nn.functional.normalize(emb.weight[red[0]], dim=0)
+    logits = head(emb.weight[red[0]][None, None].float())
+    assert logits[0, 0, 1] > logits[0, 0, 2]
+    n = model.vision.num_tokens
+    enc = model.tokenize_prompts(["the red block"] * 3, "box")
+    labels = model.tokenizer([BoxCodec.encode([[1, 2, 20, 30]], 60, 40)] * 3, return_tensors="pt")["input_ids"]
+    out = model(input_ids=enc["input_ids"], attention_mask=enc["attention_mask"], labels=labels,
+                pixel_values=model.preprocess(images), aux_labels=torch.randint(0, 3, (3, n, 2)))
+    emb.weight.grad = None
+    out.aux_loss.backward()
+    assert emb.weight.grad[red[0]].abs().sum() > 0  # the aux loss trains the word embeddings too
+    model.save_pretrained(tmp_path / "m")
+    loaded = GCMP.from_pretrained(tmp_path / "m")
+    x = torch.randn(1, 2, emb.weight.shape[1])
+    assert torch.equal(loaded.aux_head.color(x), model.aux_head.color(x))

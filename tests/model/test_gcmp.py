@@ -185,3 +185,14 @@ def test_predict_keeps_best_beam_boxes_with_max_score_over_beams(tiny_model, ima
     assert pred.raw_text == "1,2,3,4"
     assert pred.boxes == [BoxCodec.grid_to_pixels((1, 2, 3, 4), 60, 40)]
     assert pred.scores == [0.6]
+
+
+def test_image_index_encodes_shared_images_once_with_the_same_result(tiny_model, images):
+    model = tiny_model
+    enc = model.tokenize_prompts(["the red block", "every yellow object", "the leftmost object"], "box")
+    labels = model.tokenizer([BoxCodec.encode([[1, 2, 20, 30]], 60, 40)] * 3, return_tensors="pt")["input_ids"]
+    pixels = model.preprocess(images[:2])
+    with torch.no_grad():
+        shared = model(**enc, labels=labels, pixel_values=pixels, image_index=torch.tensor([0, 1, 0]))
+        full = model(**enc, labels=labels, pixel_values=pixels[[0, 1, 0]])
+    assert torch.allclose(shared.logits, full.logits, atol=1e-5)

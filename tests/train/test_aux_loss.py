@@ -20,11 +20,15 @@ def test_train_with_aux_loss(tiny_args, tmp_path, capsys):
     assert model.aux_head is not None and model.config.aux.colors and model.config.aux.shapes
 
 
-def test_no_aux_loss_by_default(tiny_args, tmp_path, capsys):
+def test_text_coordinates_without_aux_or_pointer(tiny_args, tmp_path, capsys):
+    """The plain GCMP (boxes spelled as BoxCodec digits, no extra heads) still trains and saves."""
     out = tmp_path / "run"
-    assert main(tiny_args(out)) == 0
+    assert main(tiny_args(out, "model.aux.enabled=false", "model.pointer.enabled=false")) == 0
     summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    assert "aux_loss" not in summary
+    assert "aux_loss" not in summary and "pointer_loss" not in summary
+    assert not (out / "final" / "aux.safetensors").exists()
+    assert not (out / "final" / "pointer.safetensors").exists()
+    assert GCMP.from_pretrained(out / "final").pointer_head is None
 
 
 def test_train_with_target_aux_loss(tiny_args, tmp_path, capsys):

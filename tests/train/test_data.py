@@ -8,7 +8,7 @@ import torch
 from gcmp.data_gen.reader import iter_refs
 from gcmp.model.box_codec import BoxCodec
 from gcmp.model.tokenizer import build_tokenizer
-from gcmp.train.data import Collator, PairDataset, load_pairs, pair_mode
+from gcmp.train.data import Collator, PairDataset, load_pairs, mirror_pair, pair_mode
 from gcmp.train.loop import epoch_indices, example_mean_loss
 
 
@@ -74,3 +74,63 @@ def test_example_mean_loss_weighs_examples_equally():
     full = example_mean_loss(logits, labels)
     halves = (example_mean_loss(logits[:1], labels[:1]) + example_mean_loss(logits[1:], labels[1:])) / 2
     assert torch.allclose(full, halves)
+
+
+def test_epoch_indices_group_pairs_of_one_scene():
+    rows = [i // 8 for i in range(80)]  # 10 scenes x 8 pairs
+    order = epoch_indices(80, seed=1, epoch=0, per_epoch=80, rank=0, world=1, batch_size=16,
+                          rows=rows, pairs_per_image=4)
+    assert sorted(order) == list(range(80))  # every pair once
+    groups = [order[i : i + 4] for i in range(0, 80, 4)]
+    assert all(len({rows[i] for i in g}) == 1 for g in groups)  # runs of 4 pairs share a scene
+    assert order != epoch_indices(80, seed=1, epoch=1, per_epoch=80, rank=0, world=1, batch_size=16,
+                                  rows=rows, pairs_per_image=4)
+    plain = epoch_indices(80, seed=1, epoch=0, per_epoch=80, rank=0, world=1, batch_size=16)
+    assert sum(len({rows[i] for i in plain[k : k + 4]}) == 1 for k in range(0, 80, 4)) < 5
+
+
+def test_collator_shares_the_image_of_pairs_from_one_scene(data_dir):
+    ds, pairs = load_pairs(str(data_dir), "train")
+    tok = build_tokenizer(p.text for p in pairs)
+    data = PairDataset(ds, pairs, _preprocess, seed=0, point_ratio=0.0)
+    same = [i for i, p in enumerate(pairs) if p.row == pairs[0].row][:2]
+    other = next(i for i, p in enumerate(pairs) if p.row != pairs[0].row)
+    items = [data[same[0]], data[other], data[same[1]]]
+    batch = Collator(tok, 32, 64, share_images=True)(items)
+    assert batch["pixel_values"].shape[0] == 2 and batch["image_index"].tolist() == [0, 1, 0]
+    assert torch.equal(batch["pixel_values"][1], items[1]["pixel_values"])
+
+
+def test_mirroring_a_scene_matches_the_labels_of_the_mirrored_objects():
+    from gcmp.model.aux_head import patch_labels
+    from gcmp.model.pointer import dense_targets
+    from gcmp.train.data import Pair, mirror_cells, mirror_dense, mirror_text
+
+    assert mirror_text("the leftmost block left of the right cup, not bright") == \
+        "the rightmost block right of the left cup, not bright"
+    w, h, grid = 64, 32, (2, 4)
+    objects = [{"color": "red", "shape": "block", "bbox": [3, 2, 21, 13], "point": [9, 7]},
+               {"color": "blue", "shape": "ball", "bbox": [30, 10, 61, 30], "point": [50, 20]}]
+    mirrored = [{**o, "bbox": [w - o["bbox"][2], o["bbox"][1], w - o["bbox"][0], o["bbox"][3]],
+                 "point": [w - o["point"][0], o["point"][1]]} for o in objects]
+    assert torch.allclose(mirror_dense(dense_targets(objects, w, h, grid), grid), dense_targets(mirrored, w, h, grid))
+    labels = patch_labels(objects, w, h, grid, ["red", "blue"], ["block", "ball"])
+    assert torch.equal(mirror_cells(labels, grid), patch_labels(mirrored, w, h, grid, ["red", "blue"], ["block", "ball"]))
+    pair = Pair(0, "s", 0, "the block left of the ball", ((3.0, 2.0, 21.0, 13.0),), ((9.0, 7.0),), w, h)
+    flipped = mirror_pair(pair)
+    assert flipped.text == "the block right of the ball"
+    assert flipped.boxes == ((43.0, 2.0, 61.0, 13.0),) and flipped.points == ((55.0, 7.0),)
+
+
+def test_hflip_mirrors_whole_scenes_about_half_the_time(data_dir):
+    ds, pairs = load_pairs(str(data_dir), "train")
+    data = PairDataset(ds, pairs, _preprocess, seed=0, point_ratio=0.0, hflip=True)
+    flips = [data.flipped(r) for r in range(200)]
+    assert 60 < sum(flips) < 140
+    row = next(r for r in range(len(ds)) if data.flipped(r))
+    i = next(k for k, p in enumerate(pairs) if p.row == row)
+    item = data[i]
+    plain = PairDataset(ds, pairs, _preprocess, seed=0, point_ratio=0.0)[i]
+    assert torch.equal(item["pixel_values"], plain["pixel_values"].flip(-1))
+    want = BoxCodec.encode(mirror_pair(pairs[i]).boxes, pairs[i].width, pairs[i].height)
+    assert item["target"] == want

@@ -1,0 +1,206 @@
+"""Pointer location tokens: the decoder points at image patches, boxes are read from the patch.
+
+With `model.pointer.enabled`, the decoder's output vocabulary is the LM's words plus
+one token per image patch (as Kosmos-2's patch-index tokens). A pointer token's
+logit is the dot product of the decoder state with the LM encoder's output at that
+patch, and its input embedding on the next step is (a projection of) that output,
+so the decoder copies what it pointed at. A box target is written as the pointer
+token of the cell holding the box centre; several targets as several pointers in
+raster order; no target as the word ``none``.
+
+The box itself is read from a dense head on the same patch outputs (CenterNet /
+FCOS style): each cell regresses the corners of the object it lies on, relative to
+the cell centre in cell units, and the point of that object. A generator gives
+these labels for every object of every scene, not only the expression's targets,
+so the head learns geometry from the whole image while the decoder learns to point.
+A centre heatmap (which cells hold an object's centre) is a third dense target.
+
+`GCMP.predict` writes the read boxes back as `BoxCodec` text, so a pointer model
+answers in the same format as a text-coordinate one.
+
+Labels: pointer cell `i` of a scene is label `vocab_size + i` in the decoder's target
+sequence (`vocab_size` = the LM's output size); `dense_targets` packs the per-cell
+regression targets of a scene.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from gcmp.config import config_error
+
+# columns of `dense_targets`
+MASK, CENTRE, BOX, POINT = 0, 1, slice(2, 6), slice(6, 8)
+DENSE_COLUMNS = 8
+
+
+@dataclass
+class PointerConfig:
+    """Args:
+    enabled: decode boxes as pointers over image patches (see the module docstring).
+    box_weight: weight of the dense L1 loss on the corner and point offsets.
+    centre_weight: weight of the dense centre-heatmap cross-entropy.
+    max_targets: at most this many pointers are decoded per expression.
+    word_match: add a shallow grounding term to every pointer logit: the cosine similarity of
+      the projected image token (before the LM encoder) with each prompt token's input
+      embedding, weighted by a learned gate on that token's encoder output and summed. It
+      gives words like "red" or "block" a direct path to the patches that look like them.
+    dense_skip: the dense head (corners, point, centre map) reads the LM encoder output plus
+      the projected vision token of its patch, a skip connection past the encoder (which mixes
+      the text into the image tokens).
+    """
+
+    enabled: bool = False
+    box_weight: float = 1.0
+    centre_weight: float = 1.0
+    max_targets: int = 8
+    word_match: bool = False
+    dense_skip: bool = False
+
+    def validate(self) -> None:
+        if self.box_weight < 0 or self.centre_weight < 0:
+            raise config_error("model.pointer.box_weight", "loss weights must be >= 0")
+        if self.max_targets <= 0:
+            raise config_error("model.pointer.max_targets", f"must be positive, got {self.max_targets}")
+
+
+class PointerHead(nn.Module):
+    """Pointer logits, pointer input embeddings and dense box/point/centre outputs per patch."""
+
+    def __init__(self, dim: int, word_match: bool = False):
+        super().__init__()
+        self.dim = dim
+        self.query = nn.Linear(dim, dim)
+        self.key = nn.Linear(dim, dim)
+        self.embed = nn.Linear(dim, dim)
+        self.dense = nn.Sequential(nn.Linear(dim, dim), nn.GELU(), nn.Linear(dim, 1 + 4 + 2))
+        if word_match:
+            self.word_gate = nn.Linear(dim, 1)
+            self.word_scale = nn.Parameter(torch.tensor(5.0))
+        else:
+            self.word_gate = None
+
+    def logits(self, decoder_states: torch.Tensor, patches: torch.Tensor,
+               bias: torch.Tensor | None = None) -> torch.Tensor:
+        """(B, T, N) pointer logits of decoder states (B, T, D) over patch outputs (B, N, D),
+        plus a per-patch `bias` (B, N) (the word-match term) when given."""
+        q = self.query(decoder_states.float())
+        k = self.key(patches.float())
+        logits = q @ k.transpose(1, 2) / self.dim**0.5
+        return logits if bias is None else logits + bias[:, None, :]
+
+    def word_match(self, image_tokens: torch.Tensor, text_embeds: torch.Tensor, text_states: torch.Tensor,
+                   text_mask: torch.Tensor) -> torch.Tensor | None:
+        """(B, N) word-match term (see `PointerConfig.word_match`), or None when it is off.
+
+        image_tokens (B, N, D): projected image tokens; text_embeds / text_states (B, L, D): the
+        prompt's input embeddings / LM encoder outputs; text_mask (B, L): 1 for real tokens.
+        """
+        if self.word_gate is None:
+            return None
+        gate = torch.sigmoid(self.word_gate(text_states.float()))[..., 0] * text_mask.float()  # (B, L)
+        sim = F.normalize(image_tokens.float(), dim=-1) @ F.normalize(text_embeds.float(), dim=-1).transpose(1, 2)
+        return self.word_scale * (sim * gate[:, None, :]).sum(-1)
+
+    def embeddings(self, patches: torch.Tensor, cells: torch.Tensor) -> torch.Tensor:
+        """Decoder input embeddings (B, T, D) of pointer tokens `cells` (B, T) (values clamped to range)."""
+        picked = torch.gather(patches, 1, cells.clamp(0, patches.shape[1] - 1)[..., None].expand(-1, -1, patches.shape[2]))
+        return self.embed(picked)
+
+    def dense_outputs(self, patches: torch.Tensor) -> torch.Tensor:
+        """(B, N, 7): centre logit, corner offsets (x1, y1, x2, y2) and point offset, in cell units."""
+        return self.dense(patches.float())
+
+    def dense_loss(self, patches: torch.Tensor, targets: torch.Tensor, box_weight: float, centre_weight: float):
+        """Weighted L1 on the corners/point of the cells on an object + cross-entropy of the centre map.
+
+        The centre map is a softmax over each image's cells against the (normalised) centre
+        cells, so it does not drown in background cells. Both terms are per-image means
+        averaged over the images (an image without objects adds 0), so a batch split across
+        processes or micro-batches gives the same loss as the whole batch.
+        """
+        out = self.dense_outputs(patches)
+        mask = (targets[..., MASK] > 0).float()  # (B, N)
+        wanted = torch.cat([targets[..., BOX], targets[..., POINT]], -1)
+        l1 = (out[..., 1:7] - wanted).abs().mean(-1)  # (B, N)
+        box = ((l1 * mask).sum(1) / mask.sum(1).clamp(min=1)).mean()
+        centre = targets[..., CENTRE]
+        dist = centre / centre.sum(1, keepdim=True).clamp(min=1e-9)
+        centre_loss = -(dist * F.log_softmax(out[..., 0], -1)).sum(1).mean()
+        return box_weight * box + centre_weight * centre_loss
+
+
+def cell_geometry(width: float, height: float, grid: tuple[int, int]) -> tuple[torch.Tensor, torch.Tensor, float, float]:
+    """Cell centres (N,) x and y in pixels (row-major) and the cell width and height."""
+    gh, gw = grid
+    cw, ch = width / gw, height / gh
+    ys = (torch.arange(gh, dtype=torch.float32) + 0.5) * ch
+    xs = (torch.arange(gw, dtype=torch.float32) + 0.5) * cw
+    cy, cx = torch.meshgrid(ys, xs, indexing="ij")
+    return cx.reshape(-1), cy.reshape(-1), cw, ch
+
+
+def centre_cell(box: Sequence[float], width: float, height: float, grid: tuple[int, int]) -> int:
+    """Row-major index of the cell holding the centre of pixel box `box`."""
+    gh, gw = grid
+    x = (float(box[0]) + float(box[2])) / 2
+    y = (float(box[1]) + float(box[3])) / 2
+    col = min(gw - 1, max(0, int(x / (width / gw))))
+    row = min(gh - 1, max(0, int(y / (height / gh))))
+    return row * gw + col
+
+
+def pointer_cells(boxes: Sequence[Sequence[float]], width: float, height: float, grid: tuple[int, int]) -> list[int]:
+    """The pointer targets of an expression: its boxes' centre cells, unique, in raster order."""
+    return sorted({centre_cell(b, width, height, grid) for b in boxes})
+
+
+def dense_targets(objects: Sequence[dict[str, Any]], width: float, height: float, grid: tuple[int, int]) -> torch.Tensor:
+    """(N, 8) per-cell targets of a scene: [on-object mask, centre, x1, y1, x2, y2, px, py].
+
+    A cell is on an object when its centre lies in the object's visible box or it is the
+    object's centre cell; the smallest such object wins (usually the nearer one, as in
+    `gcmp.model.aux_head.patch_labels`). Offsets are pixels minus the cell centre, in cell units.
+    """
+    cx, cy, cw, ch = cell_geometry(width, height, grid)
+    out = torch.zeros(len(cx), DENSE_COLUMNS)
+    visible = [o for o in objects
+               if o.get("referable", True) and o["bbox"][2] > o["bbox"][0] and o["bbox"][3] > o["bbox"][1]]
+    # paint the largest first so that smaller (usually nearer) objects end on top
+    for obj in sorted(visible, key=lambda o: -(o["bbox"][2] - o["bbox"][0]) * (o["bbox"][3] - o["bbox"][1])):
+        x1, y1, x2, y2 = (float(v) for v in obj["bbox"])
+        px, py = (float(v) for v in obj.get("point") or ((x1 + x2) / 2, (y1 + y2) / 2))
+        cells = (cx >= x1) & (cx <= x2) & (cy >= y1) & (cy <= y2)
+        cells[centre_cell(obj["bbox"], width, height, grid)] = True
+        out[cells, MASK] = 1.0
+        out[cells, CENTRE] = 0.0
+        out[cells, 2] = (x1 - cx[cells]) / cw
+        out[cells, 3] = (y1 - cy[cells]) / ch
+        out[cells, 4] = (x2 - cx[cells]) / cw
+        out[cells, 5] = (y2 - cy[cells]) / ch
+        out[cells, 6] = (px - cx[cells]) / cw
+        out[cells, 7] = (py - cy[cells]) / ch
+    for obj in visible:  # centres after painting, so an occluded object's centre still counts
+        out[centre_cell(obj["bbox"], width, height, grid), CENTRE] = 1.0
+    return out
+
+
+def read_boxes(dense: torch.Tensor, cells: Sequence[int], width: float, height: float,
+               grid: tuple[int, int]) -> tuple[list[list[float]], list[list[float]]]:
+    """Pixel boxes and points of an image of `width` x `height` read from dense outputs (N, 7) at `cells`."""
+    cx, cy, cw, ch = cell_geometry(width, height, grid)
+    boxes, points = [], []
+    for c in cells:
+        o = dense[c].float().tolist()
+        x1, y1 = cx[c].item() + o[1] * cw, cy[c].item() + o[2] * ch
+        x2, y2 = cx[c].item() + o[3] * cw, cy[c].item() + o[4] * ch
+        x1, x2 = sorted((min(max(x1, 0.0), width), min(max(x2, 0.0), width)))
+        y1, y2 = sorted((min(max(y1, 0.0), height), min(max(y2, 0.0), height)))
+        boxes.append([x1, y1, x2, y2])
+        points.append([min(max(cx[c].item() + o[5] * cw, 0.0), width), min(max(cy[c].item() + o[6] * ch, 0.0), height)])
+    return boxes, points

@@ -1,0 +1,120 @@
+"""Pointer location tokens: dense targets, pointer labels, joint logits, decoding, save/load."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from gcmp.errors import ConfigError
+from gcmp.model import GCMP, BoxCodec
+from gcmp.model.pointer import CENTRE, MASK, centre_cell, dense_targets, pointer_cells, read_boxes
+from gcmp.train.data import Collator
+
+POINTER = {"pointer.enabled": True}
+
+
+def _obj(bbox, point=None, referable=True):
+    return {"bbox": bbox, "point": point or [(bbox[0] + bbox[2]) / 2, (bbox[1] + bbox[3]) / 2],
+            "referable": referable}
+
+
+def test_dense_targets_read_back_to_the_objects_boxes():
+    # 64x32 image, 4x2 grid of 16x16 cells
+    big = _obj([0, 0, 36, 30], point=[10, 20])      # cells 0,1,4,5 (cell centres x 8,24 / y 8,24); centre in 1
+    small = _obj([17, 17, 30, 30], point=[25, 25])  # cell 5 only: smaller, wins there; centre in 5
+    hidden = _obj([48, 0, 64, 16], referable=False)
+    t = dense_targets([big, small, hidden], 64, 32, (2, 4))
+    assert t[:, MASK].tolist() == [1, 1, 0, 0, 1, 1, 0, 0]
+    assert t[:, CENTRE].nonzero().flatten().tolist() == [1, 5]
+    boxes, points = read_boxes(t[:, 1:8], [1, 5], 64, 32, (2, 4))  # dense outputs laid out as the targets
+    assert np.allclose(boxes, [[0, 0, 36, 30], [17, 17, 30, 30]], atol=1e-5)
+    assert np.allclose(points, [[10, 20], [25, 25]], atol=1e-5)
+
+
+def test_centre_cells_and_pointer_order():
+    assert centre_cell([0, 0, 10, 10], 64, 32, (2, 4)) == 0
+    assert centre_cell([60, 30, 64, 32], 64, 32, (2, 4)) == 7  # clamped into the grid
+    assert pointer_cells([[50, 20, 60, 30], [0, 0, 10, 10], [2, 2, 8, 8]], 64, 32, (2, 4)) == [0, 7]
+
+
+def test_a_small_object_between_cell_centres_still_gets_its_centre_cell():
+    t = dense_targets([_obj([1, 1, 6, 6])], 32, 32, (2, 2))  # no cell centre (8 or 24) inside
+    assert t[:, MASK].tolist() == [1, 0, 0, 0] and t[0, CENTRE] == 1
+
+
+def test_pointer_labels_joint_logits_and_loss(tiny_config, tokenizer, images):
+    torch.manual_seed(0)
+    model = GCMP.build(tiny_config(**POINTER), tokenizer)
+    n, offset = model.vision.num_tokens, model.pointer_offset
+    collate = Collator(tokenizer, 32, 32, pointer_offset=offset)
+    pixels = model.preprocess(images)
+    items = [
+        {"prompt": "box: the red block", "target": "", "pointer_cells": [3, 9], "pixel_values": pixels[0]},
+        {"prompt": "box: the leftmost object", "target": BoxCodec.none_text, "pointer_cells": [],
+         "pixel_values": pixels[1]},
+    ]
+    batch = collate(items)
+    eos = tokenizer.eos_token_id
+    assert batch["labels"][0].tolist()[:3] == [offset + 3, offset + 9, eos]
+    none_ids = tokenizer(BoxCodec.none_text)["input_ids"]
+    assert [t for t in batch["labels"][1].tolist() if t != -100] == none_ids
+    dense = torch.stack([dense_targets([_obj([1, 1, 20, 20])], 60, 40, model.vision.grid)] * 2)
+    out = model(**batch, dense_targets=dense)
+    assert out.logits.shape[-1] == offset + n
+    loss = torch.nn.functional.cross_entropy(out.logits.transpose(1, 2), batch["labels"], ignore_index=-100)
+    (loss + out.pointer_loss).backward()
+    head = model.pointer_head
+    assert head.key.weight.grad.abs().sum() > 0 and head.embed.weight.grad.abs().sum() > 0
+    assert head.dense[0].weight.grad.abs().sum() > 0
+    assert any(p is head.key.weight for p in model.parameter_groups()["projector"])
+
+
+@pytest.mark.parametrize("extra", [{}, {"pointer.word_match": True, "pointer.dense_skip": True}],
+                         ids=["plain", "word_match+dense_skip"])
+def test_pointer_model_overfits_one_example_and_decodes_its_box(tiny_config, tokenizer, images, tmp_path, extra):
+    """Labels -> joint logits -> greedy pointer decoding -> box read from the dense head, end to end."""
+    torch.manual_seed(0)
+    model = GCMP.build(tiny_config(**POINTER, **extra), tokenizer)
+    grid, offset = model.vision.grid, model.pointer_offset
+    box = [20.0, 5.0, 44.0, 30.0]  # in the 60x40 images
+    cell = pointer_cells([box], 60, 40, grid)
+    collate = Collator(tokenizer, 32, 32, pointer_offset=offset)
+    pixels = model.preprocess(images[:1])
+    batch = collate([{"prompt": "box: the red block", "target": "", "pointer_cells": cell, "pixel_values": pixels[0]}])
+    dense = dense_targets([_obj(box)], 60, 40, grid)[None]
+    opt = torch.optim.AdamW(model.parameters(), lr=3e-3)
+    model.train()
+    for _ in range(150):
+        out = model(**batch, dense_targets=dense)
+        loss = torch.nn.functional.cross_entropy(out.logits.transpose(1, 2), batch["labels"], ignore_index=-100)
+        opt.zero_grad()
+        (loss + out.pointer_loss).backward()
+        opt.step()
+    pred = model.predict(images[:1], ["the red block"], mode="box")[0]
+    assert len(pred.boxes) == 1 and pred.scores[0] > 0.5
+    assert np.allclose(pred.boxes[0], box, atol=3.0)
+    assert BoxCodec.decode(pred.raw_text, 60, 40) and np.allclose(BoxCodec.decode(pred.raw_text, 60, 40)[0], box, atol=3.0)
+    point = model.predict(images[:1], ["the red block"], mode="point")[0]
+    assert point.boxes == [] and np.allclose(point.points[0], [32, 17.5], atol=3.0)
+
+    model.save_pretrained(tmp_path / "m")
+    assert (tmp_path / "m" / "pointer.safetensors").is_file()
+    loaded = GCMP.from_pretrained(tmp_path / "m")
+    again = loaded.predict(images[:1], ["the red block"], mode="box")[0]
+    assert again.boxes == pred.boxes and again.scores == pred.scores
+
+
+def test_pointer_decoding_respects_max_targets(tiny_config, tokenizer, images):
+    torch.manual_seed(0)
+    model = GCMP.build(tiny_config(**POINTER, **{"pointer.max_targets": 2}), tokenizer).eval()
+    with torch.no_grad():  # make every pointer far likelier than any word, end-of-sequence included
+        model.pointer_head.query.bias.fill_(5.0)
+        model.pointer_head.key.bias.fill_(5.0)
+    preds = model.predict(images, ["every yellow object"] * 3, mode="box", max_new_tokens=10)
+    assert all(len(p.boxes) == 2 and len(p.scores) == 2 for p in preds)
+
+
+def test_pointer_config_is_validated(tiny_config):
+    with pytest.raises(ConfigError, match="model.pointer.max_targets"):
+        tiny_config(**POINTER, **{"pointer.max_targets": 0})
