@@ -1,13 +1,13 @@
 """The tiny recipe's headline figure in one command, through the public CLIs.
 
-    python bench/tiny_quality.py --out DIR [--minutes 6] [--num-scenes 2000]
-        [--data EXISTING_DATASET] [--config configs/train/tiny_cpu.yaml] [--set key=value ...]
+    python bench/tiny_quality.py --out DIR [--num-scenes 10000] [--minutes M | --steps N]
+        [--data EXISTING_DATASET] [--config configs/train/tiny_cpu.yaml] [--set key=value ...] [--limit 1000]
 
 1. `gcmp-data generate` with configs/data/default.yaml at the image size the training
    config's encoder reads (`model.vision.model_kwargs.img_size`) into DIR/data (skipped with
    `--data`, which reuses a dataset, e.g. for several experiments on the same data);
-2. a 30-step calibration run of `gcmp-train` measures samples/s, from which the step budget
-   for `--minutes` of training is derived; then `gcmp-train` with that `max_steps`;
+2. `gcmp-train` for the config's own `max_steps` (the shipped recipe's budget), or `--steps`,
+   or, with `--minutes`, the steps a 30-step calibration run says fit in that wall time;
 3. `gcmp-eval predict` on `test` and on the held-out test splits (`--limit` expressions each),
    `gcmp-eval score` of each: DIR/metrics.json (`test`) and DIR/metrics_<split>.json;
 4. the name-only baseline on the same splits: DIR/baseline_metrics.json (`test`) and
@@ -78,13 +78,16 @@ def _rounded(d: dict) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", required=True, type=Path)
-    parser.add_argument("--minutes", type=float, default=6.0, help="training wall budget")
-    parser.add_argument("--num-scenes", type=int, default=2000)
+    parser.add_argument("--minutes", type=float,
+                        help="training wall budget: steps = minutes x samples/s of a 30-step calibration run "
+                             "(default: the config's own max_steps)")
+    parser.add_argument("--steps", type=int, help="train this many steps instead of --minutes x calibrated rate")
+    parser.add_argument("--num-scenes", type=int, default=10000)
     parser.add_argument("--data", type=Path, help="reuse this dataset instead of generating DIR/data")
     parser.add_argument("--config", type=Path, default=TRAIN_CONFIG)
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                         help="training config override (repeatable)")
-    parser.add_argument("--limit", type=int, default=400, help="expressions predicted per test split")
+    parser.add_argument("--limit", type=int, default=1000, help="expressions predicted per test split")
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args()
     os.environ.setdefault("HF_HUB_OFFLINE", "1")
@@ -106,16 +109,23 @@ def main() -> None:
         )
 
     train = ["gcmp.train", "--config", str(args.config), f"data_dir={data}", *args.overrides]
-    calib = out / "calibration"
-    _run(train + [f"output_dir={calib}", f"max_steps={CALIBRATION_STEPS}", "checkpoint_every=0",
-                  "eval.val_samples=0", "tracking.log_every=10"], log)
-    windows = [m for m in _train_metrics(calib) if "samples_per_s" in m][1:]  # first window: warm-up
-    samples_per_s = max(m["samples_per_s"] for m in windows)
-    cfg = yaml.safe_load((calib / "config.yaml").read_text())
-    steps = max(1, int(args.minutes * 60 * samples_per_s / cfg["effective_batch_size"]))
+    samples_per_s = None
+    if args.steps:
+        steps = args.steps
+    elif args.minutes:
+        calib = out / "calibration"
+        _run(train + [f"output_dir={calib}", f"max_steps={CALIBRATION_STEPS}", "checkpoint_every=0",
+                      "eval.val_samples=0", "tracking.log_every=10"], log)
+        windows = [m for m in _train_metrics(calib) if "samples_per_s" in m][1:]  # first window: warm-up
+        samples_per_s = max(m["samples_per_s"] for m in windows)
+        cfg = yaml.safe_load((calib / "config.yaml").read_text())
+        steps = max(1, int(args.minutes * 60 * samples_per_s / cfg["effective_batch_size"]))
+    else:
+        steps = None  # the config's max_steps
 
     run = out / "run"
-    walls["train_s"] = _run(train + [f"output_dir={run}", f"max_steps={steps}", "checkpoint_every=0"], log)
+    budget = [f"max_steps={steps}"] if steps else []
+    walls["train_s"] = _run(train + [f"output_dir={run}", *budget, "checkpoint_every=0"], log)
     history = _train_metrics(run)
     losses = [m["loss"] for m in history if "loss" in m]
     speeds = [m["samples_per_s"] for m in history if "samples_per_s" in m]
@@ -144,8 +154,9 @@ def main() -> None:
 
     line = {
         "config": str(args.config.relative_to(REPO) if args.config.is_relative_to(REPO) else args.config),
-        "overrides": args.overrides, "steps": steps, "minutes": args.minutes,
-        "samples_per_s": round(samples_per_s, 1),  # calibration, before the run
+        "overrides": args.overrides, "steps": history[-1].get("step") if history else steps,
+        "minutes": args.minutes,
+        "calibration_samples_per_s": round(samples_per_s, 1) if samples_per_s else None,
         "train_samples_per_s": round(sum(speeds[1:]) / max(1, len(speeds) - 1), 1) if speeds else None,
         "loss_first": losses[0] if losses else None, "loss_last": losses[-1] if losses else None,
         "val_acc50": val[-1]["val_acc50"] if val else None,

@@ -2,9 +2,12 @@
 
     python bench/train.py [--scenes 120] [--steps 30] [--repeats 2]
 
-1. samples/s of `configs/train/tiny_cpu.yaml` (trainable encoder) on a synthetic dataset;
+1. samples/s of `configs/train/tiny_cpu.yaml` (trainable encoder) on a synthetic dataset, and
+   the same with `data.pairs_per_image=1` (each pair encodes its own image) as the baseline of
+   the shared-image batches;
 2. the vision feature cache: samples/s in the second epoch with a frozen encoder, cached vs
-   uncached, in this process, best of alternating repeats (target: a speed-up of at least 1.5x);
+   uncached (both with one image per pair), in this process, best of alternating repeats
+   (target: a speed-up of at least 1.5x);
 3. the paper-shaped GCMP (EVA-CLIP/g + flan-t5-xl shapes + LoRA q,k,v,o) built with random
    weights on the meta device: total and trainable parameter counts.
 
@@ -50,11 +53,15 @@ def _train(data_dir: Path, out: Path, *overrides: str) -> list[dict]:
 
 
 def bench_tiny(data_dir: Path, work: Path, steps: int) -> dict:
-    """samples/s of the tiny config, after the first logging window (warm-up)."""
-    rows = _train(data_dir, work / "tiny", f"max_steps={steps}", "tracking.log_every=10")
-    later = rows[1:] or rows
-    return {"tiny_samples_per_s": max(r["samples_per_s"] for r in later),
-            "tiny_samples_per_cpu_s": max(r["samples_per_cpu_s"] for r in later)}
+    """samples/s of the tiny config after the first logging window (warm-up), shared images vs not."""
+    out = {}
+    for name, extra in (("tiny", ()), ("tiny_unshared", ("data.pairs_per_image=1",))):
+        rows = _train(data_dir, work / name, f"max_steps={steps}", "tracking.log_every=10", *extra)
+        later = rows[1:] or rows
+        out[f"{name}_samples_per_s"] = max(r["samples_per_s"] for r in later)
+        out[f"{name}_samples_per_cpu_s"] = max(r["samples_per_cpu_s"] for r in later)
+    out["shared_images_speedup_cpu"] = out["tiny_samples_per_cpu_s"] / out["tiny_unshared_samples_per_cpu_s"]
+    return out
 
 
 def bench_cache(data_dir: Path, work: Path, num_pairs: int, repeats: int) -> dict:
@@ -65,7 +72,7 @@ def bench_cache(data_dir: Path, work: Path, num_pairs: int, repeats: int) -> dic
     """
     steps_per_epoch = num_pairs // 16
     common = ("model.vision.freeze=true", "epochs=2", f"tracking.log_every={steps_per_epoch}",
-              f"data.max_train_pairs={steps_per_epoch * 16}")
+              f"data.max_train_pairs={steps_per_epoch * 16}", "data.pairs_per_image=1", "max_steps=null")
     uncached, cached = [], []
     for r in range(repeats):
         uncached.append(_train(data_dir, work / f"plain{r}", *common)[1])
@@ -131,7 +138,9 @@ def main(argv=None) -> int:
     results.update(bench_paper_shape())
 
     print(f"tiny_cpu: {results['tiny_samples_per_s']:.1f} samples/s wall, "
-          f"{results['tiny_samples_per_cpu_s']:.1f} samples per CPU-second ({results['torch_threads']} threads)")
+          f"{results['tiny_samples_per_cpu_s']:.1f} samples per CPU-second ({results['torch_threads']} threads); "
+          f"one image per pair: {results['tiny_unshared_samples_per_cpu_s']:.1f} per CPU-second -> shared images "
+          f"{results['shared_images_speedup_cpu']:.2f}x")
     print(f"feature cache, epoch 2, frozen encoder: {results['epoch2_uncached_samples_per_s']:.1f} -> "
           f"{results['epoch2_cached_samples_per_s']:.1f} samples/s = {results['cache_speedup_wall']:.2f}x wall; "
           f"{results['cache_speedup_cpu']:.2f}x per CPU-second (target >= 1.5x)")
