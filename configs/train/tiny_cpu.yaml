@@ -1,16 +1,20 @@
-# A tiny GCMP (~1.2M parameters) trained from scratch on CPU: ~150 samples/s on 2 cores.
-# It checks the whole pipeline in minutes; from scratch it learns the output format, "none"
-# and layout priors first, and localizes only after many epochs on a large dataset.
+# A tiny GCMP (~1.3M parameters) trained from scratch on 2 CPU cores in about 19 minutes
+# (9000 steps at ~130 samples/s on a quiet 2-core machine), on a dataset of the default data
+# config with 10,000 scenes. The decoder points at image patches (pointer location tokens)
+# and each box is read from the pointed patch; answers are still BoxCodec text. What each
+# ingredient gave, measured: docs/tiny_recipe.md.
 # gcmp-train --config configs/train/tiny_cpu.yaml data_dir=DATA output_dir=runs/tiny
 data_dir: ""
 output_dir: runs/tiny_cpu
 seed: 0
 epochs: 20
+max_steps: 9000            # the time budget: ~19 minutes on 2 cores
 batch_size: 16
 effective_batch_size: 16
 mixed_precision: "no"
-checkpoint_every: 200
+checkpoint_every: 500
 keep_checkpoints: 2
+flush_denormal: true       # without it, CPU steps slow down as weights get small
 model:
   vision:
     name: vit_tiny_patch16_224
@@ -28,7 +32,11 @@ model:
   tokenizer: null          # built from the training split's text into OUTPUT_DIR/tokenizer
   max_prompt_tokens: 48
   max_target_tokens: 96
-data: {train_split: train, val_split: val, point_ratio: 0.2, num_workers: 0}
+  # pointer tokens over the 8x8 patches, boxes from a dense head trained on every object
+  pointer: {enabled: true, box_weight: 1.0, centre_weight: 1.0, max_targets: 8, word_match: true}
+  # per-patch colour/shape classes scored against the words' embeddings (free generator labels)
+  aux: {enabled: true, weight: 0.5, tie_words: true}
+data: {train_split: train, val_split: val, point_ratio: 0.2, num_workers: 0, pairs_per_image: 4}
 optim:
   lr_projector: 1.0e-3
   lr_lm: 1.0e-3
@@ -38,5 +46,5 @@ optim:
   warmup_steps: 50
   min_lr_ratio: 0.1
   max_grad_norm: 1.0
-eval: {every: 200, val_samples: 64, num_beams: 1, max_new_tokens: 64}
+eval: {every: 1000, val_samples: 64, num_beams: 1, max_new_tokens: 64}
 tracking: {log_with: [], project: gcmp-tiny, log_every: 10}
