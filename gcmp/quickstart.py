@@ -39,6 +39,7 @@ class QuickstartConfig:
         seed: seed of the dataset and the training run.
         data_config: data config YAML (relative paths are from the repository root).
         num_scenes: scenes to generate over all splits.
+        data_overrides: `key=value` overrides of the data config (e.g. render.width=128).
         workers: generator worker processes.
         train_config: training config YAML.
         train_overrides: `key=value` overrides of the training config (e.g. max_steps=...).
@@ -53,6 +54,7 @@ class QuickstartConfig:
     seed: int = 0
     data_config: str = "configs/data/default.yaml"
     num_scenes: int = 1500
+    data_overrides: list[str] = field(default_factory=list)
     workers: int = 2
     train_config: str = "configs/train/tiny_cpu.yaml"
     train_overrides: list[str] = field(default_factory=list)
@@ -106,7 +108,7 @@ class Quickstart:
     def run_data(self) -> str:
         args = ["generate", "--config", str(_path(self.cfg.data_config)), "--out", str(self.data),
                 "--num-scenes", str(self.cfg.num_scenes), "--seed", str(self.cfg.seed),
-                "--workers", str(self.cfg.workers)]
+                "--workers", str(self.cfg.workers), *self.cfg.data_overrides]
         if self.data.exists():
             args.append("--resume")
         self._run("gcmp.data_gen.cli", *args)

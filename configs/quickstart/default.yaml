@@ -2,6 +2,7 @@
 seed: 0
 data_config: configs/data/default.yaml
 num_scenes: 10000            # about 3 minutes; the tiny recipe overfits 1,600 training scenes
+data_overrides: [render.width=128, render.height=128]   # what tiny_cpu's encoder reads: no resizing
 workers: 2
 train_config: configs/train/tiny_cpu.yaml
 train_overrides: []         # tiny_cpu's own budget: 9,000 steps, about 18 minutes on 2 cores

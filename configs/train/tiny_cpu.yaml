@@ -1,4 +1,4 @@
-# A tiny GCMP (~1.3M parameters) trained from scratch on 2 CPU cores in about 19 minutes
+# A tiny GCMP (1.26M parameters) trained from scratch on 2 CPU cores in about 19 minutes
 # (9000 steps at ~130 samples/s on a quiet 2-core machine), on a dataset of the default data
 # config with 10,000 scenes. The decoder points at image patches (pointer location tokens)
 # and each box is read from the pointed patch; answers are still BoxCodec text. What each

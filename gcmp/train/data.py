@@ -144,6 +144,7 @@ class PairDataset(Dataset):
         self.pointer_grid = pointer_grid
         self.dense = dense
         self.hflip = hflip
+        self._last: tuple[tuple[int, bool], torch.Tensor] | None = None
         self.grid = grid or pointer_grid or aux_target_grid
         if hflip and (aux_labels is not None or dense is not None) and self.grid is None:
             raise ValueError("hflip with per-cell labels needs the image-token grid")
@@ -158,6 +159,17 @@ class PairDataset(Dataset):
     def image(self, row: int):
         """The PIL image of scene row `row`."""
         return self.split_ds[row]["image"]
+
+    def _pixels(self, row: int, flip: bool) -> torch.Tensor:
+        """Preprocessed image of scene `row`; the last one is kept, since shared-image batches
+        (`data.pairs_per_image`) ask for the same scene several times in a row."""
+        key = (row, flip)
+        if self._last is not None and self._last[0] == key:
+            return self._last[1]
+        image = self.image(row)
+        pixels = self.preprocess([ImageOps.mirror(image) if flip else image])[0]
+        self._last = (key, pixels)
+        return pixels
 
     def flipped(self, row: int) -> bool:
         """Whether scene `row` is mirrored in the current epoch."""
@@ -175,8 +187,7 @@ class PairDataset(Dataset):
                 raise GcmpError("data.hflip cannot mirror cached vision features")
             item["vision_features"] = self.features[pair.row]
         else:
-            image = self.image(pair.row)
-            item["pixel_values"] = self.preprocess([ImageOps.mirror(image) if flip else image])[0]
+            item["pixel_values"] = self._pixels(pair.row, flip)
         if self.aux_labels is not None:
             labels = self.aux_labels[pair.row]
             if flip:
