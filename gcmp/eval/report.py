@@ -273,6 +273,7 @@ h3 { font-size: 1.05em; margin: 1.4em 0 0.5em; text-transform: capitalize; }
 p.note, p.sub { color: #666; font-size: 0.9em; margin: 0.3em 0 0.8em; }
 table { border-collapse: collapse; font-size: 0.9em; margin: 0.5em 0 1em; }
 th, td { padding: 5px 12px; border-bottom: 1px solid #eee; text-align: right; white-space: nowrap; }
+th { white-space: normal; vertical-align: bottom; }  /* long grouped headers wrap instead of widening the table */
 th { background: #f6f7f9; font-weight: 600; }
 th.group { text-align: center; border-left: 2px solid #fff; }
 td.txt, th.txt { text-align: left; }
