@@ -114,6 +114,30 @@ class DenseAuxHead(nn.Module):
         )
 
 
+def cell_geometry(width: float, height: float, grid: tuple[int, int]) -> tuple[torch.Tensor, torch.Tensor, float, float]:
+    """Cell centres (N,) x and y in pixels (row-major) and the cell width and height."""
+    gh, gw = grid
+    cw, ch = width / gw, height / gh
+    ys = (torch.arange(gh, dtype=torch.float32) + 0.5) * ch
+    xs = (torch.arange(gw, dtype=torch.float32) + 0.5) * cw
+    cy, cx = torch.meshgrid(ys, xs, indexing="ij")
+    return cx.reshape(-1), cy.reshape(-1), cw, ch
+
+
+def mirror_cells(labels: torch.Tensor, grid: tuple[int, int]) -> torch.Tensor:
+    """Per-cell values (gh*gw, C) of the left-right mirrored image (cell columns reversed)."""
+    gh, gw = grid
+    return labels.reshape(gh, gw, -1).flip(1).reshape(gh * gw, -1)
+
+
+def visible_largest_first(objects: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Referable objects with a non-empty box, largest box first, so that painting them in this
+    order leaves the smaller (usually nearer) object on top where boxes overlap."""
+    visible = [o for o in objects
+               if o.get("referable", True) and o["bbox"][2] > o["bbox"][0] and o["bbox"][3] > o["bbox"][1]]
+    return sorted(visible, key=lambda o: -(o["bbox"][2] - o["bbox"][0]) * (o["bbox"][3] - o["bbox"][1]))
+
+
 def patch_labels(
     objects: Sequence[dict[str, Any]],
     width: float,
@@ -128,22 +152,16 @@ def patch_labels(
     wins); classes are 1 + index in `colors`/`shapes`, 0 background, -100 for a value
     missing from the vocabulary.
     """
-    gh, gw = grid
-    ys = (torch.arange(gh, dtype=torch.float32) + 0.5) * (height / gh)
-    xs = (torch.arange(gw, dtype=torch.float32) + 0.5) * (width / gw)
-    cy, cx = torch.meshgrid(ys, xs, indexing="ij")
-    labels = torch.zeros(gh, gw, 2, dtype=torch.long)
+    cx, cy, _, _ = cell_geometry(width, height, grid)
+    labels = torch.zeros(len(cx), 2, dtype=torch.long)
     color_ids = {c: i + 1 for i, c in enumerate(colors)}
     shape_ids = {s: i + 1 for i, s in enumerate(shapes)}
-    visible = [o for o in objects
-               if o.get("referable", True) and o["bbox"][2] > o["bbox"][0] and o["bbox"][3] > o["bbox"][1]]
-    # paint the largest first so smaller (usually nearer) boxes end on top
-    for obj in sorted(visible, key=lambda o: -(o["bbox"][2] - o["bbox"][0]) * (o["bbox"][3] - o["bbox"][1])):
+    for obj in visible_largest_first(objects):
         x1, y1, x2, y2 = (float(v) for v in obj["bbox"])
         inside = (cx >= x1) & (cx <= x2) & (cy >= y1) & (cy <= y2)
         labels[inside, 0] = color_ids.get(obj["color"], IGNORE)
         labels[inside, 1] = shape_ids.get(obj["shape"], IGNORE)
-    return labels.reshape(gh * gw, 2)
+    return labels
 
 
 def target_patch_labels(boxes: Sequence[Sequence[float]], width: float, height: float,

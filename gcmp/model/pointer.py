@@ -33,6 +33,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from gcmp.config import config_error
+from gcmp.model.aux_head import cell_geometry, mirror_cells, visible_largest_first
 
 # columns of `dense_targets`
 MASK, CENTRE, BOX, POINT = 0, 1, slice(2, 6), slice(6, 8)
@@ -135,16 +136,6 @@ class PointerHead(nn.Module):
         return box_weight * box + centre_weight * centre_loss
 
 
-def cell_geometry(width: float, height: float, grid: tuple[int, int]) -> tuple[torch.Tensor, torch.Tensor, float, float]:
-    """Cell centres (N,) x and y in pixels (row-major) and the cell width and height."""
-    gh, gw = grid
-    cw, ch = width / gw, height / gh
-    ys = (torch.arange(gh, dtype=torch.float32) + 0.5) * ch
-    xs = (torch.arange(gw, dtype=torch.float32) + 0.5) * cw
-    cy, cx = torch.meshgrid(ys, xs, indexing="ij")
-    return cx.reshape(-1), cy.reshape(-1), cw, ch
-
-
 def centre_cell(box: Sequence[float], width: float, height: float, grid: tuple[int, int]) -> int:
     """Row-major index of the cell holding the centre of pixel box `box`."""
     gh, gw = grid
@@ -169,10 +160,8 @@ def dense_targets(objects: Sequence[dict[str, Any]], width: float, height: float
     """
     cx, cy, cw, ch = cell_geometry(width, height, grid)
     out = torch.zeros(len(cx), DENSE_COLUMNS)
-    visible = [o for o in objects
-               if o.get("referable", True) and o["bbox"][2] > o["bbox"][0] and o["bbox"][3] > o["bbox"][1]]
-    # paint the largest first so that smaller (usually nearer) objects end on top
-    for obj in sorted(visible, key=lambda o: -(o["bbox"][2] - o["bbox"][0]) * (o["bbox"][3] - o["bbox"][1])):
+    visible = visible_largest_first(objects)
+    for obj in visible:
         x1, y1, x2, y2 = (float(v) for v in obj["bbox"])
         px, py = (float(v) for v in obj.get("point") or ((x1 + x2) / 2, (y1 + y2) / 2))
         cells = (cx >= x1) & (cx <= x2) & (cy >= y1) & (cy <= y2)
@@ -187,6 +176,14 @@ def dense_targets(objects: Sequence[dict[str, Any]], width: float, height: float
         out[cells, 7] = (py - cy[cells]) / ch
     for obj in visible:  # centres after painting, so an occluded object's centre still counts
         out[centre_cell(obj["bbox"], width, height, grid), CENTRE] = 1.0
+    return out
+
+
+def mirror_dense(dense: torch.Tensor, grid: tuple[int, int]) -> torch.Tensor:
+    """`dense_targets` of the left-right mirrored image: cell columns reversed, x offsets negated."""
+    out = mirror_cells(dense, grid).clone()
+    x1, x2 = out[:, BOX.start].clone(), out[:, BOX.start + 2].clone()
+    out[:, BOX.start], out[:, BOX.start + 2], out[:, POINT.start] = -x2, -x1, -out[:, POINT.start]
     return out
 
 

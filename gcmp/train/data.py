@@ -22,9 +22,9 @@ from torch.utils.data import Dataset
 
 from gcmp.data_gen.reader import load_split, refs_from_row
 from gcmp.errors import GcmpError
-from gcmp.model.aux_head import target_patch_labels
+from gcmp.model.aux_head import mirror_cells, target_patch_labels
 from gcmp.model.box_codec import BoxCodec
-from gcmp.model.pointer import pointer_cells
+from gcmp.model.pointer import mirror_dense, pointer_cells
 
 
 @dataclass(frozen=True)
@@ -78,20 +78,6 @@ def mirror_pair(pair: "Pair") -> "Pair":
     boxes = tuple((w - b[2], b[1], w - b[0], b[3]) for b in pair.boxes)
     points = tuple((w - p[0], p[1]) for p in pair.points)
     return dataclasses.replace(pair, text=mirror_text(pair.text), boxes=boxes, points=points)
-
-
-def mirror_cells(labels: torch.Tensor, grid: tuple[int, int]) -> torch.Tensor:
-    """Per-cell labels (gh*gw, C) of the mirrored image (columns reversed)."""
-    gh, gw = grid
-    return labels.reshape(gh, gw, -1).flip(1).reshape(gh * gw, -1)
-
-
-def mirror_dense(dense: torch.Tensor, grid: tuple[int, int]) -> torch.Tensor:
-    """`gcmp.model.pointer.dense_targets` of the mirrored image: cells reversed, x offsets negated."""
-    out = mirror_cells(dense, grid).clone()
-    x1, x2 = out[:, 2].clone(), out[:, 4].clone()
-    out[:, 2], out[:, 4], out[:, 6] = -x2, -x1, -out[:, 6]
-    return out
 
 
 def pair_mode(seed: int, epoch: int, index: int, point_ratio: float) -> str:

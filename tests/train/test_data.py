@@ -102,9 +102,9 @@ def test_collator_shares_the_image_of_pairs_from_one_scene(data_dir):
 
 
 def test_mirroring_a_scene_matches_the_labels_of_the_mirrored_objects():
-    from gcmp.model.aux_head import patch_labels
-    from gcmp.model.pointer import dense_targets
-    from gcmp.train.data import Pair, mirror_cells, mirror_dense, mirror_text
+    from gcmp.model.aux_head import mirror_cells, patch_labels
+    from gcmp.model.pointer import dense_targets, mirror_dense
+    from gcmp.train.data import Pair, mirror_text
 
     assert mirror_text("the leftmost block left of the right cup, not bright") == \
         "the rightmost block right of the left cup, not bright"
@@ -134,3 +134,20 @@ def test_hflip_mirrors_whole_scenes_about_half_the_time(data_dir):
     assert torch.equal(item["pixel_values"], plain["pixel_values"].flip(-1))
     want = BoxCodec.encode(mirror_pair(pairs[i]).boxes, pairs[i].width, pairs[i].height)
     assert item["target"] == want
+
+
+def test_consecutive_pairs_of_one_scene_preprocess_its_image_once(data_dir):
+    ds, pairs = load_pairs(str(data_dir), "train")
+    calls = []
+
+    def counting(images):
+        calls.append(len(images))
+        return _preprocess(images)
+
+    data = PairDataset(ds, pairs, counting, seed=0, point_ratio=0.0)
+    same = [i for i, p in enumerate(pairs) if p.row == pairs[0].row][:3]
+    items = [data[i] for i in same]
+    assert len(calls) == 1 and all(torch.equal(it["pixel_values"], items[0]["pixel_values"]) for it in items)
+    other = next(i for i, p in enumerate(pairs) if p.row != pairs[0].row)
+    data[other]
+    assert len(calls) == 2
