@@ -33,6 +33,7 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import dataclass
+from types import SimpleNamespace
 from typing import Any
 
 from gcmp.data_gen.scene_graph import SceneGraph, SceneObject
@@ -71,6 +72,46 @@ def run_program(program: Program | str, graph: SceneGraph) -> list[int]:
         except json.JSONDecodeError as exc:
             raise GcmpError(f"program is not valid JSON: {exc}") from None
     return list(_Executor(graph, None).eval(program))
+
+
+def anchor_ids(program: Program | str, objects: list[dict[str, Any]]) -> list[int]:
+    """Ids of the objects the anchors of `program` name (`anchor`, `anchors`), in program order
+    and without repeats; [] when it has none or an anchor cannot be read from the stored objects.
+
+    `objects` are a dataset row's object records (`docs/dataset_format.md`): anchors are
+    filters over the scene's attributes, which the records keep; an anchor needing geometry
+    the records do not keep (none of the packaged templates' does) gives [].
+    """
+    if isinstance(program, str):
+        if not program.strip():  # a dataset written without programs
+            return []
+        program = json.loads(program)
+    nodes: list[Program] = []
+
+    def walk(node: Any) -> None:
+        if isinstance(node, dict):
+            for key, value in node.items():
+                if key == "anchor":
+                    nodes.append(value)
+                elif key == "anchors":
+                    nodes.extend(value if isinstance(value, list) else [value])
+                walk(value)
+        elif isinstance(node, list):
+            for value in node:
+                walk(value)
+
+    walk(program)
+    if not nodes:
+        return []
+    records = tuple(SimpleNamespace(**{**o, "facts": tuple(o.get("facts", ()))}) for o in objects)
+    executor = _Executor(SimpleNamespace(objects=records), None)
+    out: list[int] = []
+    try:
+        for node in nodes:
+            out += [i for i in executor.eval(node) if i not in out]
+    except (AttributeError, KeyError, GcmpError):
+        return []
+    return out
 
 
 def execute_checked(program: Program, graph: SceneGraph, checks: Checks,

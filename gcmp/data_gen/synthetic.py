@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from gcmp.data_gen.programs import dumps, run_program
 from gcmp.data_gen.scene_graph import Camera, SceneGraph, SceneObject
 from gcmp.data_gen.writer import SPLITS, finalize_dataset, scene_row, write_chunk
 
@@ -57,6 +58,14 @@ def _scene(index: int, seed: int, size: int, split: str):
     color = objects[0].color
     expressions.append(dict(text=f"every {color} object", type="attribute", relation="all_color",
                             target_ids=[o.id for o in objects if o.color == color], template="attr_all_color", program=""))
+    anchor = next((o for o in objects if sum(p.color == o.color and p.shape == o.shape for p in objects) == 1), None)
+    if anchor is not None:  # a relation, with its program (so anchors can be read back)
+        named = {"op": "unique", "in": {"op": "filter", "where": {"color": anchor.color, "shape": anchor.shape},
+                                        "in": {"op": "scene"}}}
+        program = {"op": "relate", "rel": "left_of", "anchor": named, "in": {"op": "scene"}}
+        expressions.append(dict(text=f"all objects left of the {anchor.color} {anchor.shape}", type="spatial",
+                                relation="left_of", target_ids=run_program(program, graph),
+                                template="spatial_rel_all", program=dumps(program)))
     missing = [c for c in _COLORS if all(o.color != c for o in objects)]
     if missing:
         expressions.append(dict(text=f"the {missing[0]} sphere", type="simple", relation="color_shape",

@@ -40,6 +40,11 @@ class AuxConfig:
       colour and shape words (mean over a word's tokens), so a patch showing a red block is
       pulled towards the embeddings of "red" and "block", which the text tokens also use;
       background keeps a learned weight.
+    texture: also classify the texture of the object under each patch (classes `textures`,
+      filled like `colors`; tied to the texture's adjective in the packaged templates, e.g.
+      "swirly" for `swirl`).
+    category: also classify the object's category (classes `categories`; tied to the
+      templates' word for it, e.g. "tool"), which knowledge expressions name.
     """
 
     enabled: bool = False
@@ -49,6 +54,15 @@ class AuxConfig:
     shapes: list[str] = field(default_factory=list)
     target: bool = False
     tie_words: bool = False
+    texture: bool = False
+    textures: list[str] = field(default_factory=list)
+    category: bool = False
+    categories: list[str] = field(default_factory=list)
+
+    def extra_vocabs(self) -> list[tuple[str, list[str]]]:
+        """The optional label columns after colour and shape: (object field, classes), in order."""
+        return ([("texture", self.textures)] if self.texture else []) + \
+            ([("category", self.categories)] if self.category else [])
 
     def validate(self) -> None:
         if self.weight < 0:
@@ -97,16 +111,21 @@ class DenseAuxHead(nn.Module):
                 raise ValueError("tie_words needs the tokenizer's word ids and the LM's input embedding")
             self.color = WordTiedClassifier(dim, [word_ids(c) for c in cfg.colors], embedding)
             self.shape = WordTiedClassifier(dim, [word_ids(s) for s in cfg.shapes], embedding)
+            extra = [WordTiedClassifier(dim, [word_ids(spoken_word(key, v)) for v in vocab], embedding)
+                     for key, vocab in cfg.extra_vocabs()]
         else:
             self.color = nn.Linear(dim, len(cfg.colors) + 1)
             self.shape = nn.Linear(dim, len(cfg.shapes) + 1)
+            extra = [nn.Linear(dim, len(vocab) + 1) for _, vocab in cfg.extra_vocabs()]
+        self.extra = nn.ModuleDict({key: head for (key, _), head in zip(cfg.extra_vocabs(), extra)})
         self.target = nn.Linear(dim, 2) if cfg.target else None
 
     def loss(self, tokens: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
-        """Sum of the mean per-patch cross-entropies; `labels` (B, N, 2 or 3) as
-        [colour, shape(, target)] classes, -100 ignored (no third column: no target loss)."""
+        """Sum of the mean per-patch cross-entropies; `labels` (B, N, C) as [colour, shape, (texture,
+        category: `AuxConfig.extra_vocabs`), (target)] classes, -100 ignored; a missing last
+        (target) column means no target loss."""
         tokens = tokens.float()
-        heads = [self.color, self.shape] + ([self.target] if self.target is not None else [])
+        heads = [self.color, self.shape, *self.extra.values()] + ([self.target] if self.target is not None else [])
         heads = heads[: labels.shape[-1]]
         return sum(
             F.cross_entropy(head(tokens).flatten(0, 1), labels[..., i].flatten(), ignore_index=IGNORE)
@@ -145,23 +164,34 @@ def patch_labels(
     grid: tuple[int, int],
     colors: Sequence[str],
     shapes: Sequence[str],
+    extra: Sequence[tuple[str, Sequence[str]]] = (),
 ) -> torch.Tensor:
-    """(gh*gw, 2) long tensor of [colour class, shape class] per patch, row-major.
+    """(gh*gw, 2 + len(extra)) long tensor of [colour class, shape class, extra classes...] per
+    patch, row-major; `extra` = (object field, classes) pairs such as ("texture", [...]).
 
     A patch takes the referable object whose bbox contains the patch centre (smallest box
-    wins); classes are 1 + index in `colors`/`shapes`, 0 background, -100 for a value
-    missing from the vocabulary.
+    wins); classes are 1 + index in the vocabulary, 0 background, -100 for a value missing
+    from the vocabulary.
     """
     cx, cy, _, _ = cell_geometry(width, height, grid)
-    labels = torch.zeros(len(cx), 2, dtype=torch.long)
-    color_ids = {c: i + 1 for i, c in enumerate(colors)}
-    shape_ids = {s: i + 1 for i, s in enumerate(shapes)}
+    vocabs = [("color", colors), ("shape", shapes), *extra]
+    ids = [(key, {v: i + 1 for i, v in enumerate(vocab)}) for key, vocab in vocabs]
+    labels = torch.zeros(len(cx), len(ids), dtype=torch.long)
     for obj in visible_largest_first(objects):
         x1, y1, x2, y2 = (float(v) for v in obj["bbox"])
         inside = (cx >= x1) & (cx <= x2) & (cy >= y1) & (cy <= y2)
-        labels[inside, 0] = color_ids.get(obj["color"], IGNORE)
-        labels[inside, 1] = shape_ids.get(obj["shape"], IGNORE)
+        for column, (key, table) in enumerate(ids):
+            labels[inside, column] = table.get(obj.get(key), IGNORE)
     return labels
+
+
+def spoken_word(kind: str, value: str) -> str:
+    """The word the packaged templates say for `value` of attribute `kind` ("texture", "swirl" ->
+    "swirly"; "category", "tool" -> "tool"); a value they do not list reads as its name."""
+    from gcmp.data_gen.templates import default_word, load_templates  # the data engine's lexicon
+
+    words = load_templates().vocab.words.get(kind, {}).get(value)
+    return words[0] if words else default_word(value)
 
 
 def target_patch_labels(boxes: Sequence[Sequence[float]], width: float, height: float,

@@ -141,6 +141,15 @@ def _part(state: dict[str, torch.Tensor] | None, prefix: str) -> dict[str, torch
     return {k[len(prefix):]: v for k, v in state.items() if k.startswith(prefix)}
 
 
+def _first_prompts(image_index: torch.Tensor | None, num_images: int, device: torch.device) -> torch.Tensor:
+    """(num_images,) index of the first prompt about each image (`image_index` None: prompt i is image i)."""
+    if image_index is None:
+        return torch.arange(num_images, device=device)
+    prompts = torch.arange(len(image_index), device=device)
+    first = torch.full((num_images,), len(image_index), dtype=torch.long, device=device)
+    return first.scatter_reduce(0, image_index, prompts, reduce="amin")
+
+
 class GCMP(nn.Module):
     """The Goal-Conditioned Multimodal Perceptor. Build with `GCMP.build` or `GCMP.from_pretrained`."""
 
@@ -161,7 +170,7 @@ class GCMP(nn.Module):
         self.aux_head = DenseAuxHead(
             config.aux, lm.config.d_model, word_ids=self._word_ids, embedding=lm.get_input_embeddings()
         ) if config.aux.enabled else None
-        self.pointer_head = PointerHead(lm.config.d_model, config.pointer.word_match) \
+        self.pointer_head = PointerHead(lm.config.d_model, config.pointer) \
             if config.pointer.enabled else None
 
     def _word_ids(self, word: str) -> list[int]:
@@ -281,7 +290,8 @@ class GCMP(nn.Module):
         With the aux head enabled and `aux_labels` (B, num_image_tokens, 2 or 3) given (see
         `gcmp.model.aux_head`), the output also carries `.aux_loss`. A pointer model's logits
         cover the words and then one entry per image patch (`pointer_offset + cell`);
-        `dense_targets` (B, num_image_tokens, 8) adds its weighted dense loss as `.pointer_loss`.
+        `dense_targets` (B, num_image_tokens, 8) adds its weighted dense loss as `.pointer_loss`
+        (and, with `model.pointer.refine` and `pixel_values`, the box refiner's as `.refine_loss`).
         `image_index` (B,): prompt b is about image `image_index[b]` of `pixel_values` /
         `vision_features` (fewer images than prompts; each is encoded once).
         """
@@ -290,10 +300,12 @@ class GCMP(nn.Module):
             out = self._pointer_forward(embeds, mask, labels, attention_mask)
             if dense_targets is not None:
                 cfg = self.config.pointer
-                out["pointer_loss"] = self.pointer_head.dense_loss(
-                    self._dense_inputs(out.encoder_last_hidden_state, embeds), dense_targets,
-                    cfg.box_weight, cfg.centre_weight,
-                )
+                dense = self.pointer_head.dense_outputs(self._dense_inputs(out.encoder_last_hidden_state, embeds))
+                out["pointer_loss"] = self.pointer_head.dense_loss(dense, dense_targets, cfg.box_weight, cfg.centre_weight)
+                if self.pointer_head.refiner is not None and pixel_values is not None:
+                    first = _first_prompts(image_index, len(pixel_values), dense.device)
+                    out["refine_loss"] = cfg.refine_weight * self.pointer_head.refine_loss(
+                        pixel_values, dense[first], dense_targets[first], self.vision.grid)
         else:
             out = self.lm(inputs_embeds=embeds, attention_mask=mask, labels=labels)
         if self.aux_head is not None and aux_labels is not None:
@@ -308,21 +320,32 @@ class GCMP(nn.Module):
         """Label / logit index of pointer cell 0 (the LM's output vocabulary comes first)."""
         return self.base_lm.config.vocab_size
 
+    @property
+    def anchor_offset(self) -> int:
+        """Label / logit index of anchor-pointer cell 0 (`model.pointer.anchors`): after the target pointers."""
+        return self.pointer_offset + self.vision.num_tokens
+
     def _decoder_embeddings(self, ids: torch.Tensor, patches: torch.Tensor) -> torch.Tensor:
         """Decoder input embeddings: word embeddings, or the pointer head's embedding of the pointed patch."""
-        offset = self.pointer_offset
+        offset, n = self.pointer_offset, self.vision.num_tokens
         ids = ids.masked_fill(ids < 0, self.base_lm.config.pad_token_id)
         is_pointer = ids >= offset
         words = self.lm.get_input_embeddings()(ids.masked_fill(is_pointer, 0))
-        pointed = self.pointer_head.embeddings(patches, (ids - offset).clamp(min=0)).to(words.dtype)
+        cells = (ids - offset).clamp(min=0)
+        anchor = cells >= n
+        pointed = self.pointer_head.embeddings(patches, torch.where(anchor, cells - n, cells), anchor).to(words.dtype)
         return torch.where(is_pointer[..., None], pointed, words)
 
     def _joint_logits(self, states: torch.Tensor, patches: torch.Tensor, bias: torch.Tensor | None) -> torch.Tensor:
-        """(B, T, vocab + N) logits: the LM head's words, then the pointer over patches (+ `bias`)."""
+        """(B, T, vocab + N (+ N)) logits: the LM head's words, then the pointer over patches (+ `bias`),
+        then (`model.pointer.anchors`) the anchor pointer over patches."""
         base = self.base_lm
         scaled = states * (base.config.d_model**-0.5) if base.config.scale_decoder_outputs else states
         words = base.lm_head(scaled)
-        return torch.cat([words.float(), self.pointer_head.logits(states, patches, bias)], -1)
+        parts = [words.float(), self.pointer_head.logits(states, patches, bias)]
+        if self.pointer_head.anchor_query is not None:
+            parts.append(self.pointer_head.anchor_logits(states, patches, bias))
+        return torch.cat(parts, -1)
 
     def _dense_inputs(self, enc: torch.Tensor, embeds: torch.Tensor) -> torch.Tensor:
         """The per-patch tokens the pointer head's dense outputs read (see `PointerConfig.dense_skip`)."""
@@ -330,7 +353,7 @@ class GCMP(nn.Module):
         return enc[:, :n] + embeds[:, :n] if self.config.pointer.dense_skip else enc[:, :n]
 
     def _pointer_encode(self, embeds: torch.Tensor, mask: torch.Tensor, prompt_mask: torch.Tensor):
-        """LM encoder outputs (B, N + L, D) and the pointer's word-match bias (B, N) or None."""
+        """LM encoder outputs (B, N + L, D) and the pointer's word-match terms (B, H, N) or None."""
         enc = self.base_lm.encoder(inputs_embeds=embeds, attention_mask=mask).last_hidden_state
         n = self.vision.num_tokens
         bias = self.pointer_head.word_match(embeds[:, :n], embeds[:, n:], enc[:, n:], prompt_mask)
@@ -358,7 +381,8 @@ class GCMP(nn.Module):
         """Greedy decoding over words + pointers; boxes/points read from the pointed cells' dense outputs.
 
         A pointer's score is its probability at the step it was chosen; a cell is pointed at
-        most once per expression; at most `model.pointer.max_targets` pointers are decoded.
+        most once per expression; at most `model.pointer.max_targets` pointers are decoded
+        (`model.pointer.set_decoding`: word or pointer by the pointers' total probability).
         """
         device = self.device
         pixel_values = self.preprocess(pils).to(device)
@@ -374,19 +398,35 @@ class GCMP(nn.Module):
         cells: list[list[tuple[int, float]]] = [[] for _ in range(b)]
         words: list[list[int]] = [[] for _ in range(b)]
         used = torch.zeros(b, n, dtype=torch.bool, device=device)
+        anchors = self.pointer_head.anchor_query is not None
+        used_anchor = torch.zeros(b, n, dtype=torch.bool, device=device)
+        max_targets = self.config.pointer.max_targets
         for _ in range(max_new_tokens):
             logits = self._joint_logits(self._decode_states(ids, enc, mask)[:, -1:], patches, bias)[:, 0]
-            logits[:, offset:][used] = float("-inf")
-            full = torch.tensor([len(c) >= self.config.pointer.max_targets for c in cells], device=device)
-            logits[full, offset:] = float("-inf")
+            targets = logits[:, offset:offset + n]  # views: masking them masks `logits`
+            targets[used] = float("-inf")
+            targets[torch.tensor([len(c) >= max_targets for c in cells], device=device)] = float("-inf")
+            if anchors:  # anchors come first, each once, at most max_targets of them
+                anchor = logits[:, offset + n:]
+                anchor[used_anchor] = float("-inf")
+                anchor[used.any(1) | (used_anchor.sum(1) >= max_targets)] = float("-inf")
             probs = logits.softmax(-1)
             nxt = probs.argmax(-1)
+            if self.config.pointer.set_decoding:  # point when the cells together beat the best word
+                options = [probs[:, :offset].max(-1), (probs[:, offset:offset + n].sum(-1),
+                                                       probs[:, offset:offset + n].argmax(-1) + offset)]
+                if anchors:
+                    options.append((probs[:, offset + n:].sum(-1), probs[:, offset + n:].argmax(-1) + offset + n))
+                mass = torch.stack([m for m, _ in options], -1)
+                nxt = torch.stack([t for _, t in options], -1).gather(1, mass.argmax(-1, keepdim=True))[:, 0]
             for i in range(b):
                 if done[i]:
                     continue
                 t = int(nxt[i])
                 if t == eos:
                     done[i] = True
+                elif t >= offset + n:
+                    used_anchor[i, t - offset - n] = True
                 elif t >= offset:
                     cells[i].append((t - offset, float(probs[i, t])))
                     used[i, t - offset] = True
@@ -396,10 +436,20 @@ class GCMP(nn.Module):
             ids = torch.cat([ids, nxt[:, None]], 1)
             if bool(done.all()):
                 break
+        read = [read_boxes(dense[i], [c for c, _ in cells[i]], 1.0, 1.0, self.vision.grid) for i in range(b)]
+        if self.pointer_head.refiner is not None and any(cells):
+            image_index = torch.tensor([i for i in range(b) for _ in cells[i]], device=device)
+            boxes, points = self.pointer_head.refine_boxes(
+                pixel_values, image_index, torch.tensor([x for r in read for x in r[0]], device=device),
+                torch.tensor([x for r in read for x in r[1]], device=device))
+            boxes, points = boxes.cpu().tolist(), points.cpu().tolist()
+            ends = np.cumsum([len(c) for c in cells]).tolist()
+            read = [(boxes[e - len(c):e], points[e - len(c):e]) for c, e in zip(cells, ends)]
         preds = []
         for i, pil in enumerate(pils):
-            grid_cells = [c for c, _ in cells[i]]
-            boxes, points = read_boxes(dense[i], grid_cells, pil.width, pil.height, self.vision.grid)
+            w, h = pil.width, pil.height
+            boxes = [[x1 * w, y1 * h, x2 * w, y2 * h] for x1, y1, x2, y2 in read[i][0]]
+            points = [[x * w, y * h] for x, y in read[i][1]]
             scores = [p for _, p in cells[i]]
             targets = boxes if mode == "box" else points
             text = BoxCodec.encode(targets, pil.width, pil.height, mode) if targets else \

@@ -34,6 +34,7 @@ from torch import nn
 
 from gcmp.config import config_error
 from gcmp.model.aux_head import cell_geometry, mirror_cells, visible_largest_first
+from gcmp.model.refine import BoxRefiner, jitter_boxes
 
 # columns of `dense_targets`
 MASK, CENTRE, BOX, POINT = 0, 1, slice(2, 6), slice(6, 8)
@@ -54,6 +55,25 @@ class PointerConfig:
     dense_skip: the dense head (corners, point, centre map) reads the LM encoder output plus
       the projected vision token of its patch, a skip connection past the encoder (which mixes
       the text into the image tokens).
+    refine: refine each read box (and point) from the pixels around it with a small CNN
+      (`gcmp.model.refine`), trained on every object of every scene; needs the images, so
+      not with the feature cache.
+    refine_weight: weight of the refiner's L1 loss (logged as `refine_loss`).
+    step_gate: scale the word-match term at each decoding step by a learned gate on the decoder
+      state (it starts near 1), so that after reading a relation ("left of the red block") the
+      decoder can turn down the pull towards the object the words name.
+    anchors: relational expressions ("the cup left of the red block", "all things with the same
+      colour as the ball") first point at their anchor objects with a second set of pointer
+      tokens (label `pointer_offset + N + cell`, N = number of patches), then at the targets.
+      The anchors are read from the expression's program; the decoder conditions the target
+      pointers on the anchor it pointed at, and `predict` drops the anchor pointers from the answer.
+    set_decoding: in `predict`, decide at each step between a word (`none`, end of sequence) and a
+      pointer by the pointers' *total* probability, then point at the likeliest cell. Plain greedy
+      compares each cell alone with the end of sequence, so once the mass is split over several
+      remaining targets it stops early (an answer with three targets rarely gets three boxes).
+    word_match_heads: with `step_gate`, this many word-match terms, each with its own gate on the
+      prompt words (so one can learn the target's words, another an anchor's) and its own step
+      gate: the decoder picks at each step which words pull the pointer.
     """
 
     enabled: bool = False
@@ -62,70 +82,106 @@ class PointerConfig:
     max_targets: int = 8
     word_match: bool = False
     dense_skip: bool = False
+    refine: bool = False
+    refine_weight: float = 1.0
+    step_gate: bool = False
+    word_match_heads: int = 1
+    set_decoding: bool = False
+    anchors: bool = False
 
     def validate(self) -> None:
-        if self.box_weight < 0 or self.centre_weight < 0:
+        if self.box_weight < 0 or self.centre_weight < 0 or self.refine_weight < 0:
             raise config_error("model.pointer.box_weight", "loss weights must be >= 0")
         if self.max_targets <= 0:
             raise config_error("model.pointer.max_targets", f"must be positive, got {self.max_targets}")
+        if self.step_gate and not self.word_match:
+            raise config_error("model.pointer.step_gate", "gates the word-match term: needs model.pointer.word_match")
+        if self.word_match_heads < 1 or (self.word_match_heads > 1 and not self.step_gate):
+            raise config_error("model.pointer.word_match_heads",
+                               f"must be 1, or more with model.pointer.step_gate (got {self.word_match_heads})")
 
 
 class PointerHead(nn.Module):
     """Pointer logits, pointer input embeddings and dense box/point/centre outputs per patch."""
 
-    def __init__(self, dim: int, word_match: bool = False):
+    def __init__(self, dim: int, cfg: PointerConfig):
         super().__init__()
         self.dim = dim
         self.query = nn.Linear(dim, dim)
         self.key = nn.Linear(dim, dim)
         self.embed = nn.Linear(dim, dim)
         self.dense = nn.Sequential(nn.Linear(dim, dim), nn.GELU(), nn.Linear(dim, 1 + 4 + 2))
-        if word_match:
-            self.word_gate = nn.Linear(dim, 1)
+        if cfg.word_match:
+            self.word_gate = nn.Linear(dim, cfg.word_match_heads)
             self.word_scale = nn.Parameter(torch.tensor(5.0))
         else:
             self.word_gate = None
+        self.step_gate = nn.Linear(dim, cfg.word_match_heads) if cfg.step_gate else None
+        if self.step_gate is not None:
+            nn.init.zeros_(self.step_gate.weight)
+            nn.init.constant_(self.step_gate.bias, 3.0)  # sigmoid(3) = 0.95: the plain word match at first
+        self.refiner = BoxRefiner() if cfg.refine else None
+        if cfg.anchors:
+            self.anchor_query = nn.Linear(dim, dim)
+            self.anchor_role = nn.Parameter(torch.zeros(dim))  # added to an anchor pointer's input embedding
+        else:
+            self.anchor_query = None
 
     def logits(self, decoder_states: torch.Tensor, patches: torch.Tensor,
                bias: torch.Tensor | None = None) -> torch.Tensor:
         """(B, T, N) pointer logits of decoder states (B, T, D) over patch outputs (B, N, D),
-        plus a per-patch `bias` (B, N) (the word-match term) when given."""
+        plus the word-match term `bias` (B, H, N) when given (its H heads step-gated with `step_gate`)."""
         q = self.query(decoder_states.float())
         k = self.key(patches.float())
         logits = q @ k.transpose(1, 2) / self.dim**0.5
-        return logits if bias is None else logits + bias[:, None, :]
+        if bias is None:
+            return logits
+        if self.step_gate is not None:
+            return logits + torch.sigmoid(self.step_gate(decoder_states.float())) @ bias  # (B, T, H) @ (B, H, N)
+        return logits + bias.sum(1)[:, None, :]
+
+    def anchor_logits(self, decoder_states: torch.Tensor, patches: torch.Tensor,
+                      bias: torch.Tensor | None = None) -> torch.Tensor:
+        """(B, T, N) anchor-pointer logits (`PointerConfig.anchors`): their own query, the same keys,
+        plus the word-match heads summed (the words name the anchor)."""
+        q = self.anchor_query(decoder_states.float())
+        logits = q @ self.key(patches.float()).transpose(1, 2) / self.dim**0.5
+        return logits if bias is None else logits + bias.sum(1)[:, None, :]
 
     def word_match(self, image_tokens: torch.Tensor, text_embeds: torch.Tensor, text_states: torch.Tensor,
                    text_mask: torch.Tensor) -> torch.Tensor | None:
-        """(B, N) word-match term (see `PointerConfig.word_match`), or None when it is off.
+        """(B, H, N) word-match terms of the H heads (see `PointerConfig.word_match`), or None when off.
 
         image_tokens (B, N, D): projected image tokens; text_embeds / text_states (B, L, D): the
         prompt's input embeddings / LM encoder outputs; text_mask (B, L): 1 for real tokens.
         """
         if self.word_gate is None:
             return None
-        gate = torch.sigmoid(self.word_gate(text_states.float()))[..., 0] * text_mask.float()  # (B, L)
+        gate = torch.sigmoid(self.word_gate(text_states.float())) * text_mask.float()[..., None]  # (B, L, H)
         sim = F.normalize(image_tokens.float(), dim=-1) @ F.normalize(text_embeds.float(), dim=-1).transpose(1, 2)
-        return self.word_scale * (sim * gate[:, None, :]).sum(-1)
+        return self.word_scale * (sim @ gate).transpose(1, 2)  # (B, N, L) @ (B, L, H) -> (B, H, N)
 
-    def embeddings(self, patches: torch.Tensor, cells: torch.Tensor) -> torch.Tensor:
-        """Decoder input embeddings (B, T, D) of pointer tokens `cells` (B, T) (values clamped to range)."""
+    def embeddings(self, patches: torch.Tensor, cells: torch.Tensor, anchor: torch.Tensor | None = None) -> torch.Tensor:
+        """Decoder input embeddings (B, T, D) of pointer tokens `cells` (B, T) (values clamped to range);
+        where `anchor` (B, T) is true, of anchor pointers (the same plus the anchor role vector)."""
         picked = torch.gather(patches, 1, cells.clamp(0, patches.shape[1] - 1)[..., None].expand(-1, -1, patches.shape[2]))
-        return self.embed(picked)
+        out = self.embed(picked)
+        if anchor is not None and self.anchor_query is not None:
+            out = out + anchor[..., None].to(out.dtype) * self.anchor_role
+        return out
 
     def dense_outputs(self, patches: torch.Tensor) -> torch.Tensor:
         """(B, N, 7): centre logit, corner offsets (x1, y1, x2, y2) and point offset, in cell units."""
         return self.dense(patches.float())
 
-    def dense_loss(self, patches: torch.Tensor, targets: torch.Tensor, box_weight: float, centre_weight: float):
+    def dense_loss(self, out: torch.Tensor, targets: torch.Tensor, box_weight: float, centre_weight: float):
         """Weighted L1 on the corners/point of the cells on an object + cross-entropy of the centre map.
 
         The centre map is a softmax over each image's cells against the (normalised) centre
         cells, so it does not drown in background cells. Both terms are per-image means
         averaged over the images (an image without objects adds 0), so a batch split across
-        processes or micro-batches gives the same loss as the whole batch.
+        processes or micro-batches gives the same loss as the whole batch. `out`: `dense_outputs`.
         """
-        out = self.dense_outputs(patches)
         mask = (targets[..., MASK] > 0).float()  # (B, N)
         wanted = torch.cat([targets[..., BOX], targets[..., POINT]], -1)
         l1 = (out[..., 1:7] - wanted).abs().mean(-1)  # (B, N)
@@ -134,6 +190,30 @@ class PointerHead(nn.Module):
         dist = centre / centre.sum(1, keepdim=True).clamp(min=1e-9)
         centre_loss = -(dist * F.log_softmax(out[..., 0], -1)).sum(1).mean()
         return box_weight * box + centre_weight * centre_loss
+
+
+    def refine_loss(self, pixel_values: torch.Tensor, out: torch.Tensor, targets: torch.Tensor,
+                    grid: tuple[int, int]) -> torch.Tensor:
+        """The refiner's loss on images `pixel_values` (I, 3, H, W) with their dense outputs (I, N, 7)
+        and targets (I, N, 8): one proposal per object centre cell from the dense head (detached)
+        and one jittered true box (see `gcmp.model.refine`)."""
+        cells = (targets[..., CENTRE] > 0) & (targets[..., MASK] > 0)
+        image_index, cell = cells.nonzero(as_tuple=True)
+        cx, cy, cw, ch = cell_geometry(1.0, 1.0, grid)
+        centres = torch.stack([cx.to(out.device)[cell], cy.to(out.device)[cell]] * 3, 1)
+        units = torch.tensor([cw, ch] * 3, device=out.device)
+        truth = centres + targets[image_index, cell][:, 2:8] * units
+        coarse = centres[:, :4] + out[image_index, cell][:, 1:5].detach() * units[:4]
+        coarse = torch.cat([torch.minimum(coarse[:, :2], coarse[:, 2:]), torch.maximum(coarse[:, :2], coarse[:, 2:])], 1)
+        proposals = torch.cat([coarse, jitter_boxes(truth[:, :4])])
+        return self.refiner.loss(pixel_values, image_index.repeat(2), proposals, truth.repeat(2, 1))
+
+    def refine_boxes(self, pixel_values: torch.Tensor, image_index: torch.Tensor, boxes: torch.Tensor,
+                     points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Refined normalised boxes (K, 4) (corners sorted) and points (K, 2) of coarse ones."""
+        out = self.refiner(pixel_values, image_index, boxes, points).clamp(0.0, 1.0)
+        lo, hi = torch.minimum(out[:, :2], out[:, 2:4]), torch.maximum(out[:, :2], out[:, 2:4])
+        return torch.cat([lo, hi], 1), out[:, 4:]
 
 
 def centre_cell(box: Sequence[float], width: float, height: float, grid: tuple[int, int]) -> int:
@@ -149,6 +229,11 @@ def centre_cell(box: Sequence[float], width: float, height: float, grid: tuple[i
 def pointer_cells(boxes: Sequence[Sequence[float]], width: float, height: float, grid: tuple[int, int]) -> list[int]:
     """The pointer targets of an expression: its boxes' centre cells, unique, in raster order."""
     return sorted({centre_cell(b, width, height, grid) for b in boxes})
+
+
+def anchor_cells(boxes: Sequence[Sequence[float]], width: float, height: float, grid: tuple[int, int]) -> list[int]:
+    """The anchor pointers of an expression: its anchors' centre cells in program order, unique."""
+    return list(dict.fromkeys(centre_cell(b, width, height, grid) for b in boxes))
 
 
 def dense_targets(objects: Sequence[dict[str, Any]], width: float, height: float, grid: tuple[int, int]) -> torch.Tensor:

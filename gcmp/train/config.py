@@ -175,5 +175,8 @@ class TrainConfig:
             raise config_error("checkpoint_every", "checkpoint_every must be >= 0 and keep_checkpoints >= 1")
         if self.cache_vision_features and not self.model.vision.freeze:
             raise config_error("cache_vision_features", "needs a frozen vision encoder (model.vision.freeze: true)")
+        if self.cache_vision_features and self.model.pointer.enabled and self.model.pointer.refine:
+            raise config_error("model.pointer.refine", "reads the images, which the feature cache does not keep "
+                               "(cache_vision_features: true)")
         if self.cache_vision_features and self.data.hflip:
             raise config_error("data.hflip", "cannot mirror cached vision features (cache_vision_features: true)")

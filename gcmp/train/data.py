@@ -20,11 +20,12 @@ import torch
 from PIL import ImageOps
 from torch.utils.data import Dataset
 
+from gcmp.data_gen.programs import anchor_ids
 from gcmp.data_gen.reader import load_split, refs_from_row
 from gcmp.errors import GcmpError
 from gcmp.model.aux_head import mirror_cells, target_patch_labels
 from gcmp.model.box_codec import BoxCodec
-from gcmp.model.pointer import mirror_dense, pointer_cells
+from gcmp.model.pointer import anchor_cells, mirror_dense, pointer_cells
 
 
 @dataclass(frozen=True)
@@ -39,6 +40,7 @@ class Pair:
     points: tuple[tuple[float, ...], ...]
     width: int
     height: int
+    anchor_boxes: tuple[tuple[float, ...], ...] = ()  # boxes of the objects a relation is relative to
 
     def target(self, mode: str) -> str:
         """The target text of this pair asked as a `mode` ("box" or "point")."""
@@ -46,16 +48,20 @@ class Pair:
         return BoxCodec.encode(targets, self.width, self.height, mode)
 
 
-def load_pairs(data_dir: str, split: str, limit: int | None = None):
-    """(split dataset, pairs) for one split; the dataset still holds the images, indexed by `Pair.row`."""
+def load_pairs(data_dir: str, split: str, limit: int | None = None, anchors: bool = False):
+    """(split dataset, pairs) for one split; the dataset still holds the images, indexed by `Pair.row`.
+    With `anchors`, each pair also gets the boxes of its program's anchors (`anchor_ids`)."""
     ds = load_split(data_dir, split)
     labels = ds.select_columns([c for c in ds.column_names if c != "image"])
     pairs = []
     for row_index, row in enumerate(labels):
+        boxes = {o["id"]: tuple(float(v) for v in o["bbox"]) for o in row["objects"]}
         for ref in refs_from_row(row):
+            anchor_boxes = tuple(boxes[i] for i in anchor_ids(row["expressions"][ref.expression_index]["program"],
+                                                              row["objects"])) if anchors else ()
             pairs.append(
                 Pair(row_index, ref.scene_id, ref.expression_index, ref.text, ref.target_boxes,
-                     ref.target_points, ref.width, ref.height)
+                     ref.target_points, ref.width, ref.height, anchor_boxes)
             )
             if limit is not None and len(pairs) >= limit:
                 return ds, pairs
@@ -77,7 +83,8 @@ def mirror_pair(pair: "Pair") -> "Pair":
     w = pair.width
     boxes = tuple((w - b[2], b[1], w - b[0], b[3]) for b in pair.boxes)
     points = tuple((w - p[0], p[1]) for p in pair.points)
-    return dataclasses.replace(pair, text=mirror_text(pair.text), boxes=boxes, points=points)
+    anchors = tuple((w - b[2], b[1], w - b[0], b[3]) for b in pair.anchor_boxes)
+    return dataclasses.replace(pair, text=mirror_text(pair.text), boxes=boxes, points=points, anchor_boxes=anchors)
 
 
 def pair_mode(seed: int, epoch: int, index: int, point_ratio: float) -> str:
@@ -184,6 +191,8 @@ class PairDataset(Dataset):
             item["aux_labels"] = labels
         if self.pointer_grid is not None:
             item["pointer_cells"] = pointer_cells(pair.boxes, pair.width, pair.height, self.pointer_grid)
+            if pair.anchor_boxes:
+                item["anchor_cells"] = anchor_cells(pair.anchor_boxes, pair.width, pair.height, self.pointer_grid)
         if self.dense is not None:
             dense = self.dense[pair.row]
             item["dense_targets"] = mirror_dense(dense, self.pointer_grid) if flip else dense
@@ -194,16 +203,19 @@ class Collator:
     """Stacks images/features and tokenizes prompts and targets (padding in labels is -100).
 
     Items with non-empty `pointer_cells` get the labels `pointer_offset + cell` ... then
-    end-of-sequence instead of their tokenized target text. With `share_images`, items of the
-    same scene row share one `pixel_values` entry and the batch gets `image_index`.
+    end-of-sequence instead of their tokenized target text. With `anchor_offset`, items with
+    `anchor_cells` get `anchor_offset + cell` for each anchor in front of that (see
+    `PointerConfig.anchors`). With `share_images`, items of the same scene row share one
+    `pixel_values` entry and the batch gets `image_index`.
     """
 
     def __init__(self, tokenizer, max_prompt_tokens: int, max_target_tokens: int, pointer_offset: int | None = None,
-                 share_images: bool = False):
+                 share_images: bool = False, anchor_offset: int | None = None):
         self.tokenizer = tokenizer
         self.max_prompt_tokens = max_prompt_tokens
         self.max_target_tokens = max_target_tokens
         self.pointer_offset = pointer_offset
+        self.anchor_offset = anchor_offset
         self.share_images = share_images
 
     def __call__(self, items: list[dict[str, Any]]) -> dict[str, torch.Tensor]:
@@ -216,7 +228,7 @@ class Collator:
             max_length=self.max_target_tokens, return_tensors="pt",
         )
         labels = tgt["input_ids"].masked_fill(tgt["attention_mask"] == 0, -100)
-        if self.pointer_offset is not None and any(it.get("pointer_cells") for it in items):
+        if self.pointer_offset is not None and any(it.get("pointer_cells") or it.get("anchor_cells") for it in items):
             labels = self._pointer_labels(items, labels)
         batch = {"input_ids": enc["input_ids"], "attention_mask": enc["attention_mask"], "labels": labels}
         key = "vision_features" if "vision_features" in items[0] else "pixel_values"
@@ -240,6 +252,8 @@ class Collator:
         for it, text in zip(items, text_labels.tolist()):
             cells = it.get("pointer_cells")
             row = [self.pointer_offset + c for c in cells] + [eos] if cells else [t for t in text if t != -100]
+            if self.anchor_offset is not None:
+                row = [self.anchor_offset + a for a in it.get("anchor_cells", ())] + row
             rows.append(row[: self.max_target_tokens])
         width = max(len(r) for r in rows)
         return torch.tensor([r + [-100] * (width - len(r)) for r in rows], dtype=torch.long)

@@ -40,7 +40,7 @@ from gcmp.train.data import Collator, PairDataset, load_pairs
 METRICS_FILE = "metrics.jsonl"
 
 
-AUX_LOSSES = ("aux_loss", "pointer_loss")
+AUX_LOSSES = ("aux_loss", "pointer_loss", "refine_loss")
 
 
 def resolve_mixed_precision(value: str) -> str:
@@ -134,7 +134,9 @@ class Trainer:
             torch.set_flush_denormal(True)
         if cfg.num_threads:
             torch.set_num_threads(cfg.num_threads)
-        self.train_ds, self.pairs = load_pairs(cfg.data_dir, cfg.data.train_split, cfg.data.max_train_pairs)
+        self.anchors = cfg.model.pointer.enabled and cfg.model.pointer.anchors
+        self.train_ds, self.pairs = load_pairs(cfg.data_dir, cfg.data.train_split, cfg.data.max_train_pairs,
+                                               anchors=self.anchors)
         self.tokenizer = self._tokenizer()
         pointer = cfg.model.pointer.enabled
         objects = self.train_ds["objects"] if cfg.model.aux.enabled or pointer else None
@@ -188,7 +190,8 @@ class Trainer:
         )
         self.collate = Collator(self.tokenizer, cfg.model.max_prompt_tokens, cfg.model.max_target_tokens,
                                 pointer_offset=model.pointer_offset if pointer else None,
-                                share_images=cfg.data.pairs_per_image > 1)
+                                share_images=cfg.data.pairs_per_image > 1,
+                                anchor_offset=model.anchor_offset if self.anchors else None)
         self.pair_rows = [p.row for p in self.pairs]
         self.val = self._val_sample() if cfg.eval.val_samples > 0 else None
 
@@ -200,13 +203,17 @@ class Trainer:
             aux.colors = sorted({o["color"] for scene in objects for o in scene})
         if not aux.shapes:
             aux.shapes = sorted({o["shape"] for scene in objects for o in scene})
+        if aux.texture and not aux.textures:
+            aux.textures = sorted({o["texture"] for scene in objects for o in scene})
+        if aux.category and not aux.categories:
+            aux.categories = sorted({o["category"] for scene in objects for o in scene})
 
     def _aux_labels(self, objects: list[list[dict]], grid: tuple[int, int]) -> torch.Tensor:
-        """Per-patch labels (rows, gh*gw, 2) of every training scene, from its objects' boxes."""
+        """Per-patch labels (rows, gh*gw, 2 + extra) of every training scene, from its objects' boxes."""
         aux = self.cfg.model.aux
         sizes = self.train_ds.select_columns(["width", "height"])
         return torch.stack([
-            patch_labels(scene, size["width"], size["height"], grid, aux.colors, aux.shapes)
+            patch_labels(scene, size["width"], size["height"], grid, aux.colors, aux.shapes, aux.extra_vocabs())
             for scene, size in zip(objects, sizes)
         ])
 
@@ -254,7 +261,7 @@ class Trainer:
 
     def _val_sample(self):
         cfg = self.cfg
-        ds, pairs = load_pairs(cfg.data_dir, cfg.data.val_split)
+        ds, pairs = load_pairs(cfg.data_dir, cfg.data.val_split, anchors=self.anchors)
         take = np.linspace(0, len(pairs) - 1, num=min(cfg.eval.val_samples, len(pairs))).round().astype(int)
         pairs = [pairs[i] for i in sorted(set(take.tolist()))]
         return PairDataset(ds, pairs, self.model_ref.preprocess, cfg.seed, 0.0, fixed_mode="box",
@@ -357,8 +364,9 @@ class Trainer:
                     out = self.model(**batch)
                     loss = example_mean_loss(out.logits, batch["labels"])
                     total = loss
-                    for key, weight in (("aux_loss", cfg.model.aux.weight), ("pointer_loss", 1.0)):
-                        if key in out:  # the pointer loss is weighted inside (model.pointer.*_weight)
+                    for key in AUX_LOSSES:
+                        weight = cfg.model.aux.weight if key == "aux_loss" else 1.0
+                        if key in out:  # the pointer's losses are weighted inside (model.pointer.*_weight)
                             total = total + weight * out[key]
                             window_aux[key] += out[key].detach().float()
                     acc.backward(total / ga)
@@ -383,7 +391,8 @@ class Trainer:
                     last = {"loss": mean_loss, "epoch": epoch, "samples_per_s": samples / max(elapsed, 1e-9),
                             "samples_per_cpu_s": window_micro * bs / max(cpu, 1e-9)}
                     last.update({f"lr_{g['name']}": g["lr"] for g in self.optimizer.param_groups})
-                    for key, enabled in (("aux_loss", cfg.model.aux.enabled), ("pointer_loss", pointer)):
+                    refine = pointer and cfg.model.pointer.refine
+                    for key, enabled in zip(AUX_LOSSES, (cfg.model.aux.enabled, pointer, refine)):
                         if enabled:
                             last[key] = acc.reduce(window_aux[key] / window_micro, reduction="mean").item()
                             window_aux[key].zero_()

@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from gcmp.data_gen.programs import Checks, Rejected, execute_checked, run_program
+from gcmp.data_gen.programs import Checks, Rejected, anchor_ids, execute_checked, run_program
 from gcmp.errors import GcmpError
 from expr_scenes import graph, obj
 
@@ -189,3 +189,17 @@ def test_run_program_reads_json_and_names_bad_ops():
         run_program("{nope", ROW)
     with pytest.raises(GcmpError, match="unknown attribute 'weight'"):
         run_program(f(weight="heavy"), ROW)
+
+
+def test_anchor_ids_read_the_anchors_from_the_stored_object_records():
+    records = [{"id": o.id, "shape": o.shape, "color": o.color, "texture": o.texture, "size": o.size,
+                "name": o.name, "category": o.category, "facts": list(o.facts), "referable": o.referable}
+               for o in ROW.objects]
+    left_of_cup = {"op": "relate", "rel": "left_of", "anchor": the(shape="cup"), "in": f(shape="block")}
+    assert anchor_ids(left_of_cup, records) == [3]
+    between = {"op": "between", "anchors": [the(color="green", shape="block"), the(shape="cup")], "in": SCENE}
+    assert anchor_ids(json.dumps(between), records) == [2, 3]
+    same = {"op": "same", "attr": "color", "anchor": the(shape="sphere"), "in": SCENE}
+    assert anchor_ids({"op": "unique", "in": same}, records) == [4]
+    assert anchor_ids(the(color="red", shape="block"), records) == []  # no relation, no anchor
+

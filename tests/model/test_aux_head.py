@@ -9,7 +9,7 @@ import torch
 
 from gcmp.errors import ConfigError
 from gcmp.model import GCMP, BoxCodec
-from gcmp.model.aux_head import IGNORE, patch_labels, target_patch_labels
+from gcmp.model.aux_head import IGNORE, patch_labels, spoken_word, target_patch_labels
 
 AUX = {"aux.enabled": True, "aux.colors": ["red", "blue"], "aux.shapes": ["block", "ball"]}
 
@@ -28,6 +28,32 @@ def test_patch_labels_rasterise_boxes_smallest_on_top():
     labels = patch_labels(objects, 16, 16, (2, 2), ["red", "blue"], ["block", "ball"])
     assert labels.tolist() == [[1, 1], [1, 1], [IGNORE, 2], [2, 2]]
     assert patch_labels([], 16, 16, (2, 2), ["red"], ["block"]).eq(0).all()
+    for obj, texture in zip(objects, ["swirl", "plain", "plain", "stripes"]):
+        obj["texture"] = texture
+    labels = patch_labels(objects, 16, 16, (2, 2), ["red", "blue"], ["block", "ball"],
+                          [("texture", ["plain", "swirl"])])
+    assert labels[:, 2].tolist() == [2, 2, IGNORE, 1]
+
+
+def test_texture_and_category_classes_are_tied_to_the_templates_words(tiny_config, tokenizer, images):
+    torch.manual_seed(0)
+    model = GCMP.build(tiny_config(**AUX, **{"aux.tie_words": True, "aux.texture": True, "aux.textures": ["plain", "swirl"],
+                                             "aux.category": True, "aux.categories": ["fruit", "tool"]}), tokenizer)
+    assert spoken_word("texture", "swirl") == "swirly" and spoken_word("texture", "polka_dot") == "polka-dot"
+    assert spoken_word("category", "tool") == "tool" and spoken_word("shape", "letter_A") == "letter A"
+    swirly = tokenizer(" swirly", add_special_tokens=False)["input_ids"]
+    tool = tokenizer(" tool", add_special_tokens=False)["input_ids"]
+    assert model.aux_head.extra["texture"].word_ids[1, : len(swirly)].tolist() == swirly
+    assert model.aux_head.extra["category"].word_ids[1, : len(tool)].tolist() == tool
+    n = model.vision.num_tokens
+    enc = model.tokenize_prompts(["the swirly block"] * 3, "box")
+    labels = model.tokenizer([BoxCodec.encode([[1, 2, 20, 30]], 60, 40)] * 3, return_tensors="pt")["input_ids"]
+    batch = dict(input_ids=enc["input_ids"], attention_mask=enc["attention_mask"], labels=labels,
+                 pixel_values=model.preprocess(images))
+    losses = [model(**batch, aux_labels=torch.randint(0, 3, (3, n, c))).aux_loss for c in (2, 3, 4)]
+    assert losses[0] < losses[1] < losses[2]  # each extra column adds its head's cross-entropy
+    losses[2].backward()
+    assert model.aux_head.extra["category"].background.grad.abs().sum() > 0
 
 
 def test_aux_loss_trains_the_head_and_survives_save_load(tiny_config, tokenizer, images, tmp_path):

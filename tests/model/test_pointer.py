@@ -70,8 +70,10 @@ def test_pointer_labels_joint_logits_and_loss(tiny_config, tokenizer, images):
     assert any(p is head.key.weight for p in model.parameter_groups()["projector"])
 
 
-@pytest.mark.parametrize("extra", [{}, {"pointer.word_match": True, "pointer.dense_skip": True}],
-                         ids=["plain", "word_match+dense_skip"])
+@pytest.mark.parametrize("extra", [{}, {"pointer.word_match": True, "pointer.dense_skip": True},
+                                   {"pointer.refine": True, "pointer.word_match": True, "pointer.step_gate": True,
+                                    "pointer.word_match_heads": 2}],
+                         ids=["plain", "word_match+dense_skip", "refine+2_gated_heads"])
 def test_pointer_model_overfits_one_example_and_decodes_its_box(tiny_config, tokenizer, images, tmp_path, extra):
     """Labels -> joint logits -> greedy pointer decoding -> box read from the dense head, end to end."""
     torch.manual_seed(0)
@@ -89,8 +91,9 @@ def test_pointer_model_overfits_one_example_and_decodes_its_box(tiny_config, tok
         out = model(**batch, dense_targets=dense)
         loss = torch.nn.functional.cross_entropy(out.logits.transpose(1, 2), batch["labels"], ignore_index=-100)
         opt.zero_grad()
-        (loss + out.pointer_loss).backward()
+        (loss + out.pointer_loss + out.get("refine_loss", 0.0)).backward()
         opt.step()
+    assert ("refine_loss" in out) == bool(extra.get("pointer.refine"))
     pred = model.predict(images[:1], ["the red block"], mode="box")[0]
     assert len(pred.boxes) == 1 and pred.scores[0] > 0.5
     assert np.allclose(pred.boxes[0], box, atol=3.0)
@@ -105,6 +108,36 @@ def test_pointer_model_overfits_one_example_and_decodes_its_box(tiny_config, tok
     assert again.boxes == pred.boxes and again.scores == pred.scores
 
 
+def test_anchor_pointers_come_first_and_are_not_answers(tiny_config, tokenizer, images):
+    """An anchored example: labels [anchor pointer, target pointer, </s>]; predict answers the target only."""
+    torch.manual_seed(0)
+    model = GCMP.build(tiny_config(**POINTER, **{"pointer.anchors": True, "pointer.word_match": True}), tokenizer)
+    grid, n = model.vision.grid, model.vision.num_tokens
+    assert model.anchor_offset == model.pointer_offset + n
+    target, anchor = [2.0, 22.0, 20.0, 38.0], [40.0, 2.0, 58.0, 18.0]  # in the 60x40 images
+    collate = Collator(tokenizer, 32, 32, pointer_offset=model.pointer_offset, anchor_offset=model.anchor_offset)
+    item = {"prompt": "box: the block left of the ball", "target": "", "pixel_values": model.preprocess(images[:1])[0],
+            "pointer_cells": pointer_cells([target], 60, 40, grid), "anchor_cells": pointer_cells([anchor], 60, 40, grid)}
+    batch = collate([item])
+    assert batch["labels"][0].tolist()[:3] == [model.anchor_offset + item["anchor_cells"][0],
+                                               model.pointer_offset + item["pointer_cells"][0], tokenizer.eos_token_id]
+    dense = dense_targets([_obj(target), _obj(anchor)], 60, 40, grid)[None]
+    opt = torch.optim.AdamW(model.parameters(), lr=3e-3)
+    model.train()
+    for _ in range(150):
+        out = model(**batch, dense_targets=dense)
+        assert out.logits.shape[-1] == model.pointer_offset + 2 * n
+        loss = torch.nn.functional.cross_entropy(out.logits.transpose(1, 2), batch["labels"], ignore_index=-100)
+        opt.zero_grad()
+        (loss + out.pointer_loss).backward()
+        opt.step()
+    assert model.pointer_head.anchor_role.grad.abs().sum() > 0
+    for set_decoding in (False, True):
+        model.config.pointer.set_decoding = set_decoding
+        pred = model.predict(images[:1], ["the block left of the ball"], mode="box")[0]
+        assert len(pred.boxes) == 1 and np.allclose(pred.boxes[0], target, atol=3.0)
+
+
 def test_pointer_decoding_respects_max_targets(tiny_config, tokenizer, images):
     torch.manual_seed(0)
     model = GCMP.build(tiny_config(**POINTER, **{"pointer.max_targets": 2}), tokenizer).eval()
@@ -115,6 +148,60 @@ def test_pointer_decoding_respects_max_targets(tiny_config, tokenizer, images):
     assert all(len(p.boxes) == 2 and len(p.scores) == 2 for p in preds)
 
 
+def test_set_decoding_points_when_the_cells_together_beat_the_best_word(tiny_config, tokenizer, images):
+    torch.manual_seed(0)
+    greedy = GCMP.build(tiny_config(**POINTER), tokenizer).eval()
+    with torch.no_grad():  # every word logit 0, every cell logit -1: each cell < a word, all cells > a word
+        greedy.base_lm.lm_head.weight.zero_()
+        head = greedy.pointer_head
+        for layer in (head.query, head.key):
+            layer.weight.zero_()
+            layer.bias.fill_(1.0)
+        head.query.bias.fill_(-(32**0.5) / 32)
+    assert greedy.predict(images[:1], ["every object"], mode="box", max_new_tokens=12)[0].boxes == []
+    greedy.config.pointer.set_decoding = True
+    pred = greedy.predict(images[:1], ["every object"], mode="box", max_new_tokens=12)[0]
+    assert len(pred.boxes) == greedy.config.pointer.max_targets
+
+
+def test_step_gate_scales_the_word_match_per_decoding_step(tiny_config, tokenizer):
+    torch.manual_seed(0)
+    model = GCMP.build(tiny_config(**POINTER, **{"pointer.word_match": True, "pointer.step_gate": True}), tokenizer)
+    head = model.pointer_head
+    states, patches, bias = torch.randn(2, 3, 32), torch.randn(2, 5, 32), torch.randn(2, 1, 5)
+    plain = head.logits(states, patches)
+    gated = head.logits(states, patches, bias)
+    assert torch.allclose(gated - plain, torch.sigmoid(torch.tensor(3.0)) * bias.expand(-1, 3, -1), atol=1e-5)
+    with torch.no_grad():
+        head.step_gate.weight[0, 0] = 50.0  # a gate that depends on the state: differs per step
+    gates = (head.logits(states, patches, bias) - plain) / bias
+    assert not torch.allclose(gates[:, 0], gates[:, 1])
+
+
+def test_word_match_heads_each_gate_the_words_and_the_steps(tiny_config, tokenizer, images):
+    torch.manual_seed(0)
+    model = GCMP.build(tiny_config(**POINTER, **{"pointer.word_match": True, "pointer.step_gate": True,
+                                                 "pointer.word_match_heads": 2}), tokenizer)
+    head = model.pointer_head
+    image, embeds, states = torch.randn(2, 5, 32), torch.randn(2, 4, 32), torch.randn(2, 4, 32)
+    mask = torch.tensor([[1, 1, 1, 1], [1, 1, 0, 0]])
+    bias = head.word_match(image, embeds, states, mask)
+    assert bias.shape == (2, 2, 5) and not torch.allclose(bias[:, 0], bias[:, 1])
+    with torch.no_grad():  # head 0 only: the sum over its gated words
+        head.step_gate.weight.zero_()
+        head.step_gate.bias.copy_(torch.tensor([20.0, -20.0]))
+    dec = torch.randn(2, 3, 32)
+    extra = head.logits(dec, image, bias) - head.logits(dec, image)
+    assert torch.allclose(extra, bias[:, :1].expand(-1, 3, -1), atol=1e-4)
+    # a padded prompt token adds nothing
+    longer = head.word_match(image, embeds, states, torch.tensor([[1, 1, 1, 1], [1, 1, 1, 0]]))
+    assert torch.allclose(longer[0], bias[0]) and not torch.allclose(longer[1], bias[1])
+
+
 def test_pointer_config_is_validated(tiny_config):
     with pytest.raises(ConfigError, match="model.pointer.max_targets"):
         tiny_config(**POINTER, **{"pointer.max_targets": 0})
+    with pytest.raises(ConfigError, match="model.pointer.step_gate"):
+        tiny_config(**POINTER, **{"pointer.step_gate": True})
+    with pytest.raises(ConfigError, match="model.pointer.word_match_heads"):
+        tiny_config(**POINTER, **{"pointer.word_match": True, "pointer.word_match_heads": 2})

@@ -120,6 +120,27 @@ def test_mirroring_a_scene_matches_the_labels_of_the_mirrored_objects():
     flipped = mirror_pair(pair)
     assert flipped.text == "the block right of the ball"
     assert flipped.boxes == ((43.0, 2.0, 61.0, 13.0),) and flipped.points == ((55.0, 7.0),)
+    anchored = mirror_pair(Pair(0, "s", 0, "the block left of the ball", (), (), w, h, ((30.0, 10.0, 61.0, 30.0),)))
+    assert anchored.anchor_boxes == ((3.0, 10.0, 34.0, 30.0),)
+
+
+def test_relational_pairs_get_anchor_pointers_before_their_targets(data_dir):
+    ds, pairs = load_pairs(str(data_dir), "train", anchors=True)
+    assert all(p.anchor_boxes == () for p in load_pairs(str(data_dir), "train")[1])
+    refs = {r.key: r for r in iter_refs(str(data_dir), "train")}
+    anchored = [p for p in pairs if p.anchor_boxes]
+    assert anchored and all(refs[(p.scene_id, p.expression_index)].type in ("spatial", "attribute") for p in anchored)
+    assert not any(p.anchor_boxes for p in pairs if refs[(p.scene_id, p.expression_index)].type == "simple")
+    tok = build_tokenizer(p.text for p in pairs)
+    grid = (3, 4)
+    data = PairDataset(ds, pairs, _preprocess, seed=0, point_ratio=0.0, pointer_grid=grid)
+    index = pairs.index(anchored[0])
+    item = data[index]
+    assert item["anchor_cells"] and item["anchor_cells"] == list(dict.fromkeys(item["anchor_cells"]))
+    batch = Collator(tok, 32, 64, pointer_offset=100, anchor_offset=112)([item])
+    cells = item["pointer_cells"]
+    expected = [112 + a for a in item["anchor_cells"]] + ([100 + c for c in cells] + [tok.eos_token_id] if cells else [])
+    assert batch["labels"][0].tolist()[:len(expected)] == expected
 
 
 def test_hflip_mirrors_whole_scenes_about_half_the_time(data_dir):

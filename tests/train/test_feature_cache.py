@@ -37,3 +37,9 @@ def test_cached_and_uncached_training_give_the_same_losses(tiny_args, tmp_path):
 def test_cache_needs_a_frozen_encoder(tiny_args, tmp_path):
     with pytest.raises(ConfigError, match="cache_vision_features"):
         main(tiny_args(tmp_path / "r", "cache_vision_features=true", "model.vision.freeze=false"))
+
+
+def test_box_refiner_is_refused_with_the_cache(tiny_args, tmp_path):
+    with pytest.raises(ConfigError, match="model.pointer.refine"):
+        main(tiny_args(tmp_path / "r", *FROZEN, "cache_vision_features=true", "model.pointer.enabled=true",
+                       "model.pointer.refine=true"))
