@@ -1,14 +1,15 @@
-# A tiny GCMP (1.26M parameters) trained from scratch on 2 CPU cores in about 19 minutes
-# (9000 steps at ~130 samples/s on a quiet 2-core machine), on a dataset of the default data
-# config with 10,000 scenes. The decoder points at image patches (pointer location tokens)
-# and each box is read from the pointed patch; answers are still BoxCodec text. What each
-# ingredient gave, measured: docs/tiny_recipe.md.
+# A tiny GCMP (1.47M parameters) trained from scratch on 2 CPU cores in about 18 minutes
+# (9000 steps at ~150 samples/s on a quiet 2-core machine), on a dataset of the default data
+# config with 10,000 scenes. The decoder points at image patches (pointer location tokens),
+# at a relation's anchor first, and each box is read from the pointed patch and refined from
+# the pixels around it; answers are still BoxCodec text. What each ingredient gave,
+# measured: docs/tiny_recipe.md.
 # gcmp-train --config configs/train/tiny_cpu.yaml data_dir=DATA output_dir=runs/tiny
 data_dir: ""
 output_dir: runs/tiny_cpu
 seed: 0
 epochs: 20
-max_steps: 9000            # the time budget: ~19 minutes on 2 cores
+max_steps: 9000            # the time budget: ~18 minutes on 2 cores (10,000 steps took 20.4)
 batch_size: 16
 effective_batch_size: 16
 mixed_precision: "no"
@@ -32,8 +33,12 @@ model:
   tokenizer: null          # built from the training split's text into OUTPUT_DIR/tokenizer
   max_prompt_tokens: 48
   max_target_tokens: 96
-  # pointer tokens over the 8x8 patches, boxes from a dense head trained on every object
-  pointer: {enabled: true, box_weight: 1.0, centre_weight: 1.0, max_targets: 8, word_match: true}
+  # pointer tokens over the 8x8 patches, boxes from a dense head trained on every object and
+  # refined by a small CNN on the image crop; relations point at their anchor first, with a
+  # position term relative to it; word match with two step-gated heads; set decoding
+  pointer: {enabled: true, box_weight: 1.0, centre_weight: 1.0, max_targets: 8, word_match: true,
+            refine: true, step_gate: true, word_match_heads: 2, anchors: true, relative: true,
+            set_decoding: true}
   # per-patch colour/shape classes scored against the words' embeddings (free generator labels)
   aux: {enabled: true, weight: 0.5, tie_words: true}
 data: {train_split: train, val_split: val, point_ratio: 0.2, num_workers: 0, pairs_per_image: 4}

@@ -45,7 +45,10 @@ def model_card(model: "GCMP") -> str:
         "targets joined by `;`, `none` for no target."
         + (" The decoder points at image patches (one pointer token per target, "
            f"{model.vision.grid[0]}x{model.vision.grid[1]} grid) and each box is read from the pointed "
-           "patch by the pointer head, then written in that format." if cfg.pointer.enabled else ""), "",
+           "patch by the pointer head"
+           + (", refined from the pixels around it by a small CNN" if cfg.pointer.refine else "")
+           + (", after pointing at the anchors of a relation" if cfg.pointer.anchors else "")
+           + ", then written in that format." if cfg.pointer.enabled else ""), "",
         "| part | parameters | trainable when saved |", "|---|---:|---:|", *rows, "",
         "```python", "from gcmp.model import GCMP",
         "model = GCMP.from_pretrained('path/to/this/folder')",

@@ -336,13 +336,21 @@ class GCMP(nn.Module):
         pointed = self.pointer_head.embeddings(patches, torch.where(anchor, cells - n, cells), anchor).to(words.dtype)
         return torch.where(is_pointer[..., None], pointed, words)
 
-    def _joint_logits(self, states: torch.Tensor, patches: torch.Tensor, bias: torch.Tensor | None) -> torch.Tensor:
-        """(B, T, vocab + N (+ N)) logits: the LM head's words, then the pointer over patches (+ `bias`),
-        then (`model.pointer.anchors`) the anchor pointer over patches."""
+    def _joint_logits(self, states: torch.Tensor, patches: torch.Tensor, bias: torch.Tensor | None,
+                      decoder_ids: torch.Tensor) -> torch.Tensor:
+        """(B, T, vocab + N (+ N)) logits: the LM head's words, then the pointer over patches (+ `bias`,
+        + the position term of `model.pointer.relative`), then (`model.pointer.anchors`) the anchor
+        pointer over patches. `decoder_ids` (B, T' >= T): the decoder inputs so far."""
         base = self.base_lm
         scaled = states * (base.config.d_model**-0.5) if base.config.scale_decoder_outputs else states
         words = base.lm_head(scaled)
-        parts = [words.float(), self.pointer_head.logits(states, patches, bias)]
+        pointers = self.pointer_head.logits(states, patches, bias)
+        if self.pointer_head.relative is not None:
+            anchored = decoder_ids >= self.anchor_offset if self.pointer_head.anchor_query is not None \
+                else torch.zeros_like(decoder_ids, dtype=torch.bool)
+            cells = torch.where(anchored, decoder_ids - self.anchor_offset, torch.full_like(decoder_ids, -1))
+            pointers = pointers + self.pointer_head.relative_logits(states, cells, self.vision.grid)
+        parts = [words.float(), pointers]
         if self.pointer_head.anchor_query is not None:
             parts.append(self.pointer_head.anchor_logits(states, patches, bias))
         return torch.cat(parts, -1)
@@ -374,7 +382,7 @@ class GCMP(nn.Module):
         start = torch.full_like(labels[:, :1], self.base_lm.config.decoder_start_token_id)
         decoder_ids = torch.cat([start, labels[:, :-1]], 1)
         states = self._decode_states(decoder_ids, enc, mask)
-        logits = self._joint_logits(states, enc[:, : self.vision.num_tokens], bias)
+        logits = self._joint_logits(states, enc[:, : self.vision.num_tokens], bias, decoder_ids)
         return Seq2SeqLMOutput(logits=logits, encoder_last_hidden_state=enc)
 
     def _predict_pointer_batch(self, pils, exprs, mode, max_new_tokens) -> list[Prediction]:
@@ -402,7 +410,7 @@ class GCMP(nn.Module):
         used_anchor = torch.zeros(b, n, dtype=torch.bool, device=device)
         max_targets = self.config.pointer.max_targets
         for _ in range(max_new_tokens):
-            logits = self._joint_logits(self._decode_states(ids, enc, mask)[:, -1:], patches, bias)[:, 0]
+            logits = self._joint_logits(self._decode_states(ids, enc, mask)[:, -1:], patches, bias, ids)[:, 0]
             targets = logits[:, offset:offset + n]  # views: masking them masks `logits`
             targets[used] = float("-inf")
             targets[torch.tensor([len(c) >= max_targets for c in cells], device=device)] = float("-inf")

@@ -36,6 +36,8 @@ from gcmp.config import config_error
 from gcmp.model.aux_head import cell_geometry, mirror_cells, visible_largest_first
 from gcmp.model.refine import BoxRefiner, jitter_boxes
 
+RELATIVE_FEATURES = 8  # see PointerHead.relative_logits
+
 # columns of `dense_targets`
 MASK, CENTRE, BOX, POINT = 0, 1, slice(2, 6), slice(6, 8)
 DENSE_COLUMNS = 8
@@ -67,6 +69,12 @@ class PointerConfig:
       tokens (label `pointer_offset + N + cell`, N = number of patches), then at the targets.
       The anchors are read from the expression's program; the decoder conditions the target
       pointers on the anchor it pointed at, and `predict` drops the anchor pointers from the answer.
+    relative: add a position term to every target-pointer logit: a weight vector read from the
+      decoder state (a linear map, zero at first) times fixed features of each cell, its x and y
+      and, once the decoder has pointed at anchors (`anchors`), its offset from their mean
+      (left/right/up/down parts, distance) and whether it is an anchor's cell. "Left of",
+      "nearest to", "leftmost" become a choice of weights instead of something the dot
+      product has to learn from the patch features.
     set_decoding: in `predict`, decide at each step between a word (`none`, end of sequence) and a
       pointer by the pointers' *total* probability, then point at the likeliest cell. Plain greedy
       compares each cell alone with the end of sequence, so once the mass is split over several
@@ -88,6 +96,7 @@ class PointerConfig:
     word_match_heads: int = 1
     set_decoding: bool = False
     anchors: bool = False
+    relative: bool = False
 
     def validate(self) -> None:
         if self.box_weight < 0 or self.centre_weight < 0 or self.refine_weight < 0:
@@ -121,6 +130,10 @@ class PointerHead(nn.Module):
             nn.init.zeros_(self.step_gate.weight)
             nn.init.constant_(self.step_gate.bias, 3.0)  # sigmoid(3) = 0.95: the plain word match at first
         self.refiner = BoxRefiner() if cfg.refine else None
+        self.relative = nn.Linear(dim, RELATIVE_FEATURES) if cfg.relative else None
+        if self.relative is not None:  # start without a position term
+            nn.init.zeros_(self.relative.weight)
+            nn.init.zeros_(self.relative.bias)
         if cfg.anchors:
             self.anchor_query = nn.Linear(dim, dim)
             self.anchor_role = nn.Parameter(torch.zeros(dim))  # added to an anchor pointer's input embedding
@@ -139,6 +152,30 @@ class PointerHead(nn.Module):
         if self.step_gate is not None:
             return logits + torch.sigmoid(self.step_gate(decoder_states.float())) @ bias  # (B, T, H) @ (B, H, N)
         return logits + bias.sum(1)[:, None, :]
+
+    def relative_logits(self, decoder_states: torch.Tensor, anchor_cells: torch.Tensor,
+                        grid: tuple[int, int]) -> torch.Tensor:
+        """(B, T, N) position term of the target pointers (`PointerConfig.relative`).
+
+        decoder_states (B, T, D); anchor_cells (B, T') with T' >= T: the anchor cell each decoder
+        input holds, -1 where it holds none; step t of the last T sees the anchors of inputs <= t.
+        """
+        n = grid[0] * grid[1]
+        cx, cy, _, _ = cell_geometry(1.0, 1.0, grid)
+        cx, cy = cx.to(decoder_states.device), cy.to(decoder_states.device)
+        is_anchor = (anchor_cells >= 0).float()
+        seen = (F.one_hot(anchor_cells.clamp(min=0), n).float() * is_anchor[..., None]).cumsum(1)
+        seen = seen[:, -decoder_states.shape[1]:]  # (B, T, N): anchor cells pointed so far
+        count = seen.sum(-1, keepdim=True)
+        has = (count > 0).float()
+        dx = cx - (seen * cx).sum(-1, keepdim=True) / count.clamp(min=1)
+        dy = cy - (seen * cy).sum(-1, keepdim=True) / count.clamp(min=1)
+        features = torch.stack([
+            cx.expand_as(dx), cy.expand_as(dy), F.relu(dx) * has, F.relu(-dx) * has, F.relu(dy) * has,
+            F.relu(-dy) * has, torch.sqrt(dx**2 + dy**2 + 1e-6) * has, (seen > 0).float(),
+        ], -1)  # (B, T, N, RELATIVE_FEATURES)
+        weights = self.relative(decoder_states.float())  # (B, T, RELATIVE_FEATURES)
+        return (features * weights[:, :, None, :]).sum(-1)
 
     def anchor_logits(self, decoder_states: torch.Tensor, patches: torch.Tensor,
                       bias: torch.Tensor | None = None) -> torch.Tensor:

@@ -25,6 +25,11 @@ class DataConfig:
       boxes, points, dense labels, and "left"/"right"/"leftmost"/"rightmost" in the text;
       left/right are camera-frame x in the data engine, so the mirrored pair is correct).
       Chiral shapes (the L-block, the letter E) become their mirror images.
+    noise_words: probability that a training pair's expression gets one made-up word (3-7
+      random letters) inserted at a random position, drawn per (epoch, pair). The offline
+      tokenizer spells a word it has never seen letter by letter; this teaches the model that
+      such a word does not change what is referred to (held-out templates add words like
+      "you can see").
     """
 
     train_split: str = "train"
@@ -34,6 +39,7 @@ class DataConfig:
     num_workers: int = 0
     pairs_per_image: int = 1
     hflip: bool = False
+    noise_words: float = 0.0
 
     def validate(self) -> None:
         if not 0.0 <= self.point_ratio <= 1.0:
@@ -44,6 +50,8 @@ class DataConfig:
             raise config_error("data.num_workers", "must be >= 0")
         if self.pairs_per_image < 1:
             raise config_error("data.pairs_per_image", f"must be >= 1, got {self.pairs_per_image}")
+        if not 0.0 <= self.noise_words <= 1.0:
+            raise config_error("data.noise_words", f"must be in [0, 1], got {self.noise_words}")
 
 
 @dataclass

@@ -87,6 +87,14 @@ def mirror_pair(pair: "Pair") -> "Pair":
     return dataclasses.replace(pair, text=mirror_text(pair.text), boxes=boxes, points=points, anchor_boxes=anchors)
 
 
+def insert_noise_word(text: str, rng: np.random.Generator) -> str:
+    """`text` with one made-up lowercase word (3-7 letters) inserted after a random word."""
+    words = text.split()
+    word = "".join(rng.choice(list("abcdefghijklmnopqrstuvwxyz"), size=int(rng.integers(3, 8))))
+    at = int(rng.integers(1, len(words) + 1)) if words else 0
+    return " ".join(words[:at] + [word] + words[at:])
+
+
 def pair_mode(seed: int, epoch: int, index: int, point_ratio: float) -> str:
     """Box or point for pair `index` in `epoch` (deterministic)."""
     if point_ratio <= 0.0:
@@ -106,7 +114,8 @@ class PairDataset(Dataset):
     Tensor` its scene's `dense_targets`. With `hflip`, each scene is mirrored left-right
     with probability 1/2 per epoch (a function of seed, epoch and row, so all pairs of a
     scene in a batch agree): image, boxes, points, per-cell labels (on the token `grid`), and
-    the words left/right in the expression. `set_epoch` changes the box/point and flip draws per epoch.
+    the words left/right in the expression. With `noise_words` (a probability), an expression
+    gets a made-up word (`insert_noise_word`). `set_epoch` changes these draws per epoch.
     """
 
     def __init__(
@@ -124,6 +133,7 @@ class PairDataset(Dataset):
         dense: Any = None,
         hflip: bool = False,
         grid: tuple[int, int] | None = None,
+        noise_words: float = 0.0,
     ):
         self.split_ds = split_ds
         self.pairs = list(pairs)
@@ -137,6 +147,7 @@ class PairDataset(Dataset):
         self.pointer_grid = pointer_grid
         self.dense = dense
         self.hflip = hflip
+        self.noise_words = noise_words
         self._last: tuple[tuple[int, bool], torch.Tensor] | None = None
         self.grid = grid or pointer_grid or aux_target_grid
         if hflip and (aux_labels is not None or dense is not None) and self.grid is None:
@@ -173,6 +184,10 @@ class PairDataset(Dataset):
         flip = self.flipped(pair.row)
         if flip:
             pair = mirror_pair(pair)
+        if self.noise_words > 0:
+            rng = np.random.default_rng([self.seed, self.epoch, index, 13])
+            if rng.random() < self.noise_words:
+                pair = dataclasses.replace(pair, text=insert_noise_word(pair.text, rng))
         mode = self.fixed_mode or pair_mode(self.seed, self.epoch, index, self.point_ratio)
         item = {"prompt": BoxCodec.prompt(pair.text, mode), "target": pair.target(mode), "row": pair.row}
         if self.features is not None:

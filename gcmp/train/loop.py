@@ -186,7 +186,7 @@ class Trainer:
             self.train_ds, self.pairs, model.preprocess, cfg.seed, cfg.data.point_ratio, features,
             aux_labels=aux_labels, aux_target_grid=grid if cfg.model.aux.target else None,
             pointer_grid=self.pointer_grid, dense=self._dense_targets(objects, grid) if pointer else None,
-            hflip=cfg.data.hflip, grid=grid,
+            hflip=cfg.data.hflip, grid=grid, noise_words=cfg.data.noise_words,
         )
         self.collate = Collator(self.tokenizer, cfg.model.max_prompt_tokens, cfg.model.max_target_tokens,
                                 pointer_offset=model.pointer_offset if pointer else None,

@@ -108,10 +108,12 @@ def test_pointer_model_overfits_one_example_and_decodes_its_box(tiny_config, tok
     assert again.boxes == pred.boxes and again.scores == pred.scores
 
 
-def test_anchor_pointers_come_first_and_are_not_answers(tiny_config, tokenizer, images):
+@pytest.mark.parametrize("relative", [False, True], ids=["anchors", "anchors+relative"])
+def test_anchor_pointers_come_first_and_are_not_answers(tiny_config, tokenizer, images, relative):
     """An anchored example: labels [anchor pointer, target pointer, </s>]; predict answers the target only."""
     torch.manual_seed(0)
-    model = GCMP.build(tiny_config(**POINTER, **{"pointer.anchors": True, "pointer.word_match": True}), tokenizer)
+    model = GCMP.build(tiny_config(**POINTER, **{"pointer.anchors": True, "pointer.word_match": True,
+                                                 "pointer.relative": relative}), tokenizer)
     grid, n = model.vision.grid, model.vision.num_tokens
     assert model.anchor_offset == model.pointer_offset + n
     target, anchor = [2.0, 22.0, 20.0, 38.0], [40.0, 2.0, 58.0, 18.0]  # in the 60x40 images
@@ -132,10 +134,31 @@ def test_anchor_pointers_come_first_and_are_not_answers(tiny_config, tokenizer, 
         (loss + out.pointer_loss).backward()
         opt.step()
     assert model.pointer_head.anchor_role.grad.abs().sum() > 0
+    if relative:
+        assert model.pointer_head.relative.weight.grad.abs().sum() > 0
     for set_decoding in (False, True):
         model.config.pointer.set_decoding = set_decoding
         pred = model.predict(images[:1], ["the block left of the ball"], mode="box")[0]
         assert len(pred.boxes) == 1 and np.allclose(pred.boxes[0], target, atol=3.0)
+
+
+def test_relative_position_term_follows_the_anchors_pointed_so_far(tiny_config, tokenizer):
+    torch.manual_seed(0)
+    model = GCMP.build(tiny_config(**POINTER, **{"pointer.relative": True}), tokenizer)
+    head, grid = model.pointer_head, model.vision.grid  # 4x4 cells
+    states = torch.randn(1, 3, 32)
+    anchors = torch.tensor([[-1, 6, -1]])  # decoder input 1 is an anchor pointer to cell 6 (row 1, col 2)
+    assert head.relative_logits(states, anchors, grid).abs().max() == 0  # zero-initialised: no term yet
+    with torch.no_grad():
+        head.relative.bias[3] = 10.0  # weight on relu(-dx): "left of the anchor"
+    term = head.relative_logits(states, anchors, grid)[0]
+    assert term[0].abs().max() == 0  # step 0 has seen no anchor
+    left, right = [4, 5, 12], [7, 15]  # columns 0-1 / 3 of the cells
+    for step in (1, 2):
+        assert (term[step, left] > 0).all() and (term[step, right] == 0).all() and term[step, 6] == 0
+    assert term[1, 4] > term[1, 5]  # further left, larger
+    # only the last steps' rows when the states are the last step alone (decoding)
+    assert torch.allclose(head.relative_logits(states[:, -1:], anchors, grid)[0, 0], term[2])
 
 
 def test_pointer_decoding_respects_max_targets(tiny_config, tokenizer, images):

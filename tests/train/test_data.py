@@ -8,7 +8,7 @@ import torch
 from gcmp.data_gen.reader import iter_refs
 from gcmp.model.box_codec import BoxCodec
 from gcmp.model.tokenizer import build_tokenizer
-from gcmp.train.data import Collator, PairDataset, load_pairs, mirror_pair, pair_mode
+from gcmp.train.data import Collator, PairDataset, insert_noise_word, load_pairs, mirror_pair, pair_mode
 from gcmp.train.loop import epoch_indices, example_mean_loss
 
 
@@ -172,3 +172,22 @@ def test_consecutive_pairs_of_one_scene_preprocess_its_image_once(data_dir):
     other = next(i for i, p in enumerate(pairs) if p.row != pairs[0].row)
     data[other]
     assert len(calls) == 2
+
+
+def test_noise_words_insert_one_made_up_word_into_some_expressions(data_dir):
+    rng = np.random.default_rng(0)
+    for text in ["the red block", "every object", "x"]:
+        noisy = insert_noise_word(text, rng).split()
+        assert len(noisy) == len(text.split()) + 1
+        extra = [w for w in noisy if w not in text.split()]
+        assert len(extra) == 1 and 3 <= len(extra[0]) <= 7 and extra[0].isalpha() and noisy[0] == text.split()[0]
+    ds, pairs = load_pairs(str(data_dir), "train")
+    data = PairDataset(ds, pairs, _preprocess, seed=0, point_ratio=0.0, noise_words=0.5)
+    changed = [data[i]["prompt"] != BoxCodec.prompt(pairs[i].text, "box") for i in range(len(pairs))]
+    assert 0.2 < np.mean(changed) < 0.8
+    again = [data[i]["prompt"] for i in range(len(pairs))]
+    assert again == [data[i]["prompt"] for i in range(len(pairs))]  # deterministic per epoch
+    data.set_epoch(1)
+    assert [data[i]["prompt"] for i in range(len(pairs))] != again
+    plain = PairDataset(ds, pairs, _preprocess, seed=0, point_ratio=0.0)
+    assert all(plain[i]["prompt"] == BoxCodec.prompt(pairs[i].text, "box") for i in range(len(pairs)))
