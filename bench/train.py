@@ -71,7 +71,8 @@ def bench_cache(data_dir: Path, work: Path, num_pairs: int, repeats: int) -> dic
     load from other processes on a shared machine does not decide the ratio.
     """
     steps_per_epoch = num_pairs // 16
-    common = ("model.vision.freeze=true", "epochs=2", f"tracking.log_every={steps_per_epoch}",
+    common = ("model.vision.freeze=true", "model.pointer.refine=false",  # the refiner reads pixels: no cache
+              "epochs=2", f"tracking.log_every={steps_per_epoch}",
               f"data.max_train_pairs={steps_per_epoch * 16}", "data.pairs_per_image=1", "max_steps=null")
     uncached, cached = [], []
     for r in range(repeats):

@@ -9,7 +9,7 @@ import pytest
 from gcmp.config import ConfigError
 from gcmp.train.cli import main
 
-FROZEN = ("model.vision.freeze=true", "eval.val_samples=0", "max_steps=3")
+FROZEN = ("model.vision.freeze=true", "model.pointer.refine=false", "eval.val_samples=0", "max_steps=3")  # the refiner reads pixels
 
 
 def _losses(out):
