@@ -1,5 +1,5 @@
-# A tiny GCMP (1.47M parameters) trained from scratch on 2 CPU cores in about 18 minutes
-# (9000 steps at ~150 samples/s on a quiet 2-core machine), on a dataset of the default data
+# A tiny GCMP (1.47M parameters) trained from scratch on 2 CPU cores in 18-20 minutes
+# (9000 steps; 17.7 and 19.7 minutes in two runs on a quiet 2-core machine), on a dataset of the default data
 # config with 10,000 scenes. The decoder points at image patches (pointer location tokens),
 # at a relation's anchor first, and each box is read from the pointed patch and refined from
 # the pixels around it; answers are still BoxCodec text. What each ingredient gave,
@@ -9,7 +9,7 @@ data_dir: ""
 output_dir: runs/tiny_cpu
 seed: 0
 epochs: 20
-max_steps: 9000            # the time budget: ~18 minutes on 2 cores (10,000 steps took 20.4)
+max_steps: 9000            # the time budget: 18-20 minutes on 2 cores (10,000 steps took 20.4)
 batch_size: 16
 effective_batch_size: 16
 mixed_precision: "no"
