@@ -346,9 +346,9 @@ class GCMP(nn.Module):
         words = base.lm_head(scaled)
         pointers = self.pointer_head.logits(states, patches, bias)
         if self.pointer_head.relative is not None:
-            anchored = decoder_ids >= self.anchor_offset if self.pointer_head.anchor_query is not None \
-                else torch.zeros_like(decoder_ids, dtype=torch.bool)
-            cells = torch.where(anchored, decoder_ids - self.anchor_offset, torch.full_like(decoder_ids, -1))
+            cells = torch.full_like(decoder_ids, -1)  # the anchor cell each decoder input holds, or -1
+            if self.pointer_head.anchor_query is not None:
+                cells = torch.where(decoder_ids >= self.anchor_offset, decoder_ids - self.anchor_offset, cells)
             pointers = pointers + self.pointer_head.relative_logits(states, cells, self.vision.grid)
         parts = [words.float(), pointers]
         if self.pointer_head.anchor_query is not None:

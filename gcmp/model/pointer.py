@@ -228,7 +228,6 @@ class PointerHead(nn.Module):
         centre_loss = -(dist * F.log_softmax(out[..., 0], -1)).sum(1).mean()
         return box_weight * box + centre_weight * centre_loss
 
-
     def refine_loss(self, pixel_values: torch.Tensor, out: torch.Tensor, targets: torch.Tensor,
                     grid: tuple[int, int]) -> torch.Tensor:
         """The refiner's loss on images `pixel_values` (I, 3, H, W) with their dense outputs (I, N, 7)
@@ -236,12 +235,8 @@ class PointerHead(nn.Module):
         and one jittered true box (see `gcmp.model.refine`)."""
         cells = (targets[..., CENTRE] > 0) & (targets[..., MASK] > 0)
         image_index, cell = cells.nonzero(as_tuple=True)
-        cx, cy, cw, ch = cell_geometry(1.0, 1.0, grid)
-        centres = torch.stack([cx.to(out.device)[cell], cy.to(out.device)[cell]] * 3, 1)
-        units = torch.tensor([cw, ch] * 3, device=out.device)
-        truth = centres + targets[image_index, cell][:, 2:8] * units
-        coarse = centres[:, :4] + out[image_index, cell][:, 1:5].detach() * units[:4]
-        coarse = torch.cat([torch.minimum(coarse[:, :2], coarse[:, 2:]), torch.maximum(coarse[:, :2], coarse[:, 2:])], 1)
+        truth = cell_boxes(targets[image_index, cell][:, 2:8], cell, 1.0, 1.0, grid)
+        coarse = cell_boxes(out[image_index, cell][:, 1:7].detach(), cell, 1.0, 1.0, grid)[:, :4]
         proposals = torch.cat([coarse, jitter_boxes(truth[:, :4])])
         return self.refiner.loss(pixel_values, image_index.repeat(2), proposals, truth.repeat(2, 1))
 
@@ -251,6 +246,18 @@ class PointerHead(nn.Module):
         out = self.refiner(pixel_values, image_index, boxes, points).clamp(0.0, 1.0)
         lo, hi = torch.minimum(out[:, :2], out[:, 2:4]), torch.maximum(out[:, :2], out[:, 2:4])
         return torch.cat([lo, hi], 1), out[:, 4:]
+
+
+def cell_boxes(offsets: torch.Tensor, cells: torch.Tensor, width: float, height: float,
+               grid: tuple[int, int]) -> torch.Tensor:
+    """(K, 6) [x1, y1, x2, y2, px, py] of an image of `width` x `height` (corners sorted) from
+    per-cell offsets (K, 6) in cell units (the dense head's layout) at cells (K,)."""
+    cx, cy, cw, ch = cell_geometry(width, height, grid)
+    cells = cells.to(cx.device)
+    centres = torch.stack([cx[cells], cy[cells]] * 3, 1).to(offsets.device)
+    xy = centres + offsets.float() * torch.tensor([cw, ch] * 3, device=offsets.device)
+    lo, hi = torch.minimum(xy[:, 0:2], xy[:, 2:4]), torch.maximum(xy[:, 0:2], xy[:, 2:4])
+    return torch.cat([lo, hi, xy[:, 4:]], 1)
 
 
 def centre_cell(box: Sequence[float], width: float, height: float, grid: tuple[int, int]) -> int:
@@ -312,14 +319,10 @@ def mirror_dense(dense: torch.Tensor, grid: tuple[int, int]) -> torch.Tensor:
 def read_boxes(dense: torch.Tensor, cells: Sequence[int], width: float, height: float,
                grid: tuple[int, int]) -> tuple[list[list[float]], list[list[float]]]:
     """Pixel boxes and points of an image of `width` x `height` read from dense outputs (N, 7) at `cells`."""
-    cx, cy, cw, ch = cell_geometry(width, height, grid)
-    boxes, points = [], []
-    for c in cells:
-        o = dense[c].float().tolist()
-        x1, y1 = cx[c].item() + o[1] * cw, cy[c].item() + o[2] * ch
-        x2, y2 = cx[c].item() + o[3] * cw, cy[c].item() + o[4] * ch
-        x1, x2 = sorted((min(max(x1, 0.0), width), min(max(x2, 0.0), width)))
-        y1, y2 = sorted((min(max(y1, 0.0), height), min(max(y2, 0.0), height)))
-        boxes.append([x1, y1, x2, y2])
-        points.append([min(max(cx[c].item() + o[5] * cw, 0.0), width), min(max(cy[c].item() + o[6] * ch, 0.0), height)])
-    return boxes, points
+    if not cells:
+        return [], []
+    index = torch.tensor(list(cells), dtype=torch.long)
+    out = cell_boxes(dense[index, 1:7], index, width, height, grid).cpu()
+    limits = torch.tensor([width, height] * 3, dtype=out.dtype)
+    out = torch.minimum(out.clamp(min=0.0), limits)
+    return out[:, :4].tolist(), out[:, 4:].tolist()

@@ -55,7 +55,7 @@ def load_pairs(data_dir: str, split: str, limit: int | None = None, anchors: boo
     labels = ds.select_columns([c for c in ds.column_names if c != "image"])
     pairs = []
     for row_index, row in enumerate(labels):
-        boxes = {o["id"]: tuple(float(v) for v in o["bbox"]) for o in row["objects"]}
+        boxes = {o["id"]: tuple(float(v) for v in o["bbox"]) for o in row["objects"]} if anchors else {}
         for ref in refs_from_row(row):
             anchor_boxes = tuple(boxes[i] for i in anchor_ids(row["expressions"][ref.expression_index]["program"],
                                                               row["objects"])) if anchors else ()

@@ -100,6 +100,15 @@ def test_pointer_model_overfits_one_example_and_decodes_its_box(tiny_config, tok
     assert BoxCodec.decode(pred.raw_text, 60, 40) and np.allclose(BoxCodec.decode(pred.raw_text, 60, 40)[0], box, atol=3.0)
     point = model.predict(images[:1], ["the red block"], mode="point")[0]
     assert point.boxes == [] and np.allclose(point.points[0], [32, 17.5], atol=3.0)
+    if extra.get("pointer.refine"):  # predict reads its boxes through the refiner
+        bias = model.pointer_head.refiner.fc[-1].bias
+        kept = bias.detach().clone()
+        with torch.no_grad():
+            bias[0] += 0.1  # x1 0.1 crop widths further right
+        moved = model.predict(images[:1], ["the red block"], mode="box")[0].boxes[0]
+        assert moved[0] > pred.boxes[0][0] + 1.0 and np.allclose(moved[1:], pred.boxes[0][1:])
+        with torch.no_grad():
+            bias.copy_(kept)
 
     model.save_pretrained(tmp_path / "m")
     assert (tmp_path / "m" / "pointer.safetensors").is_file()

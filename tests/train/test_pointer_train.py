@@ -21,6 +21,9 @@ def test_train_pointer_model_through_the_cli(tiny_args, data_dir, tmp_path, caps
     model = GCMP.from_pretrained(out / "final")
     assert model.pointer_head is not None and model.config.pointer.enabled
     assert model.pointer_head.refiner is not None
+    # the anchor role vector and the position term start at zero: they moved, so the relational
+    # pairs reached the decoder with their anchor pointers
+    assert model.pointer_head.anchor_role.abs().sum() > 0 and model.pointer_head.relative.weight.abs().sum() > 0
     assert model.config.aux.textures == ["plain"] and model.config.aux.categories == ["shape"]  # the test data's
     row = load_split(str(data_dir), "val")[0]
     preds = model.predict([row["image"]] * 2, [e["text"] for e in row["expressions"][:2]], mode="box")
