@@ -15,6 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any, Callable, Literal, Sequence
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
@@ -174,15 +175,15 @@ def patch_labels(
     from the vocabulary.
     """
     cx, cy, _, _ = cell_geometry(width, height, grid)
+    cx, cy = cx.numpy(), cy.numpy()  # numpy: a scene's few small ops, no torch overhead
     vocabs = [("color", colors), ("shape", shapes), *extra]
     ids = [(key, {v: i + 1 for i, v in enumerate(vocab)}) for key, vocab in vocabs]
-    labels = torch.zeros(len(cx), len(ids), dtype=torch.long)
+    labels = np.zeros((len(cx), len(ids)), dtype=np.int64)
     for obj in visible_largest_first(objects):
         x1, y1, x2, y2 = (float(v) for v in obj["bbox"])
         inside = (cx >= x1) & (cx <= x2) & (cy >= y1) & (cy <= y2)
-        for column, (key, table) in enumerate(ids):
-            labels[inside, column] = table.get(obj.get(key), IGNORE)
-    return labels
+        labels[inside] = [table.get(obj.get(key), IGNORE) for key, table in ids]
+    return torch.from_numpy(labels)
 
 
 def spoken_word(kind: str, value: str) -> str:

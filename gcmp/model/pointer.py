@@ -28,6 +28,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Sequence
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
@@ -288,7 +289,10 @@ def dense_targets(objects: Sequence[dict[str, Any]], width: float, height: float
     `gcmp.model.aux_head.patch_labels`). Offsets are pixels minus the cell centre, in cell units.
     """
     cx, cy, cw, ch = cell_geometry(width, height, grid)
-    out = torch.zeros(len(cx), DENSE_COLUMNS)
+    cx, cy = cx.numpy(), cy.numpy()
+    out = np.zeros((len(cx), DENSE_COLUMNS), dtype=np.float32)  # numpy: a scene's few small ops, no torch overhead
+    centres = np.stack([cx, cy] * 3, 1)
+    scale = np.array([cw, ch] * 3, dtype=np.float32)
     visible = visible_largest_first(objects)
     for obj in visible:
         x1, y1, x2, y2 = (float(v) for v in obj["bbox"])
@@ -297,15 +301,10 @@ def dense_targets(objects: Sequence[dict[str, Any]], width: float, height: float
         cells[centre_cell(obj["bbox"], width, height, grid)] = True
         out[cells, MASK] = 1.0
         out[cells, CENTRE] = 0.0
-        out[cells, 2] = (x1 - cx[cells]) / cw
-        out[cells, 3] = (y1 - cy[cells]) / ch
-        out[cells, 4] = (x2 - cx[cells]) / cw
-        out[cells, 5] = (y2 - cy[cells]) / ch
-        out[cells, 6] = (px - cx[cells]) / cw
-        out[cells, 7] = (py - cy[cells]) / ch
+        out[cells, 2:] = (np.array([x1, y1, x2, y2, px, py], dtype=np.float32) - centres[cells]) / scale
     for obj in visible:  # centres after painting, so an occluded object's centre still counts
         out[centre_cell(obj["bbox"], width, height, grid), CENTRE] = 1.0
-    return out
+    return torch.from_numpy(out)
 
 
 def mirror_dense(dense: torch.Tensor, grid: tuple[int, int]) -> torch.Tensor:
