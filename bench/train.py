@@ -7,7 +7,11 @@
    the shared-image batches;
 2. the vision feature cache: samples/s in the second epoch with a frozen encoder, cached vs
    uncached (both with one image per pair), in this process, best of alternating repeats
-   (target: a speed-up of at least 1.5x);
+   (target: a speed-up of at least 1.5x), for two frozen encoders in front of the tiny LM:
+   tiny_cpu's own 4-layer ViT (0.3M parameters), and a pretrained-size ViT-S/16 (timm's
+   vit_small_patch16_224 shape, 22M parameters, random weights) as a user would freeze it.
+   The cache saves the encoder's forward pass and the image decoding and batching, so its
+   gain is bounded by their share of a step;
 3. the paper-shaped GCMP (EVA-CLIP/g + flan-t5-xl shapes + LoRA q,k,v,o) built with random
    weights on the meta device: total and trainable parameter counts.
 
@@ -64,28 +68,38 @@ def bench_tiny(data_dir: Path, work: Path, steps: int) -> dict:
     return out
 
 
-def bench_cache(data_dir: Path, work: Path, num_pairs: int, repeats: int) -> dict:
-    """Second-epoch samples/s with a frozen encoder, uncached vs cached.
+# frozen encoders for the cache figure: tiny_cpu's own, and one the size of a pretrained ViT-S/16
+CACHE_ENCODERS = {
+    "tiny": (),
+    "vit_small": ("model.vision.name=vit_small_patch16_224", "model.vision.model_kwargs.depth=12",
+                  "model.vision.model_kwargs.embed_dim=384", "model.vision.model_kwargs.num_heads=6",
+                  "model.vision.model_kwargs.mlp_ratio=4.0"),
+}
+
+
+def bench_cache(data_dir: Path, work: Path, num_pairs: int, repeats: int, name: str, max_steps_per_epoch: int) -> dict:
+    """Second-epoch samples/s with a frozen encoder (`CACHE_ENCODERS[name]`), uncached vs cached.
 
     The two runs alternate `repeats` times and the best of each counts, so a burst of
     load from other processes on a shared machine does not decide the ratio.
     """
-    steps_per_epoch = num_pairs // 16
+    steps_per_epoch = min(num_pairs // 16, max_steps_per_epoch)
     common = ("model.vision.freeze=true", "model.pointer.refine=false",  # the refiner reads pixels: no cache
               "epochs=2", f"tracking.log_every={steps_per_epoch}",
-              f"data.max_train_pairs={steps_per_epoch * 16}", "data.pairs_per_image=1", "max_steps=null")
+              f"data.max_train_pairs={steps_per_epoch * 16}", "data.pairs_per_image=1", "max_steps=null",
+              *CACHE_ENCODERS[name])
     uncached, cached = [], []
     for r in range(repeats):
-        uncached.append(_train(data_dir, work / f"plain{r}", *common)[1])
-        cached.append(_train(data_dir, work / f"cached{r}", *common, "cache_vision_features=true")[1])
+        uncached.append(_train(data_dir, work / f"{name}_plain{r}", *common)[1])
+        cached.append(_train(data_dir, work / f"{name}_cached{r}", *common, "cache_vision_features=true")[1])
     best = lambda rows, key: max(row[key] for row in rows)
     return {
-        "epoch2_uncached_samples_per_s": best(uncached, "samples_per_s"),
-        "epoch2_cached_samples_per_s": best(cached, "samples_per_s"),
-        "epoch2_uncached_samples_per_cpu_s": best(uncached, "samples_per_cpu_s"),
-        "epoch2_cached_samples_per_cpu_s": best(cached, "samples_per_cpu_s"),
-        "cache_speedup_wall": best(cached, "samples_per_s") / best(uncached, "samples_per_s"),
-        "cache_speedup_cpu": best(cached, "samples_per_cpu_s") / best(uncached, "samples_per_cpu_s"),
+        f"{name}_epoch2_uncached_samples_per_s": best(uncached, "samples_per_s"),
+        f"{name}_epoch2_cached_samples_per_s": best(cached, "samples_per_s"),
+        f"{name}_epoch2_uncached_samples_per_cpu_s": best(uncached, "samples_per_cpu_s"),
+        f"{name}_epoch2_cached_samples_per_cpu_s": best(cached, "samples_per_cpu_s"),
+        f"{name}_cache_speedup_wall": best(cached, "samples_per_s") / best(uncached, "samples_per_s"),
+        f"{name}_cache_speedup_cpu": best(cached, "samples_per_cpu_s") / best(uncached, "samples_per_cpu_s"),
     }
 
 
@@ -135,16 +149,19 @@ def main(argv=None) -> int:
         num_pairs = sum(1 for _ in iter_refs(data_dir, "train"))
         results["train_pairs"] = num_pairs
         results.update(bench_tiny(data_dir, work, args.steps))
-        results.update(bench_cache(data_dir, work, num_pairs, args.repeats))
+        results.update(bench_cache(data_dir, work, num_pairs, args.repeats, "tiny", max_steps_per_epoch=10**6))
+        results.update(bench_cache(data_dir, work, num_pairs, args.repeats, "vit_small", max_steps_per_epoch=16))
     results.update(bench_paper_shape())
 
     print(f"tiny_cpu: {results['tiny_samples_per_s']:.1f} samples/s wall, "
           f"{results['tiny_samples_per_cpu_s']:.1f} samples per CPU-second ({results['torch_threads']} threads); "
           f"one image per pair: {results['tiny_unshared_samples_per_cpu_s']:.1f} per CPU-second -> shared images "
           f"{results['shared_images_speedup_cpu']:.2f}x")
-    print(f"feature cache, epoch 2, frozen encoder: {results['epoch2_uncached_samples_per_s']:.1f} -> "
-          f"{results['epoch2_cached_samples_per_s']:.1f} samples/s = {results['cache_speedup_wall']:.2f}x wall; "
-          f"{results['cache_speedup_cpu']:.2f}x per CPU-second (target >= 1.5x)")
+    for name, label in (("tiny", "tiny_cpu's own encoder"), ("vit_small", "ViT-S/16-size encoder")):
+        print(f"feature cache, epoch 2, frozen {label}: {results[f'{name}_epoch2_uncached_samples_per_s']:.1f} -> "
+              f"{results[f'{name}_epoch2_cached_samples_per_s']:.1f} samples/s = "
+              f"{results[f'{name}_cache_speedup_wall']:.2f}x wall; {results[f'{name}_cache_speedup_cpu']:.2f}x per "
+              f"CPU-second (target >= 1.5x)")
     total, trainable = results["paper_params_total"], results["paper_params_trainable"]
     print(f"paper shape: {total / 1e9:.3f}B params, {trainable / 1e6:.1f}M trainable "
           f"({trainable / total:.2%}); vision {results['paper_params_vision'] / 1e9:.3f}B, "
