@@ -8,8 +8,9 @@
 2. the vision feature cache: samples/s in the second epoch with a frozen encoder, cached vs
    uncached (both with one image per pair), in this process, best of alternating repeats
    (target: a speed-up of at least 1.5x), for two frozen encoders in front of the tiny LM:
-   tiny_cpu's own 4-layer ViT (0.48M parameters), and a pretrained-size ViT-S/16 (timm's
-   vit_small_patch16_224 shape, 22M parameters, random weights) as a user would freeze it.
+   tiny_cpu's own 4-layer ViT, and a pretrained-size ViT-S/16 (timm's vit_small_patch16_224
+   shape, random weights) as a user would freeze it; up to the second-to-last block, the
+   layer read, 0.30M and 19.8M parameters run.
    The cache saves the encoder's forward pass and the image decoding and batching, so its
    gain is bounded by their share of a step;
 3. the paper-shaped GCMP (EVA-CLIP/g + flan-t5-xl shapes + LoRA q,k,v,o) built with random

@@ -34,11 +34,31 @@ def test_paper_config_matches_the_paper():
     assert (cfg.effective_batch_size, cfg.epochs) == (128, 10)
 
 
-def test_paper_shaped_model_on_meta_device():
+def _bench_train():
     spec = importlib.util.spec_from_file_location("bench_train", REPO / "bench" / "train.py")
     bench = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(bench)
-    counts = bench.bench_paper_shape()
+    return bench
+
+
+def test_cache_benchmark_encoders_are_the_sizes_it_names():
+    """bench/train.py's frozen encoders for the feature-cache figure: tiny_cpu's own and a ViT-S/16 shape."""
+    from gcmp.model.vision import VisionEncoder
+
+    bench = _bench_train()
+    params = {}
+    for name, overrides in bench.CACHE_ENCODERS.items():
+        cfg = load_config(TrainConfig, bench.TINY, ["data_dir=x", *overrides])
+        encoder = VisionEncoder(cfg.model.vision)
+        params[name] = sum(p.numel() for p in encoder.parameters())
+        assert encoder.num_tokens == 64  # both read tiny_cpu's 128x128 images as 8x8 patches
+    # up to the second-to-last block, the layer read: 3 of 4 blocks, 11 of ViT-S/16's 12 (22.0M in all)
+    assert 0.25e6 < params["tiny"] < 0.35e6
+    assert 19e6 < params["vit_small"] < 21e6
+
+
+def test_paper_shaped_model_on_meta_device():
+    counts = _bench_train().bench_paper_shape()
     assert counts["paper_vision_tokens"] == 256
     assert 0.95e9 < counts["paper_params_vision"] < 1.02e9  # EVA-CLIP/g without its last block
     assert 2.7e9 < counts["paper_params_lm"] < 2.9e9  # flan-t5-xl (+ LoRA)
