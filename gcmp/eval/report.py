@@ -173,7 +173,8 @@ def _draw(image: Image.Image, gt: Sequence[Sequence[float]], pred: Sequence[Sequ
     # Ground truth is drawn just outside its box and predictions inside theirs, so both show when they coincide.
     for boxes, color, pad in ((gt, GT_COLOR, 3), (pred, PRED_COLOR, 0)):
         for x1, y1, x2, y2 in boxes:
-            draw.rectangle([x1 * scale - pad, y1 * scale - pad, x2 * scale - 1 + pad, y2 * scale - 1 + pad],
+            left, top = x1 * scale - pad, y1 * scale - pad  # a box under a pixel high or wide stays one pixel
+            draw.rectangle([left, top, max(left, x2 * scale - 1 + pad), max(top, y2 * scale - 1 + pad)],
                            outline=color, width=3)
     return canvas
 

@@ -57,3 +57,12 @@ def test_report_without_dataset_has_no_gallery(dataset_dir, tmp_path):
     page = (tmp_path / "r" / "report.html").read_text()
     assert "Examples" not in page and "name-only" in page  # names default to the file stems
     assert not (tmp_path / "r" / "gallery").exists()
+
+
+def test_gallery_draws_boxes_under_a_pixel():
+    """A predicted box thinner than a gallery pixel (a flat box at an image edge) is drawn, not an error."""
+    from gcmp.eval.report import _draw
+
+    image = Image.new("RGB", (128, 128), (0, 0, 0))
+    canvas = np.asarray(_draw(image, gt=[[10, 10, 40, 40]], pred=[[60, 20.0, 70, 20.3], [90, 90, 90, 95]]))
+    assert (canvas == PRED_COLOR).all(axis=-1).any() and (canvas == GT_COLOR).all(axis=-1).any()
