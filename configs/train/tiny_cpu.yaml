@@ -1,5 +1,5 @@
 # A tiny GCMP (1.47M parameters) trained from scratch on 2 CPU cores in 18-20 minutes
-# (9000 steps; 17.7 and 19.7 minutes in two runs on a quiet 2-core machine), on a dataset of the default data
+# (9000 steps; 17.7, 19.7, 20.0 and 19.7 minutes in four runs on a 2-core machine), on a dataset of the default data
 # config with 10,000 scenes. The decoder points at image patches (pointer location tokens),
 # at a relation's anchor first, and each box is read from the pointed patch and refined from
 # the pixels around it; answers are still BoxCodec text. What each ingredient gave,
@@ -41,7 +41,9 @@ model:
             set_decoding: true}
   # per-patch colour/shape classes scored against the words' embeddings (free generator labels)
   aux: {enabled: true, weight: 0.5, tie_words: true}
-data: {train_split: train, val_split: val, point_ratio: 0.2, num_workers: 0, pairs_per_image: 4}
+# half the training expressions get one made-up word (3-7 letters) somewhere: the model learns
+# to read past words it does not know (new phrasings: test_l4_templates simple 5.5% -> 64%)
+data: {train_split: train, val_split: val, point_ratio: 0.2, num_workers: 0, pairs_per_image: 4, noise_words: 0.5}
 optim:
   lr_projector: 1.0e-3
   lr_lm: 1.0e-3
