@@ -6,6 +6,9 @@
   suite and writes `results.json` and `results.md`.
 - `ablate --out DIR` plays the paper's planner ablations and writes `ablation.json`
   and `ablation.md`.
+- `perceive --perceptor P --episodes N --out DIR` scores the perceptor alone on the
+  queries of the planned programs (top-1 box vs the oracle on the first frame) and writes
+  `perception.json` and `perception.md` (`ramp_lite.perception_check`).
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ from gcmp.errors import GcmpError
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    """Add the `exec`, `run` and `ablate` subcommands."""
+    """Add the `exec`, `run`, `ablate` and `perceive` subcommands."""
     ex = subparsers.add_parser("exec", help="run one program in one episode, print JSON with success and error")
     ex.add_argument("--program", required=True, help="Python file with the program")
     ex.add_argument("--task", required=True, help="task of the suite")
@@ -43,6 +46,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     ab.add_argument("--episodes", type=int, default=5, help="episodes (seeds) per task and variant (default 5)")
     ab.add_argument("--out", required=True, help="output folder")
     ab.set_defaults(func=run_ablate)
+
+    pe = subparsers.add_parser("perceive", help="score the perceptor alone on the planned programs' queries; "
+                                                "write perception.json and perception.md")
+    _common(pe)
+    _planner_args(pe)
+    pe.add_argument("--episodes", type=int, default=5, help="episodes (seeds) per task (default 5)")
+    pe.add_argument("--out", required=True, help="output folder")
+    pe.set_defaults(func=run_perceive)
 
 
 def _common(p: argparse.ArgumentParser, many: bool = True) -> None:
@@ -158,4 +169,29 @@ def run_ablate(args: argparse.Namespace) -> int:
             "seed": args.seed, "suite": to_dict(suite.config)}
     write_ablation(args.out, rows, variants, meta, f"ramp-lite ablations: perceptor {args.perceptor}")
     print(f"wrote {Path(args.out) / 'ablation.json'} and ablation.md ({runner.executed} programs executed)")
+    return 0
+
+
+def run_perceive(args: argparse.Namespace) -> int:
+    from gcmp.config import to_dict
+    from ramp_lite.generators import make_generator
+    from ramp_lite.perception_check import check_perception, write_perception
+    from ramp_lite.planner import Planner, PlannerConfig
+
+    if args.episodes < 1:
+        raise GcmpError("--episodes must be at least 1")
+    _one_torch_thread()
+    config = PlannerConfig(retriever=args.retriever, K=args.K, k=args.k, lam=args.lam)
+    planner = Planner(config, generator=make_generator(args.generator))
+    suite, env, perceptor = _setup(args)
+    with env:
+        report = check_perception(suite, env, planner, perceptor, args.episodes, args.seed, _split(args.variants),
+                                  _split(args.only), progress=_progress)
+    meta = {"tasks": args.tasks, "perceptor": args.perceptor, "generator": args.generator, "episodes": args.episodes,
+            "seed": args.seed, "planner": to_dict(config), "suite": to_dict(suite.config)}
+    write_perception(args.out, report, meta)
+    total = report["all"]
+    rate = "-" if total["hit_rate"] is None else f"{100 * total['hit_rate']:.1f}%"
+    print(f"{report['perceptor']}: {total['hits']}/{total['answerable']} queries answered right ({rate}); "
+          f"wrote {Path(args.out) / 'perception.json'} and perception.md")
     return 0

@@ -50,4 +50,4 @@ def test_tasks_missing_file(capsys, tmp_path):
 
 def test_subcommands_are_registered():
     choices = build_parser()._subparsers._group_actions[0].choices
-    assert {"tasks", "retrieve"} <= set(choices)
+    assert {"tasks", "retrieve", "exec", "run", "ablate", "perceive"} <= set(choices)

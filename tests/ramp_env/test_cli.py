@@ -41,3 +41,33 @@ def test_run_writes_results(tmp_path):
     assert len(data["episodes"]) == 4 and data["config"]["perceptor"] == "oracle"
     md = (out / "results.md").read_text()
     assert "| visual_manipulation |" in md and "average" in md and "Failure reasons" in md
+
+
+def test_perceive_scores_the_perceptor_alone(tmp_path, capsys):
+    """`ramp-lite perceive`: the oracle answers every query of the planned programs; the closed-vocabulary
+    perceptor gets the names right and misses relations ("the object to the right of the cube")."""
+    scores = {}
+    for perceptor in ("oracle", "name-only"):
+        out = tmp_path / perceptor
+        assert cli.main(["perceive", "--perceptor", perceptor, "--episodes", "3", "--variants", "plain",
+                         "--only", "visual_manipulation,manipulate_old_neighbor", "--out", str(out)]) == 0
+        data = json.loads((out / "perception.json").read_text())
+        assert data["config"]["perceptor"] == perceptor and "perception.json" in capsys.readouterr().out
+        assert "| **all** |" in (out / "perception.md").read_text()
+        scores[perceptor] = {task: (r["hits"], r["answerable"]) for task, r in data["tasks"].items()}
+    oracle, names = scores["oracle"], scores["name-only"]
+    assert oracle["visual_manipulation"] == (6, 6)  # the object and the container, 3 episodes
+    assert all(hits == n > 0 for hits, n in oracle.values())
+    assert names["visual_manipulation"] == (6, 6)
+    hits, n = names["manipulate_old_neighbor"]
+    assert n == oracle["manipulate_old_neighbor"][1] and hits < n
+
+
+def test_program_queries_reads_literal_object_queries():
+    from ramp_lite.perception_check import program_queries
+
+    code = ('a = detect("the red block")[0]\nb = locate("the bowl")\n'
+            'for o in detect_same("shape", "the star"):\n    pick_place(o, b)\nc = detect(name)\n'
+            'd = detect("the red block")\n')
+    assert program_queries(code) == ["the red block", "the bowl", "the star"]
+    assert program_queries("def (") == []
