@@ -172,6 +172,10 @@ class Quickstart:
                       "--episodes", str(self.cfg.ramp_episodes), "--seed", str(self.cfg.seed), "--out", str(out),
                       *only)
             results[name] = json.loads((out / "results.json").read_text())["summary"]
+            if name != "oracle":  # perception alone on the programs' queries (the oracle answers its own)
+                self._run("ramp_lite.cli", "perceive", "--perceptor", perceptor, "--episodes",
+                          str(self.cfg.ramp_episodes), "--seed", str(self.cfg.seed), "--out",
+                          str(self.ramp / "perceive" / name), *only)
         self._run("ramp_lite.cli", "ablate", "--episodes", str(self.cfg.ablate_episodes), "--out",
                   str(self.ramp / "ablate"), *only)
         return "average success " + ", ".join(

@@ -124,7 +124,7 @@ def _ramp_section(qs: "Quickstart") -> list[str]:
            f"`ramp-lite run` with the template generator, {qs.cfg.ramp_episodes} episodes per task and "
            "instruction variant, success % per perceptor (oracle = simulator ground truth, name-only = "
            "closed-vocabulary perception, gcmp = the model trained above).", "",
-           _table(headers, rows)]
+           _table(headers, rows), *_perceive_section(qs)]
     ablation = qs.ramp / "ablate" / "ablation.md"
     if ablation.is_file():
         body = ablation.read_text().split("\n", 1)[1]  # drop its top-level title
@@ -132,6 +132,25 @@ def _ramp_section(qs: "Quickstart") -> list[str]:
                 f"`ramp-lite ablate`, oracle perceptor, {qs.cfg.ablate_episodes} episodes per task and variant.",
                 body.replace("\n### ", "\n#### ").replace("\n## ", "\n### ")]
     return out
+
+
+def _perceive_section(qs: "Quickstart") -> list[str]:
+    reports = {}
+    for name in ("name-only", "gcmp"):
+        path = qs.ramp / "perceive" / name / "perception.json"
+        if path.is_file():
+            reports[name] = json.loads(path.read_text())
+    if not reports:
+        return []
+    tasks = list(dict.fromkeys(t for r in reports.values() for t in r["tasks"]))
+    cell = lambda r: "-" if r is None or r["hit_rate"] is None else f"{_pct(r['hit_rate'])} ({r['hits']}/{r['answerable']})"
+    rows = [[t] + [cell(r["tasks"].get(t)) for r in reports.values()] for t in tasks]
+    rows.append(["**all**"] + [f"**{cell(r['all'])}**" for r in reports.values()])
+    return ["", "### Perception on the task suite's own queries", "",
+            "`ramp-lite perceive`: the object queries of the planned programs, each perceptor's top box on the "
+            "episode's first frame against the ground truth (hit: IoU >= 0.5), % (hits/queries). Task success "
+            "needs every query of an episode right.", "",
+            _table(["task"] + list(reports), rows)]
 
 
 def _provenance_section(qs: "Quickstart") -> list[str]:

@@ -19,13 +19,14 @@ def test_smoke_quickstart_writes_the_whole_report(tmp_path, capsys):
     for path in ["report.html", "report.md", "training.png", "data/preview.png", "data/README.md",
                  "train/final/config.json", "eval/gcmp-metrics.json", "eval/name-only-metrics.json",
                  "eval/report/report.html", "eval/report/bars.png", "ramp/oracle/results.json",
-                 "ramp/gcmp/results.json", "ramp/name-only/results.json", "ramp/ablate/ablation.md"]:
+                 "ramp/gcmp/results.json", "ramp/name-only/results.json", "ramp/ablate/ablation.md",
+                 "ramp/perceive/gcmp/perception.json", "ramp/perceive/name-only/perception.json"]:
         assert (out / path).is_file(), path
     page = (out / "report.html").read_text()
     for heading in ["Dataset", "Training", "Perception", "Simple perception", "End-to-end task success",
-                    "Planner ablations", "Provenance"]:
+                    "Perception on the task suite's own queries", "Planner ablations", "Provenance"]:
         assert heading in page, heading
-    assert page.count("<table>") >= 6
+    assert page.count("<table>") >= 7
     metrics = json.loads((out / "eval" / "gcmp-metrics.json").read_text())
     assert metrics["overall"]["n_expressions"] > 0 and set(metrics["by_split"]) >= {"test"}
 
