@@ -5,7 +5,7 @@ num_scenes: 10000            # about 3 minutes; the tiny recipe overfits 1,600 t
 data_overrides: [render.width=128, render.height=128]   # what tiny_cpu's encoder reads: no resizing
 workers: 2
 train_config: configs/train/tiny_cpu.yaml
-train_overrides: []         # tiny_cpu's own budget: 9,000 steps (19.7 minutes in the full run on 2 cores)
+train_overrides: []         # tiny_cpu's own budget: 9,000 steps (18.0-19.7 minutes in the full runs on 2 cores)
 eval_limit: 300
 eval_batch_size: 32
 eval_num_beams: 1

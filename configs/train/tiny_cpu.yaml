@@ -1,5 +1,5 @@
 # A tiny GCMP (1.47M parameters) trained from scratch on 2 CPU cores in 18-20 minutes
-# (9000 steps; 17.7, 19.7, 20.0 and 19.7 minutes in four runs on a 2-core machine), on a dataset of the default data
+# (9000 steps; 17.7 to 20.0 minutes in five runs on a 2-core machine), on a dataset of the default data
 # config with 10,000 scenes. The decoder points at image patches (pointer location tokens),
 # at a relation's anchor first, and each box is read from the pointed patch and refined from
 # the pixels around it; answers are still BoxCodec text. What each ingredient gave,
