@@ -78,13 +78,14 @@ CACHE_ENCODERS = {
 }
 
 
-def bench_cache(data_dir: Path, work: Path, num_pairs: int, repeats: int, name: str, max_steps_per_epoch: int) -> dict:
+def bench_cache(data_dir: Path, work: Path, num_pairs: int, repeats: int, name: str,
+                max_steps_per_epoch: int | None = None) -> dict:
     """Second-epoch samples/s with a frozen encoder (`CACHE_ENCODERS[name]`), uncached vs cached.
 
     The two runs alternate `repeats` times and the best of each counts, so a burst of
     load from other processes on a shared machine does not decide the ratio.
     """
-    steps_per_epoch = min(num_pairs // 16, max_steps_per_epoch)
+    steps_per_epoch = min(num_pairs // 16, max_steps_per_epoch or num_pairs)
     common = ("model.vision.freeze=true", "model.pointer.refine=false",  # the refiner reads pixels: no cache
               "epochs=2", f"tracking.log_every={steps_per_epoch}",
               f"data.max_train_pairs={steps_per_epoch * 16}", "data.pairs_per_image=1", "max_steps=null",
@@ -150,7 +151,7 @@ def main(argv=None) -> int:
         num_pairs = sum(1 for _ in iter_refs(data_dir, "train"))
         results["train_pairs"] = num_pairs
         results.update(bench_tiny(data_dir, work, args.steps))
-        results.update(bench_cache(data_dir, work, num_pairs, args.repeats, "tiny", max_steps_per_epoch=10**6))
+        results.update(bench_cache(data_dir, work, num_pairs, args.repeats, "tiny"))
         results.update(bench_cache(data_dir, work, num_pairs, args.repeats, "vit_small", max_steps_per_epoch=16))
     results.update(bench_paper_shape())
 

@@ -16,14 +16,13 @@ import ast
 from pathlib import Path
 from typing import Callable, Sequence
 
-from gcmp.errors import GcmpError
 from gcmp.eval.metrics import box_iou
 from gcmp.io import atomic_write_json, atomic_write_text
 from ramp_lite.env import TabletopEnv
 from ramp_lite.generators import GenerationError
 from ramp_lite.perceptors import OraclePerceptor, Perceptor
 from ramp_lite.planner import Planner
-from ramp_lite.tasks import VARIANTS, Suite
+from ramp_lite.tasks import VARIANTS, Suite, check_variants
 
 HIT_IOU = 0.5
 _QUERY_ARG = {"detect": 0, "locate": 0, "detect_same": 1}  # which argument is an object query
@@ -63,9 +62,7 @@ def check_perception(suite: Suite, env: TabletopEnv, planner: Planner, perceptor
 
     Each (episode, query) is scored once, however many variants ask it.
     """
-    for v in variants:
-        if v not in VARIANTS:
-            raise GcmpError(f"unknown instruction variant '{v}' (choose from {', '.join(VARIANTS)})")
+    check_variants(variants)
     oracle = OraclePerceptor()
     per_task: dict[str, dict] = {}
     for name in list(tasks) if tasks else suite.names:

@@ -20,14 +20,13 @@ from pathlib import Path
 from typing import Callable, Sequence
 
 from gcmp.config import to_dict
-from gcmp.errors import GcmpError
 from gcmp.io import atomic_write_json, atomic_write_text
 from ramp_lite.env import TabletopEnv
 from ramp_lite.executor import EpisodeResult, execute, failed
 from ramp_lite.generators import GenerationError, TemplateGenerator
 from ramp_lite.perceptors import Perceptor
 from ramp_lite.planner import Planner, PlannerConfig
-from ramp_lite.tasks import VARIANTS, Suite
+from ramp_lite.tasks import VARIANTS, Suite, check_variants
 
 LAMBDAS = (0.0, 0.25, 0.5, 0.75, 1.0)
 RETRIEVERS = ("tfidf", "bm25", "sbert")
@@ -84,9 +83,7 @@ def run_suite(runner: EpisodeRunner, planner: Planner, episodes: int, seed: int 
               progress: Callable[[str], None] | None = None) -> list[Played]:
     """`episodes` seeds (from `seed`) of every task (or `tasks`) on each instruction variant."""
     names = list(tasks) if tasks else runner.suite.names
-    for v in variants:
-        if v not in VARIANTS:
-            raise GcmpError(f"unknown instruction variant '{v}' (choose from {', '.join(VARIANTS)})")
+    check_variants(variants)
     out = []
     for name in names:
         runner.suite.task(name)

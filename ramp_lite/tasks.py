@@ -24,7 +24,7 @@ import zlib
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Sequence
 
 import numpy as np
 
@@ -192,6 +192,13 @@ class Episode:
         if variant not in VARIANTS:
             raise GcmpError(f"unknown instruction variant '{variant}' (choose {' or '.join(VARIANTS)})")
         return self.plain if variant == "plain" else self.enriched
+
+
+def check_variants(variants: Sequence[str]) -> None:
+    """A clear error for an instruction variant that is not plain or enriched."""
+    for v in variants:
+        if v not in VARIANTS:
+            raise GcmpError(f"unknown instruction variant '{v}' (choose from {', '.join(VARIANTS)})")
 
 
 @dataclass

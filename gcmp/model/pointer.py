@@ -245,8 +245,7 @@ class PointerHead(nn.Module):
                      points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Refined normalised boxes (K, 4) (corners sorted) and points (K, 2) of coarse ones."""
         out = self.refiner(pixel_values, image_index, boxes, points).clamp(0.0, 1.0)
-        lo, hi = torch.minimum(out[:, :2], out[:, 2:4]), torch.maximum(out[:, :2], out[:, 2:4])
-        return torch.cat([lo, hi], 1), out[:, 4:]
+        return sorted_corners(out[:, :4]), out[:, 4:]
 
 
 def cell_boxes(offsets: torch.Tensor, cells: torch.Tensor, width: float, height: float,
@@ -257,8 +256,13 @@ def cell_boxes(offsets: torch.Tensor, cells: torch.Tensor, width: float, height:
     cells = cells.to(cx.device)
     centres = torch.stack([cx[cells], cy[cells]] * 3, 1).to(offsets.device)
     xy = centres + offsets.float() * torch.tensor([cw, ch] * 3, device=offsets.device)
-    lo, hi = torch.minimum(xy[:, 0:2], xy[:, 2:4]), torch.maximum(xy[:, 0:2], xy[:, 2:4])
-    return torch.cat([lo, hi, xy[:, 4:]], 1)
+    return torch.cat([sorted_corners(xy[:, :4]), xy[:, 4:]], 1)
+
+
+def sorted_corners(boxes: torch.Tensor) -> torch.Tensor:
+    """(K, 4) boxes with x1 <= x2 and y1 <= y2 (a regressed box may come out crossed)."""
+    lo, hi = torch.minimum(boxes[:, :2], boxes[:, 2:4]), torch.maximum(boxes[:, :2], boxes[:, 2:4])
+    return torch.cat([lo, hi], 1)
 
 
 def centre_cell(box: Sequence[float], width: float, height: float, grid: tuple[int, int]) -> int:
