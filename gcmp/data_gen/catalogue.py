@@ -4,8 +4,9 @@ The built-in catalogue is `assets/catalogue.yaml` (its header documents the part
 format). Users add assets, colors or table textures in their own YAML files,
 passed as `Catalogue.load(extra=[path, ...])`; a user asset may use a mesh file
 (OBJ or STL, relative to its YAML file). Everything is validated when loaded, with
-errors naming the file and the entry. All mappings are sorted by name, so nothing
-depends on file order or hash seeds.
+errors naming the file and the entry; no name may be two concepts (a shape, a
+category, a fact: `lexicon.check_concepts`). All mappings are sorted by name, so
+nothing depends on file order or hash seeds.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ import numpy as np
 import yaml
 
 from gcmp.data_gen import meshes
+from gcmp.data_gen.lexicon import check_concepts
 from gcmp.data_gen.meshes import MeshData
 from gcmp.data_gen.textures import PATTERNS
 from gcmp.errors import ConfigError, GcmpError
@@ -98,11 +100,11 @@ class Catalogue:
             raise ConfigError(f"{BUILTIN_PATH}: the catalogue defines no colors")
         table = {name: _table_texture(name, value, path) for name, (value, path) in sorted(raw["table_textures"].items())}
         all_textures = [PLAIN, *sorted(textures)]
-        assets = {}
-        for name, (entry, path) in sorted(raw["assets"].items()):
-            assets[name] = _asset(name, entry, path, colors, all_textures)
-        if not assets:
+        defined = {name: _asset(name, entry, path, colors, all_textures) for name, (entry, path) in raw["assets"].items()}
+        if not defined:
             raise ConfigError(f"{BUILTIN_PATH}: the catalogue defines no assets")
+        check_concepts(defined.values())  # in file order: the error names the entry that clashes
+        assets = dict(sorted(defined.items()))
         catalogue = cls(assets=assets, colors=colors, textures=all_textures, sizes=dict(sorted(sizes.items())), table_textures=table)
         for name, asset in assets.items():
             parts = catalogue.meshes(name)

@@ -1,4 +1,4 @@
-"""`gcmp-data`: generate, merge, preview and inspect referring-expression datasets."""
+"""`gcmp-data`: generate, merge, preview, inspect and audit referring-expression datasets."""
 
 from __future__ import annotations
 
@@ -42,6 +42,10 @@ def _parser() -> argparse.ArgumentParser:
     stats = sub.add_parser("stats", help="print counts per split, type and relation")
     stats.add_argument("data_dir")
     stats.add_argument("--json", action="store_true", help="print JSON")
+
+    audit = sub.add_parser("audit", help="check a dataset's files, labels, programs and language (exit 1 on a problem)")
+    audit.add_argument("data_dir")
+    audit.add_argument("--json", action="store_true", help="print JSON")
     return parser
 
 
@@ -61,6 +65,7 @@ def _stats(data_dir: str) -> dict:
     from collections import Counter
 
     from gcmp.data_gen.reader import available_splits, load_coco
+    from gcmp.data_gen.writer import drop_counts, iter_rows
 
     result = {}
     for split in available_splits(data_dir):
@@ -74,6 +79,7 @@ def _stats(data_dir: str) -> dict:
             "multi_target": sum(1 for r in refs if len(r["ann_ids"]) > 1),
             "types": dict(sorted(Counter(r["type"] for r in refs).items())),
             "relations": dict(sorted(Counter(r["relation"] for r in refs).items())),
+            **drop_counts(r["meta"] for r in iter_rows(data_dir, split, columns=["meta"])),
         }
     return result
 
@@ -118,7 +124,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             for split, s in stats.items():
                 types = ", ".join(f"{k} {v}" for k, v in s["types"].items())
                 print(f"{split:18s} scenes {s['scenes']:6d}  expressions {s['expressions']:7d}  "
-                      f"no-target {s['no_target']:5d}  multi-target {s['multi_target']:5d}  [{types}]")
+                      f"no-target {s['no_target']:5d}  multi-target {s['multi_target']:5d}  [{types}]  "
+                      f"dropped: read-back {s['readback_dropped']}, wording {s['wording_dropped']}")
+    elif args.command == "audit":
+        from gcmp.data_gen.audit import audit
+
+        report = audit(args.data_dir)
+        print(json.dumps(report.to_dict(), indent=2) if args.json else report.table())
+        return 0 if report.ok else 1
     return 0
 
 

@@ -23,7 +23,9 @@ no choice iterates over a set.
 from __future__ import annotations
 
 import abc
+import collections
 import functools
+import json
 import math
 import re
 from dataclasses import dataclass, field
@@ -33,10 +35,11 @@ from typing import Any, Iterable
 import numpy as np
 
 from gcmp.config import config_error
+from gcmp.data_gen.lexicon import with_catalogue, word_clashes
 from gcmp.data_gen.programs import Checks, Program, Rejected, dumps, execute_checked, run_program
-from gcmp.data_gen.scene_graph import SceneGraph
+from gcmp.data_gen.scene_graph import SceneGraph, SceneObject
 from gcmp.data_gen.templates import (
-    DESC_ATTRS, TYPES, Desc, Template, TemplateSet, Vocabulary, load_templates, normalize,
+    DESC_ATTRS, TYPES, Desc, Template, TemplateSet, Vocabulary, load_templates, normalize, splits_a_compound,
 )
 from gcmp.errors import GcmpError
 
@@ -56,6 +59,9 @@ _VOCAB_KINDS = ("color", "texture", "size", "shape")
 # answers without running every candidate of a crowded scene.
 _POOL = 8
 _CACHE_SCENES = 256
+# Renderings (synonyms, optional parts) tried for one program before it is given up.
+_RENDER_TRIES = 4
+_PLAIN = "plain"  # the texture that is never said
 
 
 @dataclass
@@ -179,14 +185,23 @@ def _attrs(desc: Desc) -> str:
     return "_".join(a for a, _ in desc)
 
 
+def _has(o: SceneObject, attr: str) -> bool:
+    """Whether `o` has a value of `attr` worth comparing to ("the same pattern as" a plain object: no)."""
+    return not (attr == "texture" and o.texture == _PLAIN)
+
+
 class _Scene:
     """What builders need to know about one scene, computed once."""
 
     def __init__(self, graph: SceneGraph, vocab: Vocabulary, known_facts: list[str],
-                 known_categories: list[str], unseen: Iterable[tuple[str, str]] = ()):
+                 known_categories: list[str], unseen: Iterable[tuple[str, str]] = (),
+                 implied_colors: dict[str, str] | None = None, vocab_key: tuple = ()):
         self.graph = graph
         self.unseen = frozenset((("color", c), ("shape", s)) for s, c in unseen)
         self.vocab = vocab
+        self.vocab_key = vocab_key  # the engine's cache key of `vocab` (its parse patterns)
+        self.implied_colors = implied_colors or {}
+        self.report: collections.Counter = collections.Counter()  # texts dropped, by reason
         self._matches: dict[Desc, tuple[int, ...]] = {}
         self.memo: dict = {}  # the executor's filter cache for this graph
         self._visible: dict[Desc, frozenset[int]] = {}
@@ -196,7 +211,7 @@ class _Scene:
         classes: dict[Desc, None] = {(): None}
         for o in ref:
             for subset in _DESC_SUBSETS:
-                if "texture" in subset and o.texture == "plain":
+                if self.says_too_much(o, subset):
                     continue
                 desc = tuple((a, getattr(o, a)) for a in DESC_ATTRS if a in subset)
                 classes[desc] = None
@@ -213,6 +228,11 @@ class _Scene:
         self.absent_facts = [f for f in known_facts if not any(f in o.facts for o in objects)]
         self.categories = [c for c in known_categories if any(o.category == c for o in ref)]
         self.absent_categories = [c for c in known_categories if not any(o.category == c for o in objects)]
+
+    def says_too_much(self, o: SceneObject, subset: Iterable[str]) -> bool:
+        """Whether describing `o` by `subset` names a texture it lacks or a color its name implies."""
+        return ("texture" in subset and o.texture == _PLAIN) or (
+            "color" in subset and "shape" in subset and self.implied_colors.get(o.shape) == o.color)
 
     def matches(self, desc: Desc) -> tuple[int, ...]:
         """Ids of all objects (referable or not) that fit `desc`."""
@@ -342,6 +362,8 @@ class _SizeDesc(_UniqueDesc):
         out = []
         for o in scene.graph.referable:
             for subset in _SIZE_SUBSETS:
+                if scene.says_too_much(o, subset):
+                    continue
                 desc = tuple((a, getattr(o, a)) for a in DESC_ATTRS if a in subset)
                 unsized = desc[1:]
                 if scene.matches(desc) == (o.id,) and sum(
@@ -411,7 +433,8 @@ class _SameAll(_Builder):
     slot_sets = (_slots("attr", "anchor"),)
 
     def candidates(self, scene, mode, template):
-        return [{"attr": a, "anchor": scene.anchor_desc(i)} for a in _SAME_ATTRS for i in scene.anchors]
+        return [{"attr": a, "anchor": scene.anchor_desc(i)} for a in _SAME_ATTRS for i in scene.anchors
+                if _has(scene.graph.by_id(i), a)]
 
     def program(self, p, between_width):
         return {"op": "same", "attr": p["attr"], "anchor": _the(p["anchor"]), "in": _SCENE}
@@ -429,7 +452,7 @@ class _SameOne(_SameAll):
     def candidates(self, scene, mode, template):
         need = 1 if mode == "none" else 2
         return [{"attr": a, "anchor": scene.anchor_desc(i), "desc": d}
-                for a in _SAME_ATTRS for i in scene.anchors for d in scene.classes
+                for a in _SAME_ATTRS for i in scene.anchors if _has(scene.graph.by_id(i), a) for d in scene.classes
                 if a not in dict(d) and scene.others(d, i) >= need]
 
     def program(self, p, between_width):
@@ -644,12 +667,23 @@ def _mode_of(ids: list[int]) -> str:
 class ExpressionEngine:
     """Generates referring expressions for scene graphs and reads them back.
 
+    Every text the engine writes agrees in number with its answer (`wording_problem`) and
+    reads back through `parse` to exactly the program's answer; a rendering that does not
+    is dropped and another one (or another program) is tried. `generate(report=...)`
+    counts what was dropped.
+
     Args:
         cfg: the expression config.
         templates_path: a templates YAML (default: the packaged `assets/templates.yaml`).
+        catalogue: the asset catalogue the scenes come from. With it the vocabulary knows
+            every catalogue value up front (one set of parse patterns for all its scenes),
+            the lexicon is checked (no word names a shape and a category or fact:
+            `lexicon.word_clashes`), and a color the shape's name implies ("the orange
+            orange": oranges come in one color) is never said.
     """
 
-    def __init__(self, cfg: ExpressionConfig | None = None, templates_path: str | Path | None = None):
+    def __init__(self, cfg: ExpressionConfig | None = None, templates_path: str | Path | None = None,
+                 catalogue: Any = None):
         self.cfg = cfg if cfg is not None else ExpressionConfig()
         self.cfg.validate()
         self.templates: TemplateSet = load_templates(templates_path)
@@ -662,7 +696,19 @@ class ExpressionEngine:
                 expected = " or ".join("{" + "} {".join(sorted(s)) + "}" for s in builder.slot_sets)
                 raise GcmpError(f"{where}: builder {t.builder} needs the slots {expected}, got {list(t.slots)}")
         self.checks = Checks(self.cfg.spatial_margin, self.cfg.nearest_ratio)
-        # per set of scene values (bounded: a long run sees many scenes)
+        vocab = self.templates.vocab
+        self.implied_colors: dict[str, str] = {}
+        if catalogue is not None:
+            vocab = with_catalogue(vocab, catalogue)
+            clashes = word_clashes(vocab, catalogue)
+            if clashes:
+                raise GcmpError(f"{self.templates.path} with the catalogue: {clashes[0]}")
+            colors: dict[str, set[str]] = {}
+            for asset in catalogue.assets.values():
+                colors.setdefault(asset.shape, set()).update(asset.colors)
+            self.implied_colors = {shape: next(iter(c)) for shape, c in sorted(colors.items()) if len(c) == 1}
+        self.base_vocab: Vocabulary = vocab
+        # per set of scene values the base vocabulary lacks (bounded: a long run sees many scenes)
         self._vocabs: dict[tuple, Vocabulary] = {}
         self._patterns: dict[tuple, list[re.Pattern]] = {}
 
@@ -674,19 +720,27 @@ class ExpressionEngine:
         """Template ids of one reference type."""
         return [t.id for t in self.templates.templates if t.type == type_]
 
-    @staticmethod
-    def _vocab_key(graph: SceneGraph) -> tuple:
-        return tuple(tuple(sorted({getattr(o, a) for o in graph.objects})) for a in _VOCAB_KINDS)
+    def _vocab_key(self, graph: SceneGraph) -> tuple:
+        """Per attribute kind, the graph's values the base vocabulary has no words for."""
+        words = self.base_vocab.words
+        return tuple(
+            tuple(sorted({v for v in (getattr(o, kind) for o in graph.objects)
+                          if v not in words[kind] and not (kind == "texture" and v == _PLAIN)}))
+            for kind in _VOCAB_KINDS)
 
     def vocabulary(self, graph: SceneGraph) -> Vocabulary:
         """The vocabulary extended by the attribute values of `graph`'s objects."""
-        key = self._vocab_key(graph)
+        return self._vocabulary(self._vocab_key(graph))
+
+    def _vocabulary(self, key: tuple) -> Vocabulary:
+        if not any(key):
+            return self.base_vocab
         if key not in self._vocabs:
             if len(self._vocabs) >= _CACHE_SCENES:
                 self._vocabs.clear()
-            vocab = self.templates.vocab
+            vocab = self.base_vocab
             for kind, values in zip(_VOCAB_KINDS, key):
-                vocab = vocab.with_values(kind, [v for v in values if not (kind == "texture" and v == "plain")])
+                vocab = vocab.with_values(kind, values)
             self._vocabs[key] = vocab
         return self._vocabs[key]
 
@@ -703,19 +757,23 @@ class ExpressionEngine:
     def generate(self, graph: SceneGraph, rng: np.random.Generator,
                  allowed_templates: Iterable[str] | None = None,
                  balancer: Balancer | None = None,
-                 unseen_combos: Iterable[tuple[str, str]] = ()) -> list[Expression]:
+                 unseen_combos: Iterable[tuple[str, str]] = (),
+                 report: collections.Counter | None = None) -> list[Expression]:
         """Up to `cfg.per_scene` expressions about `graph`, all choices drawn from `rng`.
 
         `allowed_templates` restricts the template ids (held-out splits); `balancer`
         carries usage counts across scenes when given (default: one per scene);
         `unseen_combos` are (shape, color) pairs held out of this split, which no-target
-        expressions must not name either.
+        expressions must not name either. `report`, when given, gets the counts of rendered
+        texts that were dropped: `readback_dropped` (the text reads back to another answer)
+        and `wording_dropped` (singular wording for several targets, "every thing").
         """
         cfg = self.cfg
         templates = self._allowed(allowed_templates)
         balancer = balancer if balancer is not None else Balancer()
-        scene = _Scene(graph, self.vocabulary(graph), sorted(self.templates.vocab.facts),
-                       sorted(self.templates.vocab.words["category"]), unseen_combos)
+        key = self._vocab_key(graph)
+        scene = _Scene(graph, self._vocabulary(key), sorted(self.templates.vocab.facts),
+                       sorted(self.templates.vocab.words["category"]), unseen_combos, self.implied_colors, key)
         out: list[Expression] = []
         seen: set[str] = set()
         impossible: set[str] = set()  # modes this scene has no answer for
@@ -739,6 +797,8 @@ class ExpressionEngine:
                 balancer.counts[f"owed={mode}"] -= 1
             if expr is not None:
                 out.append(expr)
+        if report is not None:
+            report.update(scene.report)
         return out
 
     def _one(self, templates: list[Template], mode: str, scene: _Scene, rng: np.random.Generator,
@@ -786,19 +846,35 @@ class ExpressionEngine:
             valid.append((params, program, ids))
             if len(valid) >= _POOL:
                 break
-        if not valid:
-            return None
         keys = [self._answer_keys(builder.relation(p), ids, p, graph) for p, _, ids in valid]
-        choice = balancer.choose(rng, keys)
-        params, program, ids = valid[choice]
-        params, program = self._vary_anchors(builder, params, program, ids, scene, rng)
-        balancer.record(keys[choice])
-        seen.add(dumps(program))
+        while valid:
+            choice = balancer.choose(rng, keys)
+            params, program, ids = valid[choice]
+            params, program = self._vary_anchors(builder, params, program, ids, scene, rng)
+            text = self._say(template, builder.slot_values(params), program, ids, scene, rng)
+            if text is not None:
+                balancer.record(keys[choice])
+                seen.add(dumps(program))
+                return Expression(text=text, type=template.type, relation=builder.relation(params),
+                                  target_ids=list(ids), template=template.id, program=dumps(program))
+            del valid[choice], keys[choice]
+        return None
+
+    def _say(self, template: Template, values: dict[str, Any], program: Program, ids: list[int],
+             scene: _Scene, rng: np.random.Generator) -> str | None:
+        """A rendering of `program` whose wording agrees with `ids` and that reads back to `ids`, or None."""
         vocab = scene.vocab
-        values = builder.slot_values(params)
-        text = template.render({s: vocab.say_slot(s, values[s], rng) for s in template.slots}, rng)
-        return Expression(text=text, type=template.type, relation=builder.relation(params),
-                          target_ids=list(ids), template=template.id, program=dumps(program))
+        for _ in range(_RENDER_TRIES):
+            text = template.render({s: vocab.say_slot(s, values[s], rng) for s in template.slots}, rng)
+            if _wording_problem(vocab, text, len(ids)) is not None:
+                scene.report["wording_dropped"] += 1
+                continue
+            parsed = self._parse(text, vocab, scene.vocab_key)
+            if parsed is None or run_program(parsed, scene.graph, scene.memo) != ids:
+                scene.report["readback_dropped"] += 1
+                continue
+            return text
+        return None
 
     def _vary_anchors(self, builder: _Builder, params: dict, program: Program, ids: list[int],
                       scene: _Scene, rng: np.random.Generator) -> tuple[dict, Program]:
@@ -830,11 +906,8 @@ class ExpressionEngine:
 
     # ------------------------------------------------------------------------ reading text
 
-    def parse(self, text: str, graph: SceneGraph) -> Program | None:
-        """The program a referring expression in the templates' language describes, or None."""
-        vocab = self.vocabulary(graph)
+    def _parse(self, text: str, vocab: Vocabulary, key: tuple) -> Program | None:
         norm = normalize(text)
-        key = self._vocab_key(graph)
         if key not in self._patterns:
             if len(self._patterns) >= _CACHE_SCENES:
                 self._patterns.clear()
@@ -851,10 +924,50 @@ class ExpressionEngine:
                 continue
         return None
 
+    def parse(self, text: str, graph: SceneGraph) -> Program | None:
+        """The program a referring expression in the templates' language describes, or None."""
+        key = self._vocab_key(graph)
+        return self._parse(text, self._vocabulary(key), key)
+
     def resolve(self, text: str, graph: SceneGraph) -> list[int] | None:
         """Target ids of a referring expression on `graph`; None if the text is not understood."""
         program = self.parse(text, graph)
         return None if program is None else run_program(program, graph)
+
+    # ------------------------------------------------------------------------ checking text
+
+    def wording_problem(self, text: str, num_targets: int, graph: SceneGraph) -> str | None:
+        """Why the wording of `text` disagrees with an answer of `num_targets` objects, or None."""
+        return _wording_problem(self.vocabulary(graph), text, num_targets)
+
+    def program_problem(self, program: Program | str, graph: SceneGraph) -> str | None:
+        """Why `program` asks something the generator never asks, or None: "the same texture
+        as" an object without one, or a color its shape's name already implies."""
+        if isinstance(program, str):
+            program = json.loads(program)
+        nodes = [program]
+        while nodes:
+            node = nodes.pop()
+            if not isinstance(node, dict):
+                nodes.extend(node if isinstance(node, list) else [])
+                continue
+            if node.get("op") == "same":
+                anchor = run_program(node["anchor"], graph)
+                if len(anchor) == 1 and not _has(graph.by_id(anchor[0]), node["attr"]):
+                    return f"'the same {node['attr']} as' an object that has none"
+            where = node.get("where") if node.get("op") == "filter" else None
+            if where and "color" in where and self.implied_colors.get(where.get("shape")) == where["color"]:
+                return f"the color '{where['color']}' is implied by the name '{where['shape']}'"
+            nodes.extend(v for v in node.values() if isinstance(v, (dict, list)))
+        return None
+
+
+def _wording_problem(vocab: Vocabulary, text: str, num_targets: int) -> str | None:
+    if num_targets > 1 and vocab.wording_number(text) == "one":
+        return f"singular wording for {num_targets} targets"
+    if splits_a_compound(text):
+        return "a compound word written apart ('every thing')"
+    return None
 
 
 @functools.lru_cache(maxsize=1)

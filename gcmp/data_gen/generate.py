@@ -21,6 +21,7 @@ from tqdm import tqdm
 from gcmp.config import from_dict, to_dict
 from gcmp.data_gen.config import DataConfig
 from gcmp.data_gen.writer import (
+    DROP_COUNTS,
     SPLITS,
     WORK_DIR,
     chunk_path,
@@ -83,7 +84,7 @@ class SceneGenerator:
 
         self.cfg = cfg
         self.catalogue = Catalogue.load(extra=cfg.catalogue_extra)
-        self.engine = ExpressionEngine(cfg.expressions, templates_path=cfg.templates_file)
+        self.engine = ExpressionEngine(cfg.expressions, templates_path=cfg.templates_file, catalogue=self.catalogue)
         self.rules = split_rules(cfg, self.catalogue, self.engine.template_ids())
         self.splits = split_plan(cfg)
         self.renderer = SceneRenderer(cfg.render, self.catalogue)
@@ -94,6 +95,8 @@ class SceneGenerator:
 
     def scene(self, index: int, balancer=None) -> dict[str, Any]:
         """The dataset row of scene `index`; `balancer` carries template/answer counts across a chunk."""
+        from collections import Counter
+
         from gcmp.data_gen.scene import sample_scene
 
         split = self.splits[index]
@@ -102,8 +105,9 @@ class SceneGenerator:
             rng = np.random.default_rng([self.cfg.seed, index, attempt])
             spec = sample_scene(self.cfg.scene, self.catalogue, rules.pool, rng)
             rendered = self.renderer.render(spec)
+            dropped: Counter = Counter()
             expressions = self.engine.generate(rendered.graph, rng, allowed_templates=rules.templates,
-                                               balancer=balancer, unseen_combos=rules.unseen_combos)
+                                               balancer=balancer, unseen_combos=rules.unseen_combos, report=dropped)
             if expressions:
                 break
         else:
@@ -119,7 +123,8 @@ class SceneGenerator:
             graph=rendered.graph,
             expressions=expressions,
             masks=rendered.masks if self.cfg.render.store_masks else None,
-            meta={**rendered.graph.meta, "attempt": attempt},
+            meta={**rendered.graph.meta, "attempt": attempt,
+                  **{key: dropped[key] for key in DROP_COUNTS}},
         )
 
     def chunk(self, chunk: int) -> list[dict[str, Any]]:
@@ -279,7 +284,7 @@ def generate(
     from gcmp.data_gen.scene import check_scene_setup
 
     catalogue = Catalogue.load(extra=cfg.catalogue_extra)
-    engine = ExpressionEngine(cfg.expressions, templates_path=cfg.templates_file)
+    engine = ExpressionEngine(cfg.expressions, templates_path=cfg.templates_file, catalogue=catalogue)
     for rules in split_rules(cfg, catalogue, engine.template_ids()).values():
         check_scene_setup(cfg.scene, catalogue, rules.pool)
     _check_fresh_or_resumable(cfg, out_dir, resume)

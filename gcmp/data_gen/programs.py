@@ -64,14 +64,17 @@ def dumps(program: Program) -> str:
     return json.dumps(program, sort_keys=True, separators=(",", ":"))
 
 
-def run_program(program: Program | str, graph: SceneGraph) -> list[int]:
-    """Execute `program` (a node or its JSON) on `graph` and return the referent ids."""
+def run_program(program: Program | str, graph: SceneGraph, memo: dict | None = None) -> list[int]:
+    """Execute `program` (a node or its JSON) on `graph` and return the referent ids.
+
+    `memo` (a dict kept per graph) caches filters over the whole scene across calls.
+    """
     if isinstance(program, str):
         try:
             program = json.loads(program)
         except json.JSONDecodeError as exc:
             raise GcmpError(f"program is not valid JSON: {exc}") from None
-    return list(_Executor(graph, None).eval(program))
+    return list(_Executor(graph, None, memo).eval(program))
 
 
 def anchor_ids(program: Program | str, objects: list[dict[str, Any]]) -> list[int]:

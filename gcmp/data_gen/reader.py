@@ -1,12 +1,14 @@
 """Reading a gcmp dataset folder: splits as `datasets.Dataset`, COCO files, flat expression records.
 
 Training, evaluation and ramp_lite read datasets only through this module, so a
-missing folder, a missing split or a file without the required columns is one
-clear error that names the path.
+missing folder, a missing split, a missing shard, a row count that differs from the
+dataset card or a file without the required columns is one clear error that names
+the path (`check_integrity` runs before anything is read).
 """
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterator, Sequence
@@ -15,7 +17,7 @@ import datasets
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from gcmp.data_gen.writer import FEATURES, LABEL_COLUMNS, split_files
+from gcmp.data_gen.writer import CARD, FEATURES, LABEL_COLUMNS, card_split_rows, shard_name, split_files
 from gcmp.errors import GcmpError
 from gcmp.io import read_json
 
@@ -46,12 +48,72 @@ class RefRecord:
         return (self.scene_id, self.expression_index)
 
 
+_SHARD = re.compile(r"(?P<split>.+)-(?P<index>\d{5})-of-(?P<count>\d{5})\.parquet")
+_CHECKED: dict[Path, tuple] = {}  # folder -> the file state it last passed check_integrity in
+
+
+def check_integrity(data_dir: str | Path) -> None:
+    """Refuse a damaged dataset folder with a GcmpError that names what is missing or wrong.
+
+    Every split must have all its shards `<split>-<i>-of-<n>.parquet` (i = 0..n-1, one n),
+    and, where the dataset card (README.md) lists the splits' row counts, as many rows as
+    the card says, and no split the card does not list. Every load path of this module runs
+    it; a folder whose files have not changed since it last passed is not checked again.
+    """
+    data_dir = Path(data_dir)
+    state = tuple((p.name, p.stat().st_mtime_ns, p.stat().st_size)
+                  for p in sorted([*(data_dir / "data").glob("*.parquet"), *data_dir.glob(CARD)]))
+    if _CHECKED.get(data_dir) == state:
+        return
+    shards: dict[str, dict[int, Path]] = {}
+    counts: dict[str, set[int]] = {}
+    for path in sorted((data_dir / "data").glob("*-of-*.parquet")):
+        m = _SHARD.fullmatch(path.name)
+        if m is None:
+            continue
+        shards.setdefault(m["split"], {})[int(m["index"])] = path
+        counts.setdefault(m["split"], set()).add(int(m["count"]))
+    for split, have in shards.items():
+        if len(counts[split]) > 1:
+            found = ", ".join(f"-of-{n:05d}" for n in sorted(counts[split]))
+            raise GcmpError(f"{data_dir}/data: the shards of split '{split}' disagree on their count ({found}): "
+                            "files of two different runs are mixed; regenerate the dataset")
+        (n,) = counts[split]
+        missing = [i for i in range(n) if i not in have]
+        if missing:
+            raise GcmpError(f"{data_dir}/data/{shard_name(split, missing[0], n)} is missing: split '{split}' has "
+                            f"{len(have)} of its {n} shards; restore the file or regenerate the dataset")
+        extra = [p.name for i, p in sorted(have.items()) if i >= n]
+        if extra:
+            raise GcmpError(f"{data_dir}/data/{extra[0]} does not belong: split '{split}' has {n} shards")
+    expected = card_split_rows(data_dir)
+    if expected is not None:
+        for split in sorted(set(expected) | set(shards)):
+            if split not in shards:
+                raise GcmpError(f"{data_dir}/data has no shards of split '{split}', which the dataset card "
+                                f"({CARD}) lists with {expected[split]} rows; restore them or regenerate the dataset")
+            if split not in expected:
+                raise GcmpError(f"{data_dir}/data has shards of split '{split}', which the dataset card ({CARD}) "
+                                "does not list: files of another run?")
+            rows = 0
+            for path in shards[split].values():
+                try:
+                    rows += pq.ParquetFile(path).metadata.num_rows
+                except (pa.ArrowException, OSError) as exc:
+                    raise GcmpError(f"cannot read parquet file {path}: {exc}") from None
+            if rows != expected[split]:
+                raise GcmpError(f"{data_dir}: split '{split}' has {rows} rows in its {len(shards[split])} shard(s) "
+                                f"but the dataset card ({CARD}) says {expected[split]}; regenerate the dataset")
+    _CHECKED[data_dir] = state
+
+
 def _check_dir(data_dir: str | Path) -> Path:
     data_dir = Path(data_dir)
     if not data_dir.is_dir():
         raise GcmpError(f"dataset folder not found: {data_dir}")
     if not (data_dir / "data").is_dir():
         raise GcmpError(f"{data_dir} is not a gcmp dataset: no data/ folder (run gcmp-data generate --out {data_dir})")
+    check_integrity(data_dir)
     return data_dir
 
 

@@ -11,11 +11,18 @@ it and never looks at pixels. Coordinates:
   `x2 - x1` is the box width in pixels (x2, y2 exclusive). `None` when not visible.
 - `point`: a pixel `[x, y]` inside the visible mask (the distance-transform maximum,
   at the pixel centre: column + 0.5, row + 0.5).
+
+A dataset row (`writer.scene_row`) stores the graph; `SceneGraph.from_row` reads it
+back, so a stored program or `resolve()` can be run on any row.
 """
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass, field
+from typing import Any
+
+from gcmp.errors import GcmpError
 
 
 @dataclass(frozen=True)
@@ -72,3 +79,42 @@ class SceneGraph:
     def by_id(self, object_id: int) -> SceneObject:
         """The object with id `object_id`."""
         return self.objects[object_id]
+
+    @classmethod
+    def from_row(cls, row: dict[str, Any]) -> SceneGraph:
+        """The scene graph a dataset row stores: the inverse of `writer.scene_row`.
+
+        Needs the row's `objects`, `camera`, `width`, `height` and `meta` (images are not
+        read). Values come back as the row stores them (float32); `cam_position`, which rows
+        do not store, is recomputed from `position` and the camera, so programs give the
+        answers they gave when the row was written (the generator asks nothing within
+        `expressions.spatial_margin` of a tie). An invisible object's `[0, 0, 0, 0]` box and
+        `[0, 0]` point read back as None.
+        """
+        from gcmp.data_gen.camera import to_camera_frame
+
+        cam = row["camera"]
+        camera = Camera(
+            width=int(row["width"]), height=int(row["height"]), fovy=float(cam["fovy"]),
+            intrinsics=tuple(float(v) for v in cam["intrinsics"]),  # type: ignore[arg-type]
+            world_to_camera=tuple(float(v) for v in cam["world_to_camera"]),
+            position=tuple(float(v) for v in cam["position"]),  # type: ignore[arg-type]
+        )
+        positions = [tuple(float(v) for v in o["position"]) for o in row["objects"]]
+        in_camera = to_camera_frame(camera, positions) if positions else []
+        objects = []
+        for i, (o, position) in enumerate(zip(row["objects"], positions)):
+            if int(o["id"]) != i:
+                raise GcmpError(f"scene {row.get('scene_id')}: object {i} has id {o['id']} (ids must be 0..n-1)")
+            visible = int(o["visible_pixels"]) > 0
+            objects.append(SceneObject(
+                id=i, name=o["name"], shape=o["shape"], color=o["color"], texture=o["texture"], size=o["size"],
+                category=o["category"], facts=tuple(o["facts"]), position=position,  # type: ignore[arg-type]
+                yaw=float(o["yaw"]), cam_position=tuple(float(v) for v in in_camera[i]),  # type: ignore[arg-type]
+                bbox=tuple(float(v) for v in o["bbox"]) if visible else None,  # type: ignore[arg-type]
+                point=tuple(float(v) for v in o["point"]) if visible else None,  # type: ignore[arg-type]
+                visible_pixels=int(o["visible_pixels"]), referable=bool(o["referable"]),
+            ))
+        meta = row.get("meta")
+        return cls(objects=tuple(objects), camera=camera,
+                   meta=json.loads(meta) if isinstance(meta, str) and meta else dict(meta or {}))

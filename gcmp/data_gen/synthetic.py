@@ -35,11 +35,12 @@ def _scene(index: int, seed: int, size: int, split: str):
         mask = np.zeros((size, size), bool)
         mask[y1 : y1 + h, x1 : x1 + w] = True
         masks.append(mask)
+        position = (x1 / size - 0.5, 0.5 - y1 / size, 0.02)
         objects.append(
             SceneObject(
                 id=obj_id, name=shape, shape=shape, color=color, texture="plain", size="small",
-                category="shape", facts=(), position=(x1 / size - 0.5, 0.5 - y1 / size, 0.02), yaw=0.0,
-                cam_position=(x1 / size - 0.5, y1 / size - 0.5, 1.0),
+                category="shape", facts=(), position=position, yaw=0.0,
+                cam_position=position,  # the camera below maps world to camera frame by the identity
                 bbox=(float(x1), float(y1), float(x1 + w), float(y1 + h)),
                 point=(x1 + w / 2, y1 + h / 2), visible_pixels=w * h, referable=True,
             )

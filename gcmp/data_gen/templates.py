@@ -40,6 +40,14 @@ SLOT_NAMES = tuple(DESC_SLOTS) + tuple(VALUE_SLOTS) + LIST_SLOTS + FACT_SLOTS
 WORD_KINDS = ("color", "texture", "size", "shape", "category", "attr", "rel", "side", "extreme")
 TYPES = ("simple", "attribute", "spatial", "knowledge")
 
+# First words that decide by themselves how many referents an expression's wording allows.
+_ANY_NUMBER = frozenset({"all", "every", "each", "everything", "what", "whatever"})
+_ONE = frozenset({"something", "anything", "a", "an", "one"})
+_MANY = frozenset({"these", "those", "both"})
+_DEFINITE = frozenset({"the", "that", "this"})
+# English writes these as one word ("everything"); apart they read as a slip.
+_SPLIT_COMPOUND = re.compile(r"\b(?:every|some|any|no) thing\b")
+
 
 def default_word(value: str) -> str:
     """The word for a value the YAML does not list: its name with '_' read as a space."""
@@ -49,6 +57,11 @@ def default_word(value: str) -> str:
 def normalize(text: str) -> str:
     """Lower case, single spaces, no surrounding punctuation: the form templates match."""
     return " ".join(text.lower().strip().strip(".!?\"'").split())
+
+
+def splits_a_compound(text: str) -> bool:
+    """Whether `text` writes a compound like "everything" as two words ("every thing")."""
+    return _SPLIT_COMPOUND.search(normalize(text)) is not None
 
 
 def desc_of(**values: str | None) -> Desc:
@@ -225,6 +238,7 @@ class Vocabulary:
             self._inverse[f"fact_{form}"] = self._invert(f"facts.*.{form}", table)
         self._inverse["ord"] = {w.lower(): str(i + 1) for i, w in enumerate(ordinals)}
         self._inverse["count"] = {w.lower(): str(i + 2) for i, w in enumerate(counts)}
+        self._phrases: tuple[dict[str, frozenset[str]], int] | None = None
 
     @staticmethod
     def _invert(kind: str, table: dict[str, list[str]]) -> dict[str, str]:
@@ -263,6 +277,57 @@ class Vocabulary:
         words = dict(self.words)
         words[kind] = table
         return Vocabulary(words, self.generic, self.ordinals, self.counts, self.plurals, self.facts)
+
+    def _phrase_kinds(self) -> tuple[dict[str, frozenset[str]], int]:
+        """Phrase -> its roles in a noun phrase ("adj", "one", "many", "count"), and the longest phrase's length."""
+        if self._phrases is None:
+            inv = self._inverse
+            roles: dict[str, set[str]] = {}
+            for role, kinds in (("adj", ("color", "texture", "size", "ord", "extreme")),
+                                ("one", ("shape", "generic", "category")),
+                                ("many", ("shape_plural", "generic_plural", "category_plural")),
+                                ("count", ("count",))):
+                for kind in kinds:
+                    for phrase in inv[kind]:
+                        roles.setdefault(phrase, set()).add(role)
+            roles.setdefault("one", set()).add("one")
+            roles.setdefault("ones", set()).add("many")
+            table = {p: frozenset(r) for p, r in roles.items()}
+            self._phrases = table, max(len(p.split()) for p in table)
+        return self._phrases
+
+    def wording_number(self, text: str) -> str:
+        """How many referents the wording of `text` allows: "one" (at most one), "many" or "any".
+
+        The first word decides for quantifiers (all, every, each, everything, what: any),
+        indefinites (something, anything, a, an, one: one) and plural determiners; otherwise
+        the head noun does, the last noun of the run of attribute words and nouns after the
+        article ("the small one among the blocks": one; "the two red blocks": many).
+        """
+        tokens = normalize(text).split()
+        if not tokens or tokens[0] in _ANY_NUMBER:
+            return "any"
+        if tokens[0] in _ONE:
+            return "one"
+        if tokens[0] in _MANY:
+            return "many"
+        table, longest = self._phrase_kinds()
+        head = "any"
+        i = 1 if tokens[0] in _DEFINITE else 0
+        while i < len(tokens):
+            for n in range(min(longest, len(tokens) - i), 0, -1):
+                roles = table.get(" ".join(tokens[i:i + n]))
+                if roles:
+                    break
+            else:
+                break
+            if "count" in roles:
+                return "many"
+            nouns = roles & {"one", "many"}
+            if nouns:
+                head = next(iter(nouns)) if len(nouns) == 1 else "any"
+            i += n
+        return head
 
     def plural(self, word: str) -> str:
         """English plural of a noun phrase (irregular ones from the YAML `plurals`)."""

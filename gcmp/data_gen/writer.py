@@ -31,6 +31,9 @@ from gcmp.io import atomic_path, atomic_write_json, atomic_write_text
 
 SPLITS = ("train", "val", "test", "test_l2_combos", "test_l3_objects", "test_l4_templates")
 WORK_DIR = ".work"
+CARD = "README.md"
+# Per-scene counts in `meta` of rendered texts the expression engine dropped (summed in the card).
+DROP_COUNTS = ("readback_dropped", "wording_dropped")
 
 _F32 = datasets.Value("float32")
 FEATURES = datasets.Features(
@@ -237,6 +240,7 @@ def finalize_dataset(
     data_dir = out_dir / "data"
     if data_dir.exists():
         shutil.rmtree(data_dir)
+    num_bytes: Counter = Counter()  # Arrow size of each split's rows, for the card
     for split in splits:
         count = max(1, math.ceil(split_counts[split] / rows_per_file))
         pending: list[pa.Table] = []
@@ -252,12 +256,16 @@ def finalize_dataset(
             pending_rows += part.num_rows
             while pending_rows >= rows_per_file:
                 merged = pa.concat_tables(pending)
-                _write_table(merged.slice(0, rows_per_file), data_dir / shard_name(split, shard, count))
+                head = merged.slice(0, rows_per_file)
+                _write_table(head, data_dir / shard_name(split, shard, count))
+                num_bytes[split] += head.nbytes
                 shard += 1
                 rest = merged.slice(rows_per_file)
                 pending, pending_rows = ([rest], rest.num_rows) if rest.num_rows else ([], 0)
         if pending_rows:
-            _write_table(pa.concat_tables(pending), data_dir / shard_name(split, shard, count))
+            last = pa.concat_tables(pending)
+            _write_table(last, data_dir / shard_name(split, shard, count))
+            num_bytes[split] += last.nbytes
 
     stats = {"version": __version__, "splits": {}}
     cat_ids = {name: i + 1 for i, (name, _) in enumerate(categories)}
@@ -273,12 +281,24 @@ def finalize_dataset(
             "no_target": sum(1 for ref in coco["refs"] if not ref["ann_ids"]),
             "multi_target": sum(1 for ref in coco["refs"] if len(ref["ann_ids"]) > 1),
             "types": {t: type_counts[t] for t in sorted(type_counts)},
+            **drop_counts(r["meta"] for r in rows),
+            "num_bytes": num_bytes[split],
         }
-    atomic_write_text(out_dir / "README.md", dataset_card(stats, config, splits))
+    atomic_write_text(out_dir / CARD, dataset_card(stats, config, splits))
     from gcmp.data_gen.preview import write_preview
 
     write_preview(out_dir, out_dir / "preview.png", num_scenes=preview_scenes)
     return stats
+
+
+def drop_counts(metas: Iterable[str]) -> dict[str, int]:
+    """The `DROP_COUNTS` summed over rows' `meta` JSON strings (0 where a row has none)."""
+    totals = dict.fromkeys(DROP_COUNTS, 0)
+    for meta in metas:
+        values = json.loads(meta) if meta else {}
+        for key in DROP_COUNTS:
+            totals[key] += int(values.get(key, 0))
+    return totals
 
 
 def split_files(data_dir: str | Path, split: str) -> list[Path]:
@@ -347,16 +367,21 @@ def coco_from_rows(
 
 
 def dataset_card(stats: dict[str, Any], config: dict[str, Any], splits: Sequence[str]) -> str:
-    """The dataset card (README.md), with the YAML header `datasets` reads the splits from."""
+    """The dataset card (README.md): a YAML header with each split's row count, then counts and config.
+
+    The header has no `configs:` entry on purpose: with one, `datasets` caches the folder
+    under its name and a hash of the file *patterns*, so a regenerated folder or another
+    folder of the same name loads stale rows. Without it `datasets` finds the splits from
+    `data/<split>-NNNNN-of-NNNNN.parquet` and keys its cache on the files themselves, and
+    `dataset_info.splits` makes it refuse a split whose row count differs from the card's.
+    """
     import yaml
 
     header = {
-        "configs": [
-            {
-                "config_name": "default",
-                "data_files": [{"split": s, "path": f"data/{s}-*.parquet"} for s in splits],
-            }
-        ],
+        "dataset_info": {
+            "splits": [{"name": s, "num_bytes": int(stats["splits"][s]["num_bytes"]),
+                        "num_examples": int(stats["splits"][s]["scenes"])} for s in splits],
+        },
         "task_categories": ["object-detection"],
         "tags": ["referring-expression-comprehension", "robotics", "mujoco", "gcmp"],
     }
@@ -386,7 +411,13 @@ def dataset_card(stats: dict[str, Any], config: dict[str, Any], splits: Sequence
         cells = [split, s["scenes"], s["objects"], s["expressions"], s["no_target"], s["multi_target"]]
         cells += [s["types"].get(t, 0) for t in types]
         lines.append("| " + " | ".join(str(c) for c in cells) + " |")
+    dropped = {key: sum(stats["splits"][s][key] for s in splits) for key in DROP_COUNTS}
     lines += [
+        "",
+        f"Every expression reads back through the engine's parser to its stored targets: "
+        f"{dropped['readback_dropped']} rendered text(s) that read back to another answer and "
+        f"{dropped['wording_dropped']} whose wording disagreed with the number of targets were dropped "
+        "(`gcmp-data stats` per split; `gcmp-data audit` checks the files).",
         "",
         "![preview](preview.png)",
         "",
@@ -398,6 +429,29 @@ def dataset_card(stats: dict[str, Any], config: dict[str, Any], splits: Sequence
         "",
     ]
     return "\n".join(lines)
+
+
+def card_split_rows(data_dir: str | Path) -> dict[str, int] | None:
+    """Split -> row count from the dataset card's YAML header; None for a card without one.
+
+    Raises GcmpError when the header is there but unreadable.
+    """
+    import yaml
+
+    path = Path(data_dir) / CARD
+    if not path.is_file():
+        return None
+    text = path.read_text(encoding="utf-8")
+    if not text.startswith("---\n") or "\n---" not in text[4:]:
+        return None
+    try:
+        header = yaml.safe_load(text[4:text.index("\n---", 3)]) or {}
+        splits = header.get("dataset_info", {}).get("splits") if isinstance(header, dict) else None
+        if splits is None:
+            return None
+        return {str(s["name"]): int(s["num_examples"]) for s in splits}
+    except (yaml.YAMLError, AttributeError, KeyError, TypeError, ValueError) as exc:
+        raise GcmpError(f"{path}: unreadable dataset card header ({exc!r})") from None
 
 
 def iter_rows(data_dir: str | Path, split: str, columns: Sequence[str] | None = None) -> Iterator[dict[str, Any]]:

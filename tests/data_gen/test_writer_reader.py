@@ -1,16 +1,23 @@
 """The dataset writer and reader, on a synthetic dataset written through the real writer."""
 
 import json
+import shutil
+from pathlib import Path
 
 import datasets
 import pyarrow.parquet as pq
 import pytest
 from pycocotools.coco import COCO
 
+from gcmp.data_gen import cli as data_cli
 from gcmp.data_gen.reader import available_splits, iter_refs, load_coco, load_split
 from gcmp.data_gen.synthetic import make_synthetic_dataset
 from gcmp.data_gen.writer import SPLITS
-from gcmp.errors import GcmpError
+from gcmp.errors import GcmpError, run_cli
+from gcmp.eval import cli as eval_cli
+from gcmp.train import cli as train_cli
+
+TINY_CONFIG = Path(__file__).resolve().parents[2] / "configs" / "train" / "tiny_cpu.yaml"
 
 
 @pytest.fixture(scope="module")
@@ -54,7 +61,8 @@ def test_iter_refs_flattens_targets(synth):
 
 def test_dataset_card_and_preview(synth):
     card = (synth / "README.md").read_text()
-    assert card.startswith("---\nconfigs:") and "| train | 3 |" in card
+    assert card.startswith("---\ndataset_info:\n  splits:\n  - name: train\n") and "| train | 3 |" in card
+    assert "configs:" not in card.split("\n---\n")[0]  # see test_plain_datasets_serves_each_folders_own_rows
     assert (synth / "preview.png").stat().st_size > 1000
 
 
@@ -80,3 +88,82 @@ def test_expression_program_is_json_string(synth):
     row = load_split(synth, "val")[0]
     assert all(isinstance(e["program"], str) for e in row["expressions"])
     assert json.loads(row["meta"]) == {"synthetic": True}
+
+
+def test_plain_datasets_serves_each_folders_own_rows(tmp_path):
+    # every quick start writes .../data: two datasets in folders of that name, then one regenerated in
+    # place, all loaded in one process with one cache
+    cache = str(tmp_path / "cache")
+    first, second = tmp_path / "run1" / "data", tmp_path / "run2" / "data"
+    make_synthetic_dataset(first, num_scenes=6, seed=1)
+    make_synthetic_dataset(second, num_scenes=6, seed=2)
+
+    def scene_ids(folder):
+        return datasets.load_dataset(str(folder), cache_dir=cache)["train"]["scene_id"]
+
+    assert scene_ids(first) == ["1-000000"]
+    assert scene_ids(second) == ["2-000000"]
+    shutil.rmtree(first)
+    make_synthetic_dataset(first, num_scenes=12, seed=3)
+    assert scene_ids(first) == ["3-000000", "3-000006"]
+    assert scene_ids(second) == ["2-000000"]
+    # the card's row counts make plain datasets refuse a split with a shard gone, too
+    make_synthetic_dataset(tmp_path / "run3" / "data", num_scenes=12, seed=4, rows_per_file=1)
+    (tmp_path / "run3" / "data" / "data" / "train-00001-of-00002.parquet").unlink()
+    with pytest.raises(datasets.exceptions.NonMatchingSplitsSizesError):
+        scene_ids(tmp_path / "run3" / "data")
+
+
+def _drop_last_row(path):
+    table = pq.read_table(path)
+    pq.write_table(table.slice(0, table.num_rows - 1), path)
+
+
+def _retitle(card, split, new):
+    card.write_text(card.read_text().replace(f"- name: {split}\n", f"- name: {new}\n", 1))
+
+
+@pytest.mark.parametrize("damage, message", [
+    (lambda d: (d / "data" / "train-00001-of-00002.parquet").unlink(),
+     r"data/train-00001-of-00002.parquet is missing: split 'train' has 1 of its 2 shards"),
+    (lambda d: shutil.copy(d / "data" / "val-00000-of-00002.parquet", d / "data" / "val-00002-of-00002.parquet"),
+     r"data/val-00002-of-00002.parquet does not belong: split 'val' has 2 shards"),
+    (lambda d: shutil.copy(d / "data" / "val-00000-of-00002.parquet", d / "data" / "val-00000-of-00003.parquet"),
+     r"shards of split 'val' disagree on their count \(-of-00002, -of-00003\)"),
+    (lambda d: _drop_last_row(d / "data" / "test-00001-of-00002.parquet"),
+     r"split 'test' has 2 rows in its 2 shard\(s\) but the dataset card \(README.md\) says 3"),
+    (lambda d: [p.unlink() for p in (d / "data").glob("test_l3_objects-*")],
+     r"no shards of split 'test_l3_objects', which the dataset card \(README.md\) lists with 3 rows"),
+    (lambda d: _retitle(d / "README.md", "val", "validation"),
+     r"shards of split 'val', which the dataset card \(README.md\) does not list"),
+])
+def test_a_damaged_dataset_is_refused(tmp_path, synth, damage, message):
+    folder = tmp_path / "ds"
+    shutil.copytree(synth, folder)
+    load_split(folder, "train")  # intact: loads
+    damage(folder)
+    with pytest.raises(GcmpError, match=message):
+        load_split(folder, "val" if "train" in message else "train")
+    with pytest.raises(GcmpError, match=message):
+        load_coco(folder, "test")
+
+
+def test_every_cli_refuses_a_dataset_with_a_missing_shard(tmp_path, synth, capsys):
+    folder = tmp_path / "ds"
+    shutil.copytree(synth, folder)
+    predictions = tmp_path / "random.jsonl"
+    assert run_cli(eval_cli.main, ["baseline", "--kind", "random", "--data", str(folder), "--out", str(predictions)]) == 0
+    (folder / "data" / "train-00001-of-00002.parquet").unlink()
+    capsys.readouterr()
+    commands = [
+        (data_cli.main, ["stats", str(folder)]),
+        (eval_cli.main, ["baseline", "--kind", "random", "--data", str(folder), "--out", str(tmp_path / "b.jsonl")]),
+        (eval_cli.main, ["score", "--predictions", str(predictions), "--data", str(folder),
+                         "--out", str(tmp_path / "m.json")]),
+        (train_cli.main, ["--config", str(TINY_CONFIG), f"data_dir={folder}", f"output_dir={tmp_path / 'run'}"]),
+    ]
+    for main, argv in commands:
+        assert run_cli(main, argv) == 2, argv
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and "train-00001-of-00002.parquet is missing" in err, (argv, err)
+    assert not (tmp_path / "run").exists()

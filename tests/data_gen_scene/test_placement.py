@@ -17,7 +17,16 @@ def _scenes(cfg, catalogue, pool, count=40, seed=0):
 
 def test_placements_never_overlap_and_stay_in_the_area(catalogue):
     cfg = SceneConfig(min_objects=6, max_objects=10, clearance=0.015)
-    for spec in _scenes(cfg, catalogue, AssetPool()):
+    # 6..10 objects on 0.36 x 0.27 m is near the packing limit: about 2% of draws find no placement
+    # in scene_resamples tries and raise (measured over 400 scenes); those are not scenes to check
+    specs = []
+    for i in range(40):
+        try:
+            specs.append(sample_scene(cfg, catalogue, AssetPool(), np.random.default_rng([0, i])))
+        except ConfigError:
+            pass
+    assert len(specs) >= 37
+    for spec in specs:
         assert cfg.min_objects <= len(spec.objects) <= cfg.max_objects
         radii = [catalogue.size_of(o.asset, o.size) for o in spec.objects]
         for i, (a, ra) in enumerate(zip(spec.objects, radii)):

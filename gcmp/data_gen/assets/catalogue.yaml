@@ -15,7 +15,10 @@
 # part of fixed color (default: the object's sampled color). Assets are re-centred
 # so the footprint centre is at x = y = 0 and the bottom at z = 0.
 # Shapes default to category "shape", every color and every texture; everyday
-# objects list their natural colors and textures.
+# objects list their natural colors and textures. Shapes that are also things
+# people use (bowl, pan, tray) keep every color and texture but have a category
+# and facts like everyday objects. No name may be two concepts: a shape word,
+# a category and a fact are checked apart when the catalogue loads.
 
 colors:
   red: [0.85, 0.12, 0.10]
@@ -64,6 +67,8 @@ assets:
     parts: [{lathe: {profile: [[0, 0], [0.032, 0], [0, 0.04]], segments: 4}}]
   bowl:
     kind: shape
+    category: container
+    facts: [holds_food, holds_liquid]
     parts:
       - lathe: {profile: [[0, 0], [0.022, 0], [0.034, 0.010], [0.038, 0.026], [0.034, 0.026], [0.031, 0.013], [0.020, 0.004], [0, 0.004]]}
   ring:
@@ -99,12 +104,16 @@ assets:
     parts: [{extrude: {polygon: {arch: {width: 0.06, height: 0.036, radius: 0.015}}, height: 0.02}}]
   pan:
     kind: shape
+    category: utensil
+    facts: [for_cooking]
     parts:
       - lathe: {profile: [[0, 0], [0.036, 0], [0.040, 0.013], [0.037, 0.013], [0.034, 0.003], [0, 0.003]]}
       - box: [0.026, 0.006, 0.003]
         pos: [0.062, 0, 0.010]
-  container:
+  tray:
     kind: shape
+    category: container
+    facts: [holds_food]
     parts:
       - box: [0.032, 0.024, 0.002]
         pos: [0, 0, 0.002]

@@ -9,7 +9,10 @@
 # fact_np, fact_vp, category, categories.
 # `builder` names the program the template's text describes (see gcmp/data_gen/expressions.py);
 # `type` is the dataset's reference type. Ids are stable: data configs hold templates out by id.
-# Every rendered variant must parse back through resolve(); the tests check it.
+# Every rendered variant must parse back through resolve() to the program's answer: the
+# generator drops any text that does not (counted in `gcmp-data stats`). Wording agrees with
+# the answer: text whose head is singular ("the X", "something ...", "anything ...") is only
+# kept for at most one target; "all", "every", "each", "everything" and "what" go with any number.
 
 templates:
   # simple: attribute words that name exactly one object
@@ -162,3 +165,6 @@ facts:
   for_drinking:
     np: [what I could drink water from, something to drink from]
     vp: [I can drink from, is for drinking]
+  for_cooking:
+    np: [something to cook with, something I can fry an egg in]
+    vp: [is used for cooking, I can cook with]
