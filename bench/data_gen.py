@@ -4,12 +4,16 @@ The bare loop is the floor of what any generator can do: one model with 8 primit
 on a textured table, one reused renderer, objects re-posed each scene, RGB +
 segmentation, at the same image size and render quality as the pipeline (shadow map,
 MSAA). The pipeline (`gcmp.data_gen.generate`) does everything for real: sample,
-build, settle, render, label, write expressions and chunk files.
+build, settle, render, label, write expressions (each read back through the parser)
+and chunk files.
 
 Mesa's llvmpipe renders on several threads (LP_NUM_THREADS), so each configuration
-is measured as (processes, render threads per process).
+is measured as (processes, render threads per process). `--baseline DIR` also runs the
+pipeline of another checkout (e.g. `git worktree add /tmp/base main`) in the same run,
+and `--rounds N` measures everything N times in rotating order (medians reported), which
+is what makes a ratio readable on a shared machine.
 
-    python bench/data_gen.py [--scenes 120] [--size 224]
+    python bench/data_gen.py [--scenes 120] [--size 224] [--config 2x1] [--baseline DIR] [--rounds 3]
 
 Prints a table with ratios against the best bare-loop figure, then one JSON line.
 """
@@ -119,12 +123,18 @@ def pipeline(workers: int, threads: int, scenes: int, size: int) -> tuple[float,
     return (n1 - n0) / (t1 - t0), (e1 - e0) / (t1 - t0)
 
 
-def pipeline_in_child(workers: int, threads: int, scenes: int, size: int) -> tuple[float, float]:
-    """`pipeline` in a fresh interpreter, so LP_NUM_THREADS applies to its GL context."""
+def pipeline_in_child(workers: int, threads: int, scenes: int, size: int, tree: str | None = None) -> tuple[float, float]:
+    """`pipeline` in a fresh interpreter, so LP_NUM_THREADS applies to its GL context.
+
+    `tree`: another checkout whose own bench script and gcmp package run instead.
+    """
     import subprocess
 
-    out = subprocess.run([sys.executable, __file__, "--child", str(workers), str(threads), str(scenes), str(size)],
-                         check=True, capture_output=True, text=True).stdout
+    script, env = __file__, None
+    if tree is not None:
+        script, env = str(Path(tree) / "bench" / "data_gen.py"), {**os.environ, "PYTHONPATH": str(Path(tree))}
+    out = subprocess.run([sys.executable, script, "--child", str(workers), str(threads), str(scenes), str(size)],
+                         check=True, capture_output=True, text=True, env=env).stdout
     sps, eps = json.loads(out.strip().splitlines()[-1])
     return sps, eps
 
@@ -133,6 +143,10 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--scenes", type=int, default=120, help="scenes per measurement")
     parser.add_argument("--size", type=int, default=224)
+    parser.add_argument("--config", action="append", default=None, metavar="PxT",
+                        help="processes x render threads to measure (repeatable; default: a few that fit the cores)")
+    parser.add_argument("--baseline", default=None, metavar="DIR", help="another checkout, measured in the same run")
+    parser.add_argument("--rounds", type=int, default=1, help="measurements of each figure, in rotating order")
     parser.add_argument("--child", nargs=4, type=int, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.child:
@@ -140,24 +154,50 @@ def main(argv=None) -> int:
         os.environ["LP_NUM_THREADS"] = str(threads)
         print(json.dumps(pipeline(workers, threads, scenes, size)))
         return 0
+    import statistics
+
     cores = os.cpu_count() or 1
-    configs = sorted({(1, cores), (1, 1), (2, 1), (2, max(1, cores // 2))})
+    if args.config:
+        configs = [tuple(int(v) for v in c.lower().split("x")) for c in args.config]
+    else:
+        configs = sorted({(1, cores), (1, 1), (2, 1), (2, max(1, cores // 2))})
+    kinds = ["bare", "pipeline"] + (["baseline"] if args.baseline else [])
     rows = []
     for procs, threads in configs:
-        bare = bare_loop(procs, threads, args.scenes, args.size)
-        sps, eps = pipeline_in_child(procs, threads, args.scenes, args.size)
-        rows.append({"processes": procs, "render_threads": threads, "bare_scenes_s": bare,
-                     "pipeline_scenes_s": sps, "pipeline_expressions_s": eps})
-        print(f"processes {procs} threads {threads}: bare {bare:6.1f} scenes/s | pipeline {sps:6.1f} scenes/s "
-              f"({eps:6.1f} expressions/s), ratio {sps / bare:.2f}", flush=True)
+        runs: dict[str, list[tuple[float, float]]] = {k: [] for k in kinds}
+        for r in range(args.rounds):
+            for kind in kinds[r % len(kinds):] + kinds[:r % len(kinds)]:
+                if kind == "bare":
+                    runs[kind].append((bare_loop(procs, threads, args.scenes, args.size), 0.0))
+                else:
+                    tree = args.baseline if kind == "baseline" else None
+                    runs[kind].append(pipeline_in_child(procs, threads, args.scenes, args.size, tree))
+        med = {k: (statistics.median(v[0] for v in runs[k]), statistics.median(v[1] for v in runs[k])) for k in kinds}
+        row = {"processes": procs, "render_threads": threads, "bare_scenes_s": med["bare"][0],
+               "pipeline_scenes_s": med["pipeline"][0], "pipeline_expressions_s": med["pipeline"][1],
+               "runs": {k: [v[0] for v in runs[k]] for k in kinds}}
+        line = (f"processes {procs} threads {threads}: bare {row['bare_scenes_s']:6.1f} scenes/s | pipeline "
+                f"{row['pipeline_scenes_s']:6.1f} scenes/s ({row['pipeline_expressions_s']:6.1f} expressions/s), "
+                f"ratio {row['pipeline_scenes_s'] / row['bare_scenes_s']:.2f}")
+        if args.baseline:
+            row["baseline_scenes_s"] = med["baseline"][0]
+            line += (f" | baseline {row['baseline_scenes_s']:6.1f} scenes/s, ratio {row['baseline_scenes_s'] / row['bare_scenes_s']:.2f};"
+                     f" pipeline / baseline {row['pipeline_scenes_s'] / row['baseline_scenes_s']:.2f}")
+        rows.append(row)
+        print(line, flush=True)
     best_bare = max(r["bare_scenes_s"] for r in rows)
     best_pipe = max(rows, key=lambda r: r["pipeline_scenes_s"])
     ratio = best_pipe["pipeline_scenes_s"] / best_bare
     print(f"best pipeline {best_pipe['pipeline_scenes_s']:.1f} scenes/s "
           f"({best_pipe['processes']} proc x {best_pipe['render_threads']} threads) = {ratio:.2f} x best bare loop "
-          f"{best_bare:.1f} scenes/s (target >= 0.50)")
-    print(json.dumps({"bench": "data_gen", "size": args.size, "rows": rows, "best_bare_scenes_s": best_bare,
-                      "best_pipeline_scenes_s": best_pipe["pipeline_scenes_s"], "ratio_to_bare": ratio}))
+          f"{best_bare:.1f} scenes/s (target >= 0.90)")
+    result = {"bench": "data_gen", "size": args.size, "rounds": args.rounds, "rows": rows, "best_bare_scenes_s": best_bare,
+              "best_pipeline_scenes_s": best_pipe["pipeline_scenes_s"], "ratio_to_bare": ratio}
+    if args.baseline:
+        best_base = max(r["baseline_scenes_s"] for r in rows)
+        result.update(best_baseline_scenes_s=best_base, baseline_ratio_to_bare=best_base / best_bare,
+                      pipeline_over_baseline=best_pipe["pipeline_scenes_s"] / best_base)
+    print(json.dumps(result))
     return 0
 
 

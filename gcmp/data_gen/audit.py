@@ -24,7 +24,6 @@ The dataset's `config.yaml` gives the templates, catalogue and thresholds the ch
 
 from __future__ import annotations
 
-import json
 import struct
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -36,11 +35,12 @@ import pyarrow.parquet as pq
 
 from gcmp.data_gen.lexicon import with_catalogue, word_clashes
 from gcmp.data_gen.programs import run_program
-from gcmp.data_gen.reader import check_integrity, load_coco
+from gcmp.data_gen.reader import check_integrity
 from gcmp.data_gen.scene_graph import SceneGraph
 from gcmp.data_gen.templates import default_word
 from gcmp.data_gen.writer import LABEL_COLUMNS, SCHEMA, split_files
 from gcmp.errors import GcmpError
+from gcmp.io import read_json
 
 EXAMPLES = 5  # problems shown per check
 
@@ -56,10 +56,10 @@ class Check:
     examples: list[str] = field(default_factory=list)
 
     def fail(self, where: str, why: str) -> None:
-        """Record one problem at `where`."""
+        """Record one problem at `where` ("" when `why` names the place itself)."""
         self.problems += 1
         if len(self.examples) < EXAMPLES:
-            self.examples.append(f"{where}: {why}")
+            self.examples.append(f"{where}: {why}" if where else why)
 
 
 @dataclass
@@ -160,15 +160,15 @@ def _check_objects(where: str, row: dict, min_pixels: int | None, labels: Check)
             if int(mask.sum()) != o["visible_pixels"] or box != [float(v) for v in o["bbox"]]:
                 labels.fail(at, f"mask ({int(mask.sum())} pixels, box {box}) disagrees with visible_pixels "
                                 f"{o['visible_pixels']} and box {list(o['bbox'])}")
-            elif not mask[int(py), int(px)]:
+            elif 0 <= px < width and 0 <= py < height and not mask[int(py), int(px)]:
                 labels.fail(at, f"point {list(o['point'])} is not on the mask")
 
 
 def _check_coco(data_dir: Path, split: str, rows: dict[int, dict], labels: Check) -> None:
-    try:
-        coco = load_coco(data_dir, split)
+    try:  # read directly: the reader would refuse the whole folder when a shard is missing
+        coco = read_json(data_dir / "annotations" / f"{split}.json", "annotation file")
     except GcmpError as exc:
-        labels.fail(f"annotations/{split}.json", str(exc))
+        labels.fail("", str(exc))
         return
     labels.checked += 1
     anns = {a["id"]: a for a in coco.get("annotations", [])}
@@ -211,7 +211,7 @@ def audit(data_dir: str | Path) -> AuditReport:
     try:
         check_integrity(data_dir)
     except GcmpError as exc:
-        checks["integrity"].fail(str(data_dir), str(exc))
+        checks["integrity"].fail("", str(exc))
     engine, min_pixels = _engine(data_dir, checks)
     seen_ids: set[str] = set()
     shapes: dict[str, str] = {}
@@ -284,8 +284,8 @@ def _check_row(row: dict, split: str, file: str, engine, min_pixels: int | None,
             checks["read-back"].fail(at, f"reads back as {read}, stored targets {targets}")
         checks["wording"].checked += 1
         problem = engine.wording_problem(expr["text"], len(targets), graph)
-        if problem is None and expr["program"]:
-            problem = engine.program_problem(json.loads(expr["program"]), graph)
+        if problem is None and answer is not None:  # a program that runs
+            problem = engine.program_problem(expr["program"], graph)
         if problem is not None:
             checks["wording"].fail(at, problem)
 

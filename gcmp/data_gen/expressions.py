@@ -8,8 +8,9 @@ are there, anchors that one description names, relations, ordinals, facts), and
 each candidate program runs on the scene graph under the margin and degeneracy
 checks of `programs.py`. Among the candidates whose answer has the drawn number of
 targets, the balancer prefers the answers (relation, target color and shape) used
-least; the text is rendered from the template with synonyms and optional parts.
-The referent set is always the program's output.
+least; the text is rendered from the template with synonyms and optional parts,
+and kept only if its wording agrees with the number of targets and it reads back
+through `parse` to the same answer. The referent set is always the program's output.
 
 No object that is not referable is ever a target or an anchor, and an expression
 has no target only when no object of the whole scene, referable or not, matches.

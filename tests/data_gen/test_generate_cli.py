@@ -9,13 +9,24 @@ import sys
 import time
 from pathlib import Path
 
+import json
+import shutil
+
 import datasets
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
 import pytest
 import yaml
+from pycocotools import mask as mask_utils
 from pycocotools.coco import COCO
 
 from gcmp.data_gen.cli import main
-from gcmp.data_gen.writer import SPLITS
+from gcmp.data_gen.expressions import resolve
+from gcmp.data_gen.programs import run_program
+from gcmp.data_gen.reader import load_split
+from gcmp.data_gen.scene_graph import SceneGraph
+from gcmp.data_gen.writer import SCHEMA, SPLITS, scene_row
 from gcmp.errors import run_cli
 
 REPO = Path(__file__).resolve().parents[2]
@@ -100,9 +111,88 @@ def test_preview_and_stats_commands(reference, tmp_path, capsys):
     png = tmp_path / "p.png"
     assert run_cli(main, ["preview", str(reference), "--out", str(png), "--num-scenes", "4"]) == 0
     assert png.stat().st_size > 1000
+    capsys.readouterr()
     assert run_cli(main, ["stats", str(reference), "--json"]) == 0
-    out = capsys.readouterr().out
-    assert '"train"' in out and '"types"' in out
+    stats = json.loads(capsys.readouterr().out)
+    assert stats["train"]["types"] and stats["train"]["readback_dropped"] >= 0
+    # the dropped counts are the rows' meta summed, and the card says the same totals
+    metas = [json.loads(m) for split in stats for m in load_split(reference, split, ["meta"])["meta"]]
+    for key in ("readback_dropped", "wording_dropped"):
+        assert sum(s[key] for s in stats.values()) == sum(m[key] for m in metas)
+    card = (reference / "README.md").read_text()
+    assert f"{sum(s['readback_dropped'] for s in stats.values())} rendered text(s) that read back" in card
+
+
+def test_scene_graph_from_row_inverts_scene_row(reference):
+    for row in load_split(reference, "train"):
+        graph = SceneGraph.from_row(row)
+        masks = [mask_utils.decode({"size": [row["height"], row["width"]], "counts": o["mask"].encode()}).astype(bool)
+                 for o in row["objects"]]
+        again = scene_row(scene_id=row["scene_id"], scene_index=row["scene_index"], split=row["split"],
+                          image=np.asarray(row["image"]), graph=graph, expressions=row["expressions"], masks=masks)
+        assert {k: v for k, v in again.items() if k != "image"} == {k: v for k, v in row.items() if k != "image"}
+        assert SceneGraph.from_row(again) == graph
+        for expr in row["expressions"]:  # stored programs and the engine's reading give the stored answer
+            assert run_program(expr["program"], graph) == expr["target_ids"]
+            assert resolve(expr["text"], graph) == expr["target_ids"]
+
+
+def _audit(folder, capsys) -> tuple[int, dict]:
+    capsys.readouterr()
+    code = run_cli(main, ["audit", str(folder), "--json"])
+    report = json.loads(capsys.readouterr().out)
+    return code, {c["name"]: c for c in report["checks"]}
+
+
+def _edit_rows(folder, edit):
+    """Apply `edit(rows)` to the first shard that has an expression with several targets; rewrite it."""
+    for shard in sorted((folder / "data").glob("*.parquet")):
+        rows = pq.read_table(shard).to_pylist()
+        if any(len(e["target_ids"]) > 1 for r in rows for e in r["expressions"]):
+            edit(rows)
+            pq.write_table(pa.Table.from_pylist(rows, schema=SCHEMA), shard)
+            return
+    raise AssertionError("no expression with several targets")
+
+
+def _first_multi(rows):
+    return next(e for r in rows for e in r["expressions"] if len(e["target_ids"]) > 1)
+
+
+def _move_a_box(rows):
+    obj = next(o for r in rows for o in r["objects"] if o["referable"])
+    obj["bbox"] = [obj["bbox"][0] + 3, *obj["bbox"][1:]]
+
+
+@pytest.mark.parametrize("damage, failing", [
+    (lambda d: _edit_rows(d, lambda rows: _first_multi(rows)["target_ids"].pop()), {"programs", "read-back", "labels"}),
+    (lambda d: _edit_rows(d, _move_a_box), {"labels"}),
+    (lambda d: _edit_rows(d, lambda rows: _first_multi(rows).update(text="something I can read")),
+     {"read-back", "wording", "labels"}),  # labels: the COCO file's ref has the old text
+    (lambda d: next((d / "data").glob("val-*")).unlink(), {"integrity"}),
+])
+def test_audit_passes_a_generated_dataset_and_finds_each_damage(reference, tmp_path, capsys, damage, failing):
+    code, checks = _audit(reference, capsys)
+    assert code == 0 and all(c["problems"] == 0 for c in checks.values()), checks
+    assert all(c["checked"] > 0 for c in checks.values())
+    assert run_cli(main, ["audit", str(reference)]) == 0 and "OK: no problems" in capsys.readouterr().out
+    folder = tmp_path / "damaged"
+    shutil.copytree(reference, folder)
+    damage(folder)
+    code, checks = _audit(folder, capsys)
+    assert code == 1
+    assert {name for name, c in checks.items() if c["problems"]} == failing, checks
+    assert all(c["examples"] for name, c in checks.items() if name in failing)
+
+
+def test_a_clashing_user_asset_is_one_line_and_writes_nothing(tmp_path, capsys):
+    extra = tmp_path / "crates.yaml"
+    extra.write_text(yaml.safe_dump({"assets": {"crate": {
+        "kind": "shape", "shape": "container", "parts": [{"box": [0.02, 0.02, 0.02]}]}}}))
+    assert _generate(tmp_path / "o", f"catalogue_extra=[{extra}]") == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "crates.yaml: asset 'crate': shape 'container' is already the category" in err
+    assert not (tmp_path / "o").exists()
 
 
 @pytest.mark.parametrize(

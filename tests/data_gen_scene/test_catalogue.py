@@ -136,3 +136,45 @@ def test_user_asset_from_obj_loads_and_renders(tmp_path):
     assert obj.name == "crate" and obj.referable and obj.visible_pixels > 200
     teal = out.image[int(obj.point[1]), int(obj.point[0])].astype(int)
     assert teal[1] > teal[0] + 20 and teal[2] > teal[0] + 20  # teal-ish where the crate is
+
+
+def test_one_meaning_per_word_in_the_builtin_lexicon(catalogue):
+    from gcmp.data_gen.lexicon import with_catalogue, word_clashes
+    from gcmp.data_gen.templates import load_templates
+
+    # the open tray has its own word; things people use have their category and facts
+    assert catalogue.assets["tray"].shape == "tray" and "container" not in catalogue.assets
+    assert all(a.shape != "container" for a in catalogue.assets.values())
+    assert (catalogue.assets["pan"].category, catalogue.assets["pan"].facts) == ("utensil", ("for_cooking",))
+    assert catalogue.assets["bowl"].category == "container" and "holds_liquid" in catalogue.assets["bowl"].facts
+    assert word_clashes(with_catalogue(load_templates().vocab, catalogue), catalogue) == []
+
+
+@pytest.mark.parametrize("entry, words", [
+    ("shape: fruit\n    kind: shape", ["vase", "shape 'fruit' is already the category 'fruit'"]),
+    ("category: bowl\n    kind: object", ["vase", "category 'bowl' is already the shape 'bowl'"]),
+    ("facts: [block]\n    category: tool\n    kind: object", ["vase", "fact 'block' is already the shape 'block'"]),
+])
+def test_a_user_asset_with_a_clashing_word_names_the_entry(tmp_path, entry, words):
+    path = _write(tmp_path, f"assets:\n  vase:\n    {entry}\n    parts: [{{box: [0.01, 0.01, 0.01]}}]\n")
+    with pytest.raises(ConfigError) as err:
+        Catalogue.load(extra=[path])
+    message = str(err.value)
+    assert message.startswith(f"{path}: asset 'vase'") and "\n" not in message
+    for word in words:
+        assert word in message
+
+
+def test_a_template_word_that_names_a_shape_and_a_category_is_refused(tmp_path, catalogue):
+    import yaml
+
+    from gcmp.data_gen.expressions import ExpressionEngine
+    from gcmp.data_gen.templates import DEFAULT_TEMPLATES
+
+    data = yaml.safe_load(DEFAULT_TEMPLATES.read_text())
+    data["words"]["category"]["tool"] = ["tool", "ball"]  # "ball" is the sphere's synonym
+    path = tmp_path / "templates.yaml"
+    path.write_text(yaml.safe_dump(data))
+    ExpressionEngine(templates_path=path)  # without the catalogue nothing is checked
+    with pytest.raises(GcmpError, match=r"word 'ball' names the shape 'sphere' of asset 'sphere' .* and the category 'tool'"):
+        ExpressionEngine(templates_path=path, catalogue=catalogue)
