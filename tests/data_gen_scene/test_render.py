@@ -119,3 +119,31 @@ def test_project_unproject_round_trip():
     assert np.allclose(-w2c[:3, :3].T @ w2c[:3, 3], cam.position)
     # The camera's y axis (image down) points away from world up.
     assert w2c[1, :3] @ np.array([0, 0, 1.0]) < 0
+
+
+def test_scene_graph_from_row_gives_back_the_rendered_graph(renderer, catalogue):
+    import dataclasses
+
+    from gcmp.data_gen.scene_graph import SceneGraph
+    import pyarrow as pa
+
+    from gcmp.data_gen.writer import SCHEMA, scene_row
+
+    spec = sample_scene(SceneConfig(min_objects=6, max_objects=6), catalogue, AssetPool(), np.random.default_rng(5))
+    out = renderer.render(spec)
+    row = scene_row(scene_id="0-000000", scene_index=0, split="train", image=out.image, graph=out.graph,
+                    expressions=[], masks=out.masks)
+    row = pa.Table.from_pylist([row], schema=SCHEMA).to_pylist()[0]  # through the stored (float32) types
+    assert row["objects"][0]["position"] != list(out.graph.objects[0].position)
+    graph = SceneGraph.from_row(row)
+    assert graph.camera == dataclasses.replace(
+        out.graph.camera, fovy=pytest.approx(out.graph.camera.fovy), intrinsics=pytest.approx(out.graph.camera.intrinsics),
+        world_to_camera=pytest.approx(out.graph.camera.world_to_camera, abs=1e-6),
+        position=pytest.approx(out.graph.camera.position, abs=1e-6))
+    assert graph.meta == out.graph.meta
+    for got, want in zip(graph.objects, out.graph.objects, strict=True):
+        # float32 storage: positions to 1e-7 m, camera-frame positions recomputed to 1e-6 m
+        assert dataclasses.replace(got, position=want.position, cam_position=want.cam_position, yaw=want.yaw) == want
+        assert got.position == pytest.approx(want.position, abs=1e-6)
+        assert got.cam_position == pytest.approx(want.cam_position, abs=1e-5)
+        assert got.yaw == pytest.approx(want.yaw, abs=1e-6)
