@@ -4,9 +4,12 @@ sandbox around the program, the task's success check after it.
 `EnvAPI` is the `ramp_lite.api.RobotAPI` that programs call: perception goes to the
 perceptor (on the current observation), actions to the environment. `execute`
 resets the environment to the episode, runs the program through
-`ramp_lite.sandbox.run_program` (which checks it before anything runs, so a
-rejected program leaves the scene untouched) and returns an `EpisodeResult` with
-the success and, on failure, a short reason (counted in reports) and the full error.
+`ramp_lite.sandbox.run_program` (in a child process under OS limits that sends each
+API call back here, where `EnvAPI` answers it; the program is checked before anything
+runs, so a rejected program leaves the scene untouched) and returns an
+`EpisodeResult` with the success and, on failure, a short reason (counted in
+reports) and the full error. A program that crashes its process, hangs inside one C
+call or exhausts its memory is a failed episode like any other.
 """
 
 from __future__ import annotations
@@ -18,7 +21,8 @@ from gcmp.errors import GcmpError
 from ramp_lite.api import Box, Point
 from ramp_lite.env import TabletopEnv
 from ramp_lite.perceptors import Perceptor
-from ramp_lite.sandbox import ProgramFailed, SandboxLimit, SandboxLimits, SandboxViolation, run_program
+from ramp_lite.sandbox import (ProgramCrashed, ProgramFailed, SandboxLimit, SandboxLimits, SandboxViolation,
+                               run_program)
 from ramp_lite.tasks import Episode, Suite
 
 SAME_ATTRIBUTES = {"shape": "shape", "color": "color", "colour": "color", "texture": "texture", "pattern": "texture"}
@@ -132,6 +136,8 @@ def execute(suite: Suite, env: TabletopEnv, perceptor: Perceptor, episode: Episo
         result.reason, result.error = "sandbox: limit exceeded", str(exc)
     except ProgramFailed as exc:
         result.reason, result.error = f"program raised {exc.reason.split(':', 1)[0]}", str(exc)
+    except ProgramCrashed as exc:
+        result.reason, result.error = "sandbox: program crashed", str(exc)
     if result.reason is None:
         result.success, result.reason = suite.check(env, episode)
         result.error = result.reason

@@ -26,6 +26,7 @@ from ramp_lite.executor import EpisodeResult, execute, failed
 from ramp_lite.generators import GenerationError, TemplateGenerator
 from ramp_lite.perceptors import Perceptor
 from ramp_lite.planner import Planner, PlannerConfig
+from ramp_lite.sandbox import SandboxLimits
 from ramp_lite.tasks import VARIANTS, Suite, check_variants
 
 LAMBDAS = (0.0, 0.25, 0.5, 0.75, 1.0)
@@ -49,10 +50,12 @@ class Played:
 
 
 class EpisodeRunner:
-    """Plans and executes episodes; remembers results by (task, seed, program)."""
+    """Plans and executes episodes; remembers results by (task, seed, program). Each program runs
+    in its own child process under `limits` (`ramp_lite.sandbox.run_program`): one that crashes,
+    hangs or runs out of memory is a failed episode with its reason, and the suite goes on."""
 
-    def __init__(self, suite: Suite, env: TabletopEnv, perceptor: Perceptor):
-        self.suite, self.env, self.perceptor = suite, env, perceptor
+    def __init__(self, suite: Suite, env: TabletopEnv, perceptor: Perceptor, limits: SandboxLimits | None = None):
+        self.suite, self.env, self.perceptor, self.limits = suite, env, perceptor, limits
         self._done: dict[tuple[str, int, str], EpisodeResult] = {}
         self.executed = 0
 
@@ -72,7 +75,7 @@ class EpisodeRunner:
             return Played(failed(episode, variant, "generation failed", str(exc)), retrieved, demos)
         key = (task, seed, code)
         if key not in self._done:
-            self._done[key] = execute(self.suite, self.env, self.perceptor, episode, code, variant)
+            self._done[key] = execute(self.suite, self.env, self.perceptor, episode, code, variant, self.limits)
             self.executed += 1
         result = replace(self._done[key], variant=variant, instruction=instruction)
         return Played(result, retrieved, demos)

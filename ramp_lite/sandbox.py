@@ -1,7 +1,11 @@
 """Checked execution of generated programs against the robot API.
 
-`run_program(source, api)` first checks the program (`check_program`), so a program
-that breaks a rule never runs and the environment is never touched. The rules:
+`run_program(source, api)` runs a program in a child process (`ramp_lite.isolation`:
+OS limits on CPU time, memory, files and processes, a wall-clock watchdog) that
+proxies the API calls to this process, where the environment and the perceptor
+stay. Inside the child, the program is first checked (`check_program`), so a
+program that breaks a rule never runs and the environment is never touched. The
+rules:
 
 - plain Python only: no imports, classes, `global`/`nonlocal`, `with`, `try/finally`,
   bare `except:`, `match`, generators (`yield`) or `async`;
@@ -12,19 +16,19 @@ that breaks a rule never runs and the environment is never touched. The rules:
 - attributes: only those of `ALLOWED_ATTRIBUTES` (box and point fields, a few list,
   dict and str methods); none starting with `_`;
 - literal arithmetic that would build a huge number or sequence (`10**10**10`,
-  `[0]*10**10`) is rejected before running.
+  `[0]*10**10`) is rejected before running; so is a program nested too deeply to
+  parse or check (`1+1+...+1` with thousands of terms).
 
-While it runs, a trace function counts lines and checks the wall time, the call
-depth and the process memory; `+`, `*`, `**`, `<<` (also `+=`, ...) check the size of
-what they build, `range`, `str`, `print` and f-strings the size of their input, and
-every API call is counted. A violation raises a `SandboxError` naming the line: a
-`SandboxViolation` (rejected before running), a `SandboxLimit` (stopped while
-running) or a `ProgramFailed` (the program raised). Limits stop the program with an
-exception it cannot catch (`except Exception` does not see it).
-
-This keeps generated code from reaching the interpreter, files or network and from
-running away; it is a guard for model output, not an isolation boundary for hostile
-code (run those in a container).
+While it runs (`run_in_process`, what the child executes), a trace function counts
+lines and checks the wall time and the call depth; `+`, `*`, `**`, `<<`, `%` (also
+`+=`, ...) check the size of what they build, `range`, `str`, `print` and f-strings
+the size of their input, and every API call is counted. A violation raises a
+`SandboxError` naming the line: a `SandboxViolation` (rejected before running), a
+`SandboxLimit` (stopped while running), a `ProgramFailed` (the program raised) or a
+`ProgramCrashed` (its process died). Limits stop the program with an exception it
+cannot catch (`except Exception` does not see it); what these checks cannot see
+(one C call that runs for minutes or allocates gigabytes, a crash of the
+interpreter) the child process's OS limits and watchdog end.
 """
 
 from __future__ import annotations
@@ -33,7 +37,6 @@ import ast
 import builtins
 import io
 import operator
-import os
 import re
 import sys
 import time
@@ -78,7 +81,8 @@ _GUARDED_OPS: dict[type, str] = {ast.Add: "+", ast.Mult: "*", ast.Pow: "**", ast
 _BINARY = {"+": operator.add, "*": operator.mul, "**": operator.pow, "<<": operator.lshift, "%": operator.mod}
 _INPLACE = {"+": operator.iadd, "*": operator.imul, "**": operator.ipow, "<<": operator.ilshift,
             "%": operator.imod}
-_PERCENT_WIDTH_RE = re.compile(r"%[^a-zA-Z%]*(\*|[0-9]{4,})")
+# a '*' or a width/precision of 4+ digits after '%' and an optional '(key)': '%(k)500000000s'
+_PERCENT_WIDTH_RE = re.compile(r"%(\([^)]*\))?[-+ #0]*(\*|[0-9]{4,}|[0-9]*\.(\*|[0-9]{4,}))")
 _SEQUENCES = (str, bytes, list, tuple)
 
 
@@ -94,7 +98,8 @@ class SandboxLimits:
         max_items: longest string or sequence one operation may build, and largest text
             `str`/`print`/f-strings may produce.
         max_int_bits: largest integer `*`, `**` and `<<` may build.
-        max_memory_mb: growth of the process's resident memory while the program runs.
+        max_memory_mb: address space the program's process may add to what it starts with
+            (RLIMIT_AS); over it, an allocation fails with MemoryError.
         max_output_chars: printed text kept (the rest is dropped).
         max_source_chars: longest program accepted.
     """
@@ -130,6 +135,10 @@ class ProgramFailed(SandboxError):
     """The program raised an exception."""
 
 
+class ProgramCrashed(SandboxError):
+    """The program's process died without an answer (a crash inside the interpreter, a signal)."""
+
+
 @dataclass
 class ExecutionResult:
     """What a finished run did."""
@@ -158,9 +167,13 @@ def check_program(source: str, names: tuple[str, ...] = API_NAMES,
         raise SandboxViolation(f"program is {len(source)} characters, more than {limits.max_source_chars}")
     try:
         tree = ast.parse(source, filename=PROGRAM_FILENAME)
+        _Checker(set(names) | set(API_TYPES) | set(SAFE_BUILTINS), limits).check(tree)
     except SyntaxError as exc:
         raise SandboxViolation(f"syntax error: {exc.msg}", exc.lineno) from None
-    _Checker(set(names) | set(API_TYPES) | set(SAFE_BUILTINS), limits).check(tree)
+    except (RecursionError, MemoryError):
+        # the parser and the checks recurse over the tree: `1+1+...` with 9,000 terms is 9,000 deep
+        raise SandboxViolation("the program is nested too deeply to be checked "
+                               "(a very long chain of operators or brackets)") from None
     return tree
 
 
@@ -361,56 +374,8 @@ def _as_load(target: ast.expr) -> ast.expr:
     return ast.copy_location(clone, target)
 
 
-class _AddressSpaceLimit:
-    """Caps the process's address space (RLIMIT_AS) at its current size plus a budget while the
-    program's own code runs, so that an allocation inside one C call (`list(...)` of a huge
-    iterator) fails with MemoryError instead of exhausting the machine. Where the limit cannot
-    be set (not Linux), the periodic resident-memory check of the tracer remains."""
-
-    def __init__(self, budget_mb: float):
-        self.budget = int(budget_mb * 2**20)
-        self.saved: tuple[int, int] | None = None
-
-    def apply(self) -> None:
-        try:
-            import resource
-
-            with open("/proc/self/statm", "rb") as f:
-                size = int(f.read().split()[0]) * os.sysconf("SC_PAGE_SIZE")
-            soft, hard = resource.getrlimit(resource.RLIMIT_AS)
-            cap = size + self.budget
-            if hard != resource.RLIM_INFINITY:
-                cap = min(cap, hard)
-            if soft != resource.RLIM_INFINITY and soft <= cap:
-                return
-            resource.setrlimit(resource.RLIMIT_AS, (cap, hard))
-            self.saved = (soft, hard)
-        except (ImportError, OSError, ValueError):
-            self.saved = None
-
-    def release(self) -> None:
-        if self.saved is not None:
-            import resource
-
-            resource.setrlimit(resource.RLIMIT_AS, self.saved)
-            self.saved = None
-
-
-def _rss_mb() -> float:
-    """Current resident memory of this process in MiB (peak memory where /proc is missing)."""
-    try:
-        with open("/proc/self/statm", "rb") as f:
-            return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
-    except (OSError, ValueError, IndexError):
-        import resource
-
-        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-
-
 class _Run:
     """The state of one run: counters, guards, the trace function and the namespace."""
-
-    MEMORY_EVERY = 64  # lines between memory checks
 
     def __init__(self, api: Mapping[str, Callable[..., Any]], limits: SandboxLimits):
         self.limits = limits
@@ -419,8 +384,6 @@ class _Run:
         self.output = io.StringIO()
         self.start = time.monotonic()
         self.deadline = self.start + limits.max_seconds
-        self.memory_base = _rss_mb()
-        self.memory = _AddressSpaceLimit(limits.max_memory_mb)
         self.namespace = self._namespace(api)
 
     # -- namespace
@@ -437,11 +400,7 @@ class _Run:
             self.api_calls += 1
             if self.api_calls > self.limits.max_api_calls:
                 raise _Halt(SandboxLimit(f"more than {self.limits.max_api_calls} API calls ({name})", _caller_line()))
-            self.memory.release()  # the environment's own allocations are not the program's
-            try:
-                result = fn(*args, **kwargs)
-            finally:
-                self.memory.apply()
+            result = fn(*args, **kwargs)
             self._check_time(_caller_line())
             return result
         call.__name__ = name
@@ -503,8 +462,6 @@ class _Run:
                 raise _Halt(SandboxLimit(f"more than {self.limits.max_lines} lines executed (endless loop?)",
                                          frame.f_lineno))
             self._check_time(frame.f_lineno)
-            if self.lines % self.MEMORY_EVERY == 0 and _rss_mb() - self.memory_base > self.limits.max_memory_mb:
-                raise _Halt(SandboxLimit(f"memory grew by more than {self.limits.max_memory_mb:g} MiB", frame.f_lineno))
         return self._trace_lines
 
 
@@ -536,7 +493,8 @@ def _caller_line() -> int | None:
     return frame.f_lineno if frame is not None else None
 
 
-def _api_functions(api: Any) -> dict[str, Callable[..., Any]]:
+def api_functions(api: Any) -> dict[str, Callable[..., Any]]:
+    """The functions of `api` (a `RobotAPI` or a name -> function mapping) by program name."""
     if isinstance(api, Mapping):
         return dict(api)
     missing = [name for name in API_NAMES if not callable(getattr(api, name, None))]
@@ -546,15 +504,29 @@ def _api_functions(api: Any) -> dict[str, Callable[..., Any]]:
 
 
 def run_program(source: str, api: Any, limits: SandboxLimits | None = None) -> ExecutionResult:
-    """Check `source`, then run it with the functions of `api` (a `RobotAPI` or a name -> function
-    mapping). Raises `SandboxViolation` before running, `SandboxLimit` or `ProgramFailed` while running."""
+    """Run `source` with the functions of `api` (a `RobotAPI` or a name -> function mapping) in a
+    child process under OS limits (`ramp_lite.isolation`); the API functions run here.
+
+    Raises `SandboxViolation` before running, `SandboxLimit`, `ProgramFailed` or
+    `ProgramCrashed` while running."""
+    from ramp_lite.isolation import run_isolated
+
+    return run_isolated(source, api_functions(api), limits or SandboxLimits())
+
+
+def run_in_process(source: str, api: Any, limits: SandboxLimits | None = None) -> ExecutionResult:
+    """Check `source`, then run it with the functions of `api` in this process, under the trace
+    and size guards only (what the child process of `run_program` executes: the memory bound and
+    the guard against one endless C call are the child's OS limits)."""
     limits = limits or SandboxLimits()
-    functions = _api_functions(api)
+    functions = api_functions(api)
     tree = check_program(source, tuple(functions), limits)
-    code = compile(ast.fix_missing_locations(_Transformer().visit(tree)), PROGRAM_FILENAME, "exec")
+    try:
+        code = compile(ast.fix_missing_locations(_Transformer().visit(tree)), PROGRAM_FILENAME, "exec")
+    except (RecursionError, MemoryError):
+        raise SandboxViolation("the program is nested too deeply to be compiled") from None
     run = _Run(functions, limits)
     previous = sys.gettrace()
-    run.memory.apply()
     sys.settrace(run.trace)
     try:
         exec(code, run.namespace)  # noqa: S102 - the checked, guarded program
@@ -570,7 +542,6 @@ def run_program(source: str, api: Any, limits: SandboxLimits | None = None) -> E
         raise ProgramFailed(f"{type(exc).__name__}: {exc}", _last_program_line(tb)) from None
     finally:
         sys.settrace(previous)
-        run.memory.release()
     return ExecutionResult(run.api_calls, run.lines, time.monotonic() - run.start, run.output.getvalue())
 
 

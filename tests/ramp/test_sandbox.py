@@ -1,16 +1,19 @@
 """The sandbox: escape attempts are rejected with the line, limits stop runaway programs,
-and a rejected program never touches the environment."""
+a rejected program never touches the environment, and a program that crashes or hangs its
+process is stopped with a reason (every program runs in a child process)."""
 
 from __future__ import annotations
 
 import resource
+import time
 
 import pytest
 
 from gcmp.errors import GcmpError
 from ramp_lite.api import Box
-from ramp_lite.sandbox import (ProgramFailed, SandboxError, SandboxLimit, SandboxLimits, SandboxViolation,
-                               check_program, run_program)
+from ramp_lite.isolation import GRACE_SECONDS
+from ramp_lite.sandbox import (ProgramCrashed, ProgramFailed, SandboxError, SandboxLimit, SandboxLimits,
+                               SandboxViolation, check_program, run_program)
 
 # (name, program, the line the error must name, what the message must say)
 REJECTED = [
@@ -58,6 +61,13 @@ REJECTED = [
     ("syntax error", "x = (1,\ny = 2", 1, "syntax error"),
 ]
 
+# nested too deeply for the parser or the checks (RecursionError / MemoryError inside them)
+TOO_DEEP = [
+    ("long sum", "x = " + "+".join(["1"] * 9000)),
+    ("many signs", "x = " + "-" * 19000 + "1"),
+    ("many nots", "x = " + "not " * 4900 + "1"),
+]
+
 
 @pytest.mark.parametrize("name, source, line, message", REJECTED, ids=[r[0] for r in REJECTED])
 def test_rejected_before_running(api, name, source, line, message):
@@ -67,6 +77,15 @@ def test_rejected_before_running(api, name, source, line, message):
     assert str(info.value).startswith(f"line {line}: ")
     assert message in str(info.value)
     assert api.calls == []  # the environment was never touched
+
+
+@pytest.mark.parametrize("name, source", TOO_DEEP, ids=[r[0] for r in TOO_DEEP])
+def test_too_deep_programs_are_rejected(api, name, source):
+    with pytest.raises(SandboxViolation, match="nested too deeply"):
+        check_program(source)  # in this process, too
+    with pytest.raises(SandboxViolation, match="nested too deeply"):
+        run_program(source, api)
+    assert api.calls == []
 
 
 def test_rejection_happens_even_after_valid_api_lines(api):
@@ -90,6 +109,8 @@ STOPPED = [
     ("nested repr", "s = 'a' * 10**5\ny = [s] * 10**5\nt = str(y)", "text of more than"),
     ("nested f-string", "s = 'a' * 10**5\ny = [s] * 10**5\nt = f'{y}'", "text of more than"),
     ("nested print", "s = 'a' * 10**5\ny = [s] * 10**5\nprint(y)", "text of more than"),
+    ("named percent width", "s = '%(k)500000000s' % {'k': 1}", "'%' formatting"),
+    ("percent precision", "p = '%.5000f'\ns = p % 1.0", "'%' formatting"),
 ]
 
 
@@ -99,6 +120,69 @@ def test_stopped_while_running(api, name, source, message):
         run_program(source, api)
     assert info.value.line is not None and f"line {info.value.line}: " in str(info.value)
     assert message in str(info.value)
+
+
+# each runs inside one C call that no line event interrupts: only the process's watchdog ends it
+HANGS_IN_C = [
+    ("round", "x = round(1, -10**8)"),
+    ("sort", "x = sorted([[0] * 10**6] * 10**6)"),
+    ("compare", "a = [[0] * 10**6] * 10**6\nb = [[0] * 10**6] * 10**6\nx = a == b"),
+    ("set of tuples", "x = set([tuple(range(10**6))] * 10**6)"),
+]
+
+
+@pytest.mark.parametrize("name, source", HANGS_IN_C, ids=[r[0] for r in HANGS_IN_C])
+def test_a_long_c_call_is_killed_at_the_time_limit(api, name, source):
+    start = time.monotonic()
+    with pytest.raises(SandboxLimit, match=r"time limit of 0.5 s exceeded \(the program's process was killed\)"):
+        run_program(source, api, SandboxLimits(max_seconds=0.5))
+    assert time.monotonic() - start < 0.5 + GRACE_SECONDS + 3
+
+
+def test_a_crash_of_the_interpreter_is_a_failure_and_the_next_program_runs(api):
+    # 150,000 nested map objects: list() recurses through them in C and overflows the stack
+    source = "m = [1]\nfor i in range(150000): m = map(abs, m)\nx = list(m)"
+    with pytest.raises(ProgramCrashed, match="died of SIGSEGV"):
+        run_program(source, api)
+    assert run_program("print(detect('the red block')[0].x1)", api).output == "10\n"
+
+
+def test_images_reach_the_program(api):
+    result = run_program("img = get_image()\nprint(img.shape, img[0, 0, 0] + 1)", api)
+    assert result.output == "(8, 8, 3) 1\n"
+
+
+def test_the_child_process_cannot_open_files_sockets_or_processes(tmp_path):
+    # what stops a program that got past the checks: its process's own limits
+    import os
+    import socket
+
+    from ramp_lite.isolation import restrict_process
+
+    pid = os.fork()
+    if pid == 0:
+        code = 0
+        try:
+            null = os.open(os.devnull, os.O_RDWR)
+            for fd in range(4):  # as in the real child: 0-3 taken, nothing above
+                try:
+                    os.fstat(fd)
+                except OSError:
+                    os.dup2(null, fd)
+            os.closerange(4, 1 << 16)
+            restrict_process(SandboxLimits(max_memory_mb=64))
+            for i, attempt in enumerate((lambda: open(tmp_path / "x", "w"), lambda: socket.socket(), os.fork,
+                                         lambda: bytearray(256 * 2**20))):
+                try:
+                    attempt()
+                    code |= 1 << i
+                except (OSError, MemoryError):
+                    pass
+        finally:
+            os._exit(code)
+    _, status = os.waitpid(pid, 0)
+    assert os.WIFEXITED(status) and os.WEXITSTATUS(status) == 0
+    assert not (tmp_path / "x").exists()
 
 
 def test_time_limit(api):
