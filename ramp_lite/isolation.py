@@ -52,7 +52,7 @@ from ramp_lite.sandbox import (ExecutionResult, ProgramCrashed, ProgramFailed, S
                                SandboxLimits, SandboxViolation, run_in_process)
 
 GRACE_SECONDS = 0.5  # the child's own time check (which names the line) goes first
-STARTUP_SECONDS = 120.0  # the server imports numpy: slow on a busy machine
+STARTUP_SECONDS = 60.0  # an interpreter start and numpy's import on a busy machine
 MAX_MESSAGE_BYTES = 16 * 2**20  # largest message the child may send (arguments of one API call)
 _HEADER = struct.Struct("!I")
 _ERRORS: dict[str, type[SandboxError]] = {
@@ -126,6 +126,7 @@ class ProgramServer:
         self._control: socket.socket | None = None
         self._owner = os.getpid()
         self._lock = threading.Lock()
+        self._unreported = False  # the last child answered; the server's report of its exit is still unread
 
     def run(self, source: str, functions: Mapping[str, Callable[..., Any]], limits: SandboxLimits) -> ExecutionResult:
         """Run `source` in a child with `functions` served here; see the module docstring."""
@@ -141,6 +142,9 @@ class ProgramServer:
                     self.close()
                     control = self._server()
                     _send(control, request, fds=(theirs.fileno(), kill_r))
+                if self._unreported:
+                    self._unreported = False
+                    _recv(control)  # the server sends it before it reads our request
                 theirs.close()
                 os.close(kill_r)
                 kill_r = -1
@@ -159,36 +163,39 @@ class ProgramServer:
         channel.settimeout(limits.max_seconds + GRACE_SECONDS + 10.0)
         try:
             answer, refused = self._answer_calls(channel, kill, functions, limits)
-            message = _recv(control)
+            if answer is not None and refused is None:
+                # the child only exits now: read the server's report of it before the next program
+                self._unreported = True
+                return _outcome(answer, 0, None, limits)
+            _, status, killed = _recv(control)
         except (EOFError, OSError) as exc:
             self.close()
             raise ProgramCrashed(f"the sandbox server process failed ({type(exc).__name__}: {exc})") from None
-        _, status, killed = message
         return _outcome(answer, status, refused if killed == "refused" else killed, limits)
 
     @staticmethod
     def _answer_calls(channel: socket.socket, kill: int, functions: Mapping[str, Callable[..., Any]],
                       limits: SandboxLimits) -> tuple[Any, str | None]:
-        """Serve the child's API calls until its socket closes: (its final answer, why it was refused)."""
-        answer, calls = None, 0
+        """Serve the child's API calls until its answer or until its socket closes (it died):
+        (its answer or None, why it was refused or None)."""
+        calls = 0
         while True:
             try:
                 message = _recv(channel, _program_values)
             except EOFError:
-                return answer, None
+                return None, None
             except (ValueError, pickle.UnpicklingError) as exc:
                 _request_kill(kill)
-                return answer, f"the program sent a message the executor refuses ({exc})"
+                return None, f"the program sent a message the executor refuses ({exc})"
             if not (isinstance(message, tuple) and message and message[0] in ("call", "done")):
                 _request_kill(kill)
-                return answer, "the program sent a message the executor refuses"
+                return None, "the program sent a message the executor refuses"
             if message[0] == "done":
-                answer = message
-                continue
+                return message, None
             calls += 1
             if calls > limits.max_api_calls:
                 _request_kill(kill)
-                return answer, f"more than {limits.max_api_calls} API calls"
+                return None, f"more than {limits.max_api_calls} API calls"
             reply = _call(functions, message)
             try:
                 frame = _frame(reply)
@@ -250,6 +257,7 @@ class ProgramServer:
         if self._control is not None:
             self._control.close()
             self._control = None
+        self._unreported = False
         if self._proc is not None:
             try:
                 self._proc.wait(timeout=5)
@@ -325,9 +333,9 @@ atexit.register(close_server)
 def serve(control_fd: int) -> None:
     """The server process's loop: for each program sent on `control_fd`, fork a child, watch it,
     report how it ended. Returns when this process's parent closes the control socket."""
-    import numpy  # noqa: F401 - children unpickle get_image()'s arrays and cannot import anything
+    import numpy  # children unpickle the API's arrays (get_image) and numpy scalars, and cannot import
 
-    pickle.loads(pickle.dumps(numpy.zeros((1, 1, 3), numpy.uint8), protocol=pickle.HIGHEST_PROTOCOL))
+    pickle.loads(pickle.dumps((numpy.zeros((1, 1, 3), numpy.uint8), numpy.float32(1)), protocol=pickle.HIGHEST_PROTOCOL))
     control = socket.socket(fileno=control_fd)
     wake_r, wake_w = os.pipe()
     os.set_blocking(wake_w, False)
@@ -367,6 +375,7 @@ def _watch(pid: int, control: socket.socket, kill: int, wake: int, seconds: floa
     closes the control socket. (wait status, why it was killed: None, "time", "refused", "parent gone")."""
     deadline = time.monotonic() + seconds
     killed = None
+    watch_control = True
     while True:
         done, status = os.waitpid(pid, os.WNOHANG)
         if done:
@@ -376,13 +385,23 @@ def _watch(pid: int, control: socket.socket, kill: int, wake: int, seconds: floa
             os.kill(pid, signal.SIGKILL)
             killed = "time"
             continue
-        watched = [wake] if killed else [wake, kill, control]
+        watched = [wake] if killed else [wake, kill] + [control] * watch_control
         ready, _, _ = select.select(watched, [], [], None if killed else remaining)
         if wake in ready:
             os.read(wake, 4096)
-        if killed is None and (kill in ready or control in ready):
+        if killed is None and kill in ready:
             os.kill(pid, signal.SIGKILL)
-            killed = "refused" if kill in ready else "parent gone"
+            killed = "refused"
+        elif killed is None and control in ready:
+            try:
+                queued = control.recv(1, socket.MSG_PEEK)
+            except OSError:
+                queued = b""
+            if queued:  # the next program: the child answered and is exiting
+                watch_control = False
+            else:
+                os.kill(pid, signal.SIGKILL)
+                killed = "parent gone"
 
 
 def _child(channel_fd: int, source: str, names: tuple[str, ...], limits: SandboxLimits) -> None:
