@@ -108,7 +108,8 @@ def main() -> None:
             log,
         )
 
-    train = ["gcmp.train", "--config", str(args.config), f"data_dir={data}", *args.overrides]
+    # a measurement is a fresh run: replace the one a former call left in OUT
+    train = ["gcmp.train", "--config", str(args.config), f"data_dir={data}", "--overwrite", *args.overrides]
     samples_per_s = None
     if args.steps:
         steps = args.steps

@@ -153,6 +153,17 @@ def to_dict(obj: Any) -> Any:
     return obj
 
 
+def flatten(data: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """A nested mapping as one level of dotted keys (`{"optim": {"lr": 1}}` -> `{"optim.lr": 1}`)."""
+    out: dict[str, Any] = {}
+    for key, value in data.items():
+        if isinstance(value, dict) and value:
+            out.update(flatten(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
+
+
 def parse_overrides(overrides: Sequence[str]) -> dict[str, Any]:
     """Parse `a.b=value` strings into a nested dict; values are read as YAML scalars/lists."""
     result: dict[str, Any] = {}

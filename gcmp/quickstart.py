@@ -120,7 +120,7 @@ class Quickstart:
     def run_train(self) -> str:
         args = ["--config", str(_path(self.cfg.train_config)), f"data_dir={self.data}",
                 f"output_dir={self.train}", f"seed={self.cfg.seed}", *self.cfg.train_overrides]
-        if (self.train / "checkpoints").is_dir():
+        if self.train.exists():  # an interrupted stage: continue that run (from step 0 without a checkpoint)
             args.append("--resume")
         self._run("gcmp.train", *args)
         last = _last_metrics(self.train / "metrics.jsonl")

@@ -31,7 +31,7 @@ import numpy as np
 import torch
 from PIL import Image
 from safetensors import SafetensorError
-from safetensors.torch import _remove_duplicate_names, load_model, save_file, save_model
+from safetensors.torch import _remove_duplicate_names, load_model, save_file
 from torch import nn
 from transformers import PreTrainedTokenizerBase, T5Config, T5ForConditionalGeneration
 from transformers.modeling_outputs import Seq2SeqLMOutput
@@ -125,13 +125,11 @@ def _load_state(module: nn.Module, path: Path) -> None:
 
 def _save_state(module: nn.Module, path: Path, state: dict[str, torch.Tensor] | None = None) -> None:
     """Save `module` (or a given full `state` of it, e.g. gathered from FSDP) as safetensors."""
+    # tied weights: keep exactly the names safetensors' save_model/load_model keep, without the
+    # metadata save_model adds (safetensors writes it in a random order: the bytes would differ)
+    dropped = {name for names in _remove_duplicate_names(module.state_dict()).values() for name in names}
+    unique = {k: v.detach().contiguous().cpu() for k, v in (state or module.state_dict()).items() if k not in dropped}
     with atomic_path(path) as tmp:
-        if state is None:
-            save_model(module, str(tmp))
-            return
-        # tied weights: keep exactly the names safetensors' save_model/load_model keep
-        dropped = {name for names in _remove_duplicate_names(module.state_dict()).values() for name in names}
-        unique = {k: v.detach().contiguous().cpu() for k, v in state.items() if k not in dropped}
         save_file(unique, str(tmp))
 
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import difflib
+import inspect
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -46,7 +48,7 @@ class LMConfig:
     name: a hub name or local folder for `T5ForConditionalGeneration.from_pretrained` (paper: google/flan-t5-xl);
       null builds a randomly initialised T5 from `t5_config`.
     t5_config: T5Config fields for a model built from scratch when `name` is null (vocab_size is set
-      from the tokenizer); ignored when `name` is given.
+      from the tokenizer); ignored when `name` is given. A key T5Config does not know is an error.
     freeze: freeze the base language model (LoRA weights still train).
     lora: LoRA adapter settings.
     """
@@ -59,11 +61,23 @@ class LMConfig:
     def validate(self) -> None:
         if self.lora.r <= 0:
             raise config_error("model.lm.lora.r", "must be positive")
+        known = t5_config_fields()
+        for key in self.t5_config:
+            if key not in known:
+                close = difflib.get_close_matches(str(key), sorted(known), n=1)
+                hint = f" (did you mean {close[0]}?)" if close else ""
+                raise config_error(f"model.lm.t5_config.{key}", f"not a field of transformers' T5Config{hint}")
 
     @property
     def is_reference(self) -> bool:
         """Whether the base weights are re-created from `name` alone (frozen, loaded by name)."""
         return self.freeze and self.name is not None
+
+
+def t5_config_fields() -> set[str]:
+    """The keys `T5Config` knows: its constructor's arguments and the fields of its dict form."""
+    names = set(inspect.signature(T5Config.__init__).parameters) - {"self", "kwargs"}
+    return names | set(T5Config().to_dict())
 
 
 def scratch_t5_config(cfg: LMConfig, vocab_size: int, pad_id: int, eos_id: int) -> T5Config:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -76,6 +77,13 @@ class OptimConfig:
     max_grad_norm: float = 1.0
 
     def validate(self) -> None:
+        for key in ("lr_projector", "lr_lora", "lr_lm", "lr_vision", "weight_decay", "max_grad_norm"):
+            value = getattr(self, key)
+            if not (value >= 0 and math.isfinite(value)):
+                raise config_error(f"optim.{key}", f"must be a finite number >= 0, got {value}")
+        for i, beta in enumerate(self.betas):
+            if not 0.0 <= beta < 1.0:
+                raise config_error(f"optim.betas[{i}]", f"must be in [0, 1), got {beta}")
         if self.warmup_steps < 0:
             raise config_error("optim.warmup_steps", "must be >= 0")
         if not 0.0 <= self.min_lr_ratio <= 1.0:
@@ -118,6 +126,14 @@ class TrackingConfig:
             raise config_error("tracking.log_every", "must be positive")
 
 
+SAFE_ON_RESUME: tuple[str, ...] = (
+    "output_dir", "max_steps", "epochs", "checkpoint_every", "keep_checkpoints", "cache_dir",
+    "data.num_workers", "eval.", "tracking.",
+)
+"""Config keys `--resume` lets change (a trailing dot: every key below). max_steps and epochs move the
+end of the cosine schedule, so the learning rate after the resume follows the new length."""
+
+
 @dataclass
 class TrainConfig:
     """Args:
@@ -134,11 +150,21 @@ class TrainConfig:
     cache_dir: where the feature cache goes (null = OUTPUT_DIR/feature_cache).
     cache_dtype: dtype the cached features are stored in.
     flush_denormal: `torch.set_flush_denormal(True)` (CPU: keeps small-model training from slowing
-      down as weights and activations get tiny).
-    num_threads: torch intra-op threads (null = torch's default).
+      down as weights and activations get tiny). It applies to the calling thread and the threads
+      torch starts after it; `gcmp-train` sets it before torch starts any.
+    num_threads: torch intra-op threads (null = torch's default, which follows the machine's cores).
+      CPU results depend on it (matrix products and LayerNorm's backward split their sums by
+      thread), so the run records the number it used in OUTPUT_DIR/config.yaml and a resume uses it.
+    deterministic: `torch.use_deterministic_algorithms(True)` (warning where an op has no
+      deterministic kernel), cuDNN without autotuning, and CUBLAS_WORKSPACE_CONFIG=:4096:8: for
+      bit-reproducible GPU runs (docs/model.md says what stays nondeterministic). CPU runs are
+      bit-reproducible without it.
     checkpoint_every: save the full training state every this many optimizer steps (0 = never).
     keep_checkpoints: how many step checkpoints to keep (oldest deleted first).
     model: the GCMP model.
+
+    `--resume` refuses a config that differs from the run's OUTPUT_DIR/config.yaml except in
+    `SAFE_ON_RESUME` (keys that do not change the weights of the steps already taken).
     """
 
     data_dir: str = ""
@@ -155,6 +181,7 @@ class TrainConfig:
     cache_dtype: Literal["float32", "bfloat16", "float16"] = "float32"
     flush_denormal: bool = False
     num_threads: int | None = None
+    deterministic: bool = False
     checkpoint_every: int = 0
     keep_checkpoints: int = 3
     model: GCMPConfig = field(default_factory=GCMPConfig)

@@ -3,7 +3,10 @@
 Per optimizer step: `ga` micro-batches (gradients synchronised only on the last),
 clipping, AdamW over per-part parameter groups, a cosine schedule with warmup.
 Data order, the box/point mix and all RNG state are reproducible from the seed and
-the checkpoint, so `resume=True` continues exactly where a killed run stopped.
+the checkpoint, so `resume=True` continues exactly where a killed run stopped. On
+CPU the weights are bit-identical for the same config and seed: the one thing that
+changed them between runs, the number of intra-op threads (`num_threads`), is
+recorded in the run's config.yaml (see `gcmp.train.run_folder`).
 """
 
 from __future__ import annotations
@@ -13,6 +16,7 @@ import json
 import math
 import os
 import time
+import warnings
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -20,22 +24,23 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 from accelerate import Accelerator
-from accelerate.utils import DistributedType, set_seed
+from accelerate.utils import set_seed
 from torch.optim.lr_scheduler import LambdaLR
 from torch.utils.data import DataLoader
 from torchvision.ops import box_iou
 from tqdm.auto import tqdm
 
-from gcmp.config import save_config, to_dict
+from gcmp.config import flatten, save_config, to_dict
 from gcmp.errors import GcmpError
 from gcmp.model.aux_head import patch_labels
 from gcmp.model.pointer import dense_targets
 from gcmp.model.gcmp import GCMP
 from gcmp.model.tokenizer import build_tokenizer, load_tokenizer
 from gcmp.train.cache import FeatureCache, cache_fingerprint
-from gcmp.train.checkpoint import keep_trainable_only, list_checkpoints, load_checkpoint, save_checkpoint
+from gcmp.train.checkpoint import keep_trainable_only, list_checkpoints, load_checkpoint, save_checkpoint, save_model
 from gcmp.train.config import TrainConfig
 from gcmp.train.data import Collator, PairDataset, load_pairs
+from gcmp.train.run_folder import CONFIG_FILE, prepare_run
 
 METRICS_FILE = "metrics.jsonl"
 
@@ -100,25 +105,36 @@ def example_mean_loss(logits: torch.Tensor, labels: torch.Tensor) -> torch.Tenso
     return ((tokens * mask).sum(1) / mask.sum(1).clamp(min=1)).mean()
 
 
-def _flat(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+def _flat(d: dict[str, Any]) -> dict[str, Any]:
     """Config as flat scalars (trackers such as tensorboard's hparams accept nothing else)."""
-    out: dict[str, Any] = {}
-    for k, v in d.items():
-        key = f"{prefix}{k}"
-        if isinstance(v, dict):
-            out.update(_flat(v, key + "."))
-        elif isinstance(v, (int, float, str, bool)) or v is None:
-            out[key] = "null" if v is None else v
-        else:
-            out[key] = json.dumps(v)
-    return out
+    return {k: "null" if v is None else v if isinstance(v, (int, float, str, bool)) else json.dumps(v)
+            for k, v in flatten(d).items()}
+
+
+def set_flush_denormal() -> None:
+    """Flush denormals to zero, on this thread and the threads torch starts later; warn when some of
+    torch's threads already run (they keep denormals, so results differ in the last bits from a
+    `gcmp-train` process, where this comes first)."""
+    torch.set_flush_denormal(True)
+    n = 1 << 16
+    tiny = torch.full((n * max(1, torch.get_num_threads()),), 1e-39) * 1.0  # one chunk per thread
+    if bool((tiny != 0).any()):
+        warnings.warn("flush_denormal: torch's worker threads started before it was set and keep denormals; "
+                      "run gcmp-train in its own process for weights bit-identical to it", RuntimeWarning)
+
+
+def set_deterministic() -> None:
+    """Deterministic kernels where torch has them (a warning where it has not), no cuDNN autotuning."""
+    os.environ.setdefault("CUBLAS_WORKSPACE_CONFIG", ":4096:8")  # read when cuBLAS starts
+    torch.use_deterministic_algorithms(True, warn_only=True)
+    torch.backends.cudnn.deterministic = True
+    torch.backends.cudnn.benchmark = False
 
 
 class Trainer:
     """Holds the pieces of one training run; `run()` trains and returns a summary."""
 
-    def __init__(self, cfg: TrainConfig, resume: bool = False):
-        self.cfg = cfg
+    def __init__(self, cfg: TrainConfig, resume: bool = False, overwrite: bool = False):
         self.resume = resume
         self.out = Path(cfg.output_dir)
         # several processes without a GPU: accelerate only picks gloo (MULTI_CPU) when told cpu=True
@@ -130,10 +146,16 @@ class Trainer:
             project_dir=str(self.out),
         )
         acc = self.accelerator
+        cfg = prepare_run(cfg, resume, overwrite, main_process=acc.is_main_process)  # before anything is written
+        acc.wait_for_everyone()
+        self.cfg = cfg
+        if cfg.num_threads is None:
+            cfg.num_threads = torch.get_num_threads()  # recorded in config.yaml: results depend on it
+        torch.set_num_threads(cfg.num_threads)
         if cfg.flush_denormal:
-            torch.set_flush_denormal(True)
-        if cfg.num_threads:
-            torch.set_num_threads(cfg.num_threads)
+            set_flush_denormal()
+        if cfg.deterministic:
+            set_deterministic()
         self.anchors = cfg.model.pointer.enabled and cfg.model.pointer.anchors
         self.train_ds, self.pairs = load_pairs(cfg.data_dir, cfg.data.train_split, cfg.data.max_train_pairs,
                                                anchors=self.anchors)
@@ -321,18 +343,18 @@ class Trainer:
     def run(self) -> dict[str, Any]:
         cfg, acc = self.cfg, self.accelerator
         step, epoch, micro = 0, 0, 0
-        if acc.is_main_process:
+        found = list_checkpoints(self.out) if self.resume else []
+        if found:
+            state = load_checkpoint(acc, found[-1][1])
+            step, epoch, micro = state["step"], state["epoch"], state["micro"]
+            acc.print(f"resumed from {found[-1][1]} at step {step}")
+        elif self.resume:
+            acc.print(f"no checkpoint in {self.out / 'checkpoints'}; starting from step 0")
+        if acc.is_main_process:  # after the checkpoint loaded: a failed resume leaves the run as it was
             self.out.mkdir(parents=True, exist_ok=True)
-            save_config(cfg, self.out / "config.yaml")
+            save_config(cfg, self.out / CONFIG_FILE)
         if self.resume:
-            found = list_checkpoints(self.out)
-            if found:
-                state = load_checkpoint(acc, found[-1][1])
-                step, epoch, micro = state["step"], state["epoch"], state["micro"]
-                self._truncate_metrics(step)
-                acc.print(f"resumed from {found[-1][1]} at step {step}")
-            else:
-                acc.print(f"no checkpoint in {self.out / 'checkpoints'}; starting from step 0")
+            self._truncate_metrics(step)
         if cfg.tracking.log_with:
             acc.init_trackers(cfg.tracking.project, config=_flat(to_dict(cfg)),
                               init_kwargs={"wandb": {"dir": str(self.out)}})
@@ -412,7 +434,7 @@ class Trainer:
                     at_epoch_end = micro == micro_per_epoch
                     state = {"step": step, "epoch": epoch + 1 if at_epoch_end else epoch,
                              "micro": 0 if at_epoch_end else micro, "total_steps": self.total_steps}
-                    save_checkpoint(acc, self.out, step, state, cfg.keep_checkpoints)
+                    save_checkpoint(acc, self.model, self.out, step, state, cfg.keep_checkpoints)
                 if step >= self.total_steps:
                     break
             if micro >= micro_per_epoch:
@@ -421,16 +443,14 @@ class Trainer:
 
         final = self.out / "final"
         acc.wait_for_everyone()
-        # FSDP shards the parameters: gather a full state dict (every process takes part)
-        state = acc.get_state_dict(self.model) if acc.distributed_type == DistributedType.FSDP else None
-        if acc.is_main_process:
-            acc.unwrap_model(self.model).save_pretrained(final, state_dict=state)
-        acc.wait_for_everyone()
+        save_model(acc, self.model, final)
         if cfg.tracking.log_with:
             acc.end_training()
         return {"steps": step, "final_dir": str(final), **last}
 
 
-def train(cfg: TrainConfig, resume: bool = False) -> dict[str, Any]:
-    """Train a GCMP as configured; returns a summary (steps, final_dir, last metrics)."""
-    return Trainer(cfg, resume).run()
+def train(cfg: TrainConfig, resume: bool = False, overwrite: bool = False) -> dict[str, Any]:
+    """Train a GCMP as configured; returns a summary (steps, final_dir, last metrics). A fresh run
+    needs an empty `output_dir` (`overwrite` empties it), a resume the run's own config
+    (`gcmp.train.run_folder`)."""
+    return Trainer(cfg, resume, overwrite).run()

@@ -1,4 +1,9 @@
-"""A run killed mid-way and resumed ends like an uninterrupted run: same steps, same final weights."""
+"""Bit-reproducible CPU training: the same config and seed give identical weights, and a run killed
+with SIGKILL and resumed ends like the uninterrupted one. Weights are compared with `==`.
+
+CPU results depend on the number of torch threads (matrix products and LayerNorm's backward
+split their sums by thread): each run below starts with another thread count in the process
+than the run it is compared with, and must use the number the first run recorded."""
 
 from __future__ import annotations
 
@@ -10,6 +15,8 @@ import sys
 import time
 
 import pytest
+import torch
+import yaml
 from safetensors.torch import load_file
 
 from gcmp.train.cli import main
@@ -21,16 +28,38 @@ def _weights(final):
     return {name: load_file(final / name) for name in ("lm.safetensors", "projector.safetensors", "vision.safetensors")}
 
 
-@pytest.mark.slow
-def test_killed_and_resumed_run_matches_uninterrupted(tiny_args, tmp_path):
-    # reference: uninterrupted, in-process (2 epochs of 4 steps, grad accumulation 2, box/point mix)
-    ref = tmp_path / "ref"
-    assert main(tiny_args(ref, *EXTRA)) == 0
+def _assert_same_weights(a_dir, b_dir, what):
+    a, b = _weights(a_dir), _weights(b_dir)
+    for name in a:
+        assert a[name].keys() == b[name].keys()
+        for key in a[name]:
+            assert torch.equal(a[name][key], b[name][key]), f"{name}:{key} differs {what}"
 
-    # the real entry point in a subprocess, SIGKILLed once its first checkpoint exists
+
+def _steps(run):
+    return [json.loads(line)["step"] for line in (run / "metrics.jsonl").read_text().splitlines()]
+
+
+@pytest.mark.slow
+def test_same_seed_and_killed_then_resumed_runs_give_identical_weights(tiny_args, tmp_path):
+    # reference: uninterrupted, in-process, one torch thread (2 epochs of 4 steps, grad accumulation 2)
+    ref = tmp_path / "ref"
+    torch.set_num_threads(1)
+    assert main(tiny_args(ref, *EXTRA)) == 0
+    saved = ref / "config.yaml"
+    assert yaml.safe_load(saved.read_text())["num_threads"] == 1  # recorded: results depend on it
+
+    # the same config and seed (the run's own config.yaml) in a process with two threads
+    torch.set_num_threads(2)
+    again = tmp_path / "again"
+    assert main(["--config", str(saved), f"output_dir={again}"]) == 0
+    _assert_same_weights(ref / "final", again / "final", "between two runs of the same config and seed")
+
+    # the real entry point in a subprocess (one thread by default there), SIGKILLed after its first checkpoint
     out = tmp_path / "killed"
     cmd = [sys.executable, "-m", "gcmp.train", *tiny_args(out, *EXTRA)]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=os.environ.copy())
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env)
     deadline = time.time() + 240
     while not (out / "checkpoints" / "step-2").exists() and proc.poll() is None and time.time() < deadline:
         time.sleep(0.05)
@@ -39,14 +68,9 @@ def test_killed_and_resumed_run_matches_uninterrupted(tiny_args, tmp_path):
     assert (out / "checkpoints" / "step-2").exists(), proc.stderr.read().decode()[-2000:]
     assert not (out / "final").exists(), "run finished before it could be killed"
 
+    # resumed in this process, which now runs two threads: the run goes on with its recorded one
     assert main(tiny_args(out, *EXTRA, "--resume")) == 0
-    a, b = _weights(ref / "final"), _weights(out / "final")
-    for name in a:
-        assert a[name].keys() == b[name].keys()
-        for key in a[name]:
-            assert (a[name][key] == b[name][key]).all(), f"{name}:{key} differs after resume"
-
-    steps = lambda d: [json.loads(l)["step"] for l in (d / "metrics.jsonl").read_text().splitlines()]
-    assert steps(out) == steps(ref) == list(range(1, 9))
+    _assert_same_weights(ref / "final", out / "final", "after SIGKILL and --resume")
+    assert _steps(out) == _steps(ref) == list(range(1, 9))
     last = lambda d: json.loads((d / "checkpoints" / "step-8" / "train_state.json").read_text())
-    assert last(out) == last(ref)
+    assert last(out) == last(ref)  # the same step, position and file bytes (their hashes)

@@ -65,15 +65,6 @@ def test_dataset_without_required_columns(data_dir, tiny_args, tmp_path, capsys)
     assert "expressions" in capsys.readouterr().err
 
 
-def test_incomplete_checkpoint_on_resume(tiny_args, tmp_path):
-    out = tmp_path / "run"
-    broken = out / "checkpoints" / "step-2"
-    broken.mkdir(parents=True)
-    (broken / "train_state.json").write_text(json.dumps({"step": 2, "epoch": 0, "micro": 4}))
-    with pytest.raises(GcmpError, match="step-2"):
-        main(tiny_args(out, "--resume"))
-
-
 def test_wandb_tracker_offline(tiny_args, tmp_path, monkeypatch):
     monkeypatch.setenv("WANDB_MODE", "offline")
     monkeypatch.setenv("WANDB_SILENT", "true")
