@@ -147,15 +147,35 @@ class SuiteConfig:
             if not task.templates:
                 raise config_error(f"tasks.{name}.templates", "needs at least one template")
             for i, t in enumerate(task.templates):
-                slots = _slots(t.plain)
+                slots = _slots(t.plain, f"tasks.{name}.templates[{i}].plain")
                 for j, p in enumerate(t.enriched):
-                    if _slots(p) != slots:
-                        raise config_error(f"tasks.{name}.templates[{i}].enriched[{j}]",
-                                           f"uses slots {sorted(_slots(p))}, the template {sorted(slots)}")
+                    key = f"tasks.{name}.templates[{i}].enriched[{j}]"
+                    if _slots(p, key) != slots:
+                        raise config_error(key, f"uses slots {sorted(_slots(p, key))}, the template {sorted(slots)}")
+            _check_scene_params(task.scene, task, f"tasks.{name}")
 
 
-def _slots(text: str) -> set[str]:
-    return {f for _, f, _, _ in string.Formatter().parse(text) if f}
+def _check_scene_params(p: SceneParams, task: TaskSpec, key: str) -> None:
+    for field_name in ("distractors", "num_containers", "matches"):
+        lo, hi = getattr(p, field_name)
+        if not 0 <= lo <= hi:
+            raise config_error(f"{key}.scene.{field_name}", f"must be a range [low, high] with 0 <= low <= high, "
+                                                            f"got [{lo}, {hi}]")
+    if not 0.0 <= p.texture_prob <= 1.0:
+        raise config_error(f"{key}.scene.texture_prob", f"must be in [0, 1], got {p.texture_prob}")
+    for field_name in ("tolerance", "position_tolerance", "yaw_tolerance_deg"):
+        if getattr(task, field_name) < 0:
+            raise config_error(f"{key}.{field_name}", f"must be >= 0, got {getattr(task, field_name)}")
+    if p.margin < 0:
+        raise config_error(f"{key}.scene.margin", f"must be >= 0, got {p.margin}")
+
+
+def _slots(text: str, key: str = "template") -> set[str]:
+    """The `{slot}` names of a template; a malformed one is a `ConfigError` naming `key`."""
+    try:
+        return {f for _, f, _, _ in string.Formatter().parse(text) if f is not None}
+    except ValueError as exc:
+        raise config_error(key, f"not a valid template ({exc}): {text!r}") from None
 
 
 @dataclass
@@ -555,6 +575,12 @@ class Suite:
         goal = Goal(into={new_id[k]: new_id[v] for k, v in goal.into.items()}, order=[new_id[k] for k in goal.order],
                     sequence={new_id[k]: [new_id[c] for c in v] for k, v in goal.sequence.items()},
                     rotate={new_id[k]: v for k, v in goal.rotate.items()}, clear=[new_id[k] for k in goal.clear])
+        for i, t in enumerate(task.templates):
+            unknown = sorted(_slots(t.plain) - set(slots))
+            if unknown:
+                raise config_error(f"tasks.{name}.templates[{i}].plain",
+                                   f"unknown slot '{{{unknown[0]}}}' (the {task.generator} generator fills: "
+                                   f"{', '.join(sorted(slots))})")
         k = int(rng.integers(len(task.templates)))
         template = task.templates[k]
         enriched = template.enriched[int(rng.integers(len(template.enriched)))] if template.enriched else template.plain

@@ -85,6 +85,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         from gcmp.data_gen.generate import generate
 
         cfg = _load_config(args)
+        if args.render_threads is not None and args.render_threads < 1:
+            raise GcmpError(f"--render-threads must be >= 1, got {args.render_threads}")
         threads = args.render_threads or max(1, (os.cpu_count() or 1) // max(1, args.workers))
         stats = generate(cfg, args.out, workers=args.workers, resume=args.resume, num_shards=args.num_shards,
                          shard_index=args.shard_index, render_threads=threads, progress=not args.no_progress)

@@ -267,7 +267,9 @@ def generate(
 
     Returns the dataset statistics, or None for a shard (finish with `merge`).
     """
-    if num_shards < 1 or not 0 <= shard_index < num_shards:
+    if num_shards < 1:
+        raise GcmpError(f"--num-shards must be >= 1, got {num_shards}")
+    if not 0 <= shard_index < num_shards:
         raise GcmpError(f"--shard-index must be in [0, {num_shards - 1}], got {shard_index}")
     if workers < 1:
         raise GcmpError(f"--workers must be >= 1, got {workers}")
@@ -282,17 +284,30 @@ def generate(
     engine = ExpressionEngine(cfg.expressions, templates_path=cfg.templates_file)
     for rules in split_rules(cfg, catalogue, engine.template_ids()).values():
         check_scene_setup(cfg.scene, catalogue, rules.pool)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise GcmpError(f"--out {out_dir} is a file, not a folder")
     _check_fresh_or_resumable(cfg, out_dir, resume)
     if resume and (out_dir / "README.md").is_file() and not (out_dir / WORK_DIR).exists():
         return None if num_shards > 1 else {"already_complete": True}
 
     from gcmp.config import save_config
 
-    save_config(cfg, out_dir / WORK_DIR / "config.yaml")
+    created = not out_dir.exists()
+    try:
+        save_config(cfg, out_dir / WORK_DIR / "config.yaml")
+    except OSError as exc:
+        raise GcmpError(f"cannot write to the output folder {out_dir}: {exc.strerror or exc}") from None
     mine = [c for c in range(num_chunks(cfg)) if c % num_shards == shard_index]
     done = finished_chunks(out_dir)
     todo = [c for c in mine if c not in done]
-    _run_chunks(cfg, out_dir, todo, workers, render_threads, progress)
+    try:
+        _run_chunks(cfg, out_dir, todo, workers, render_threads, progress)
+    except BaseException:
+        if not finished_chunks(out_dir):  # nothing to resume: leave the folder as it was
+            shutil.rmtree(out_dir / WORK_DIR, ignore_errors=True)
+            if created and not any(out_dir.iterdir()):
+                out_dir.rmdir()
+        raise
     if num_shards > 1:
         atomic_write_json(out_dir / WORK_DIR / "part.json", {"num_shards": num_shards, "shard_index": shard_index})
         return None

@@ -19,7 +19,9 @@ import numpy as np
 from gcmp.config import config_error
 from gcmp.data_gen.catalogue import PLAIN, Catalogue
 
-_PACKING_DENSITY = 0.9069  # densest packing of equal discs in the plane
+# Discs dropped one by one at random places jam at 54.7% coverage (random sequential adsorption),
+# far below the densest packing (90.7%): the most objects the sampler can place.
+_PACKING_DENSITY = 0.547
 
 
 @dataclass
@@ -92,7 +94,10 @@ class SceneConfig:
 
     Args:
         min_objects: fewest objects in a scene.
-        max_objects: most objects in a scene.
+        max_objects: most objects in a scene. The count is drawn uniformly from
+            [min_objects, max_objects]; when the drawn objects cannot be placed the scene is drawn
+            again with a new count, so counts that rarely fit (many large objects) come out less
+            often than uniform. More than fit of the smallest objects is an error.
         table_size: width (x) and depth (y) of the table top (m).
         placement_area: width and depth of the centred region objects are placed in (m).
         clearance: smallest gap between two objects' footprint discs (m).
@@ -284,7 +289,7 @@ def check_scene_setup(cfg: SceneConfig, catalogue: Catalogue, pool: AssetPool) -
     disc = math.pi * (radius + cfg.clearance / 2) ** 2
     fit = int(width * depth * _PACKING_DENSITY / disc)
     if cfg.max_objects > fit:
-        raise config_error("scene.max_objects", f"{cfg.max_objects} objects cannot fit on a {width} x {depth} m placement area (at most {fit} of the smallest)")
+        raise config_error("scene.max_objects", f"{cfg.max_objects} objects cannot fit on a {width} x {depth} m placement area (at most {fit} of the smallest, placed one by one at random)")
 
 
 def _draw_object(catalogue, cfg, rng, asset: str, colors: tuple[str, ...]) -> tuple[str, str, str, str]:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 from typing import Sequence
 
 from gcmp.errors import GcmpError, run_cli
@@ -26,6 +27,9 @@ def _score(args: argparse.Namespace) -> None:
 
     if not 0 <= args.score_threshold <= 1:
         raise GcmpError(f"--score-threshold must be in [0, 1], got {args.score_threshold}")
+    twice = sorted({s for s in args.split if args.split.count(s) > 1})
+    if twice:
+        raise GcmpError(f"--split names {', '.join(twice)} more than once (each expression would be scored twice)")
     predictions = read_predictions(args.predictions)
     if args.limit is not None and args.limit < 0:
         raise GcmpError(f"--limit must be non-negative, got {args.limit}")
@@ -133,6 +137,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of `gcmp-eval`; returns the exit code."""
     args = build_parser().parse_args(argv)
+    if args.command in ("predict", "score", "baseline") and Path(args.out).is_dir():
+        raise GcmpError(f"--out {args.out} is a folder; give the path of the file to write")
     args.run(args)
     return 0
 

@@ -124,11 +124,15 @@ def read_predictions(path: str | os.PathLike) -> list[PredictionRecord]:
         raise GcmpError(f"prediction file not found: {path}")
     records: list[PredictionRecord] = []
     first_line: dict[tuple[str, int], int] = {}
-    with open(path, encoding="utf-8") as fh:
-        for number, line in enumerate(fh, start=1):
+    with open(path, "rb") as fh:
+        for number, raw in enumerate(fh, start=1):
+            where = f"{path} line {number}"
+            try:
+                line = raw.decode("utf-8")
+            except UnicodeDecodeError as exc:
+                raise GcmpError(f"{where}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
             if not line.strip():
                 continue
-            where = f"{path} line {number}"
             try:
                 obj = json.loads(line)
             except json.JSONDecodeError as exc:

@@ -122,6 +122,45 @@ def test_bad_config_is_one_line_and_writes_nothing(tmp_path, capsys, extra, mess
     assert not out.exists() or not any(out.rglob("*.parquet"))
 
 
+@pytest.mark.parametrize("extra, message", [
+    (["--render-threads", "-3"], "--render-threads must be >= 1, got -3"),
+    (["--num-shards", "0"], "--num-shards must be >= 1, got 0"),
+    (["scene.max_objects=40"], "scene.max_objects': 40 objects cannot fit"),
+])
+def test_bad_flags_are_one_line_and_write_nothing(tmp_path, capsys, extra, message):
+    out = tmp_path / "bad"
+    assert _generate(out, *extra) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: ") and message in err and len(err.splitlines()) == 1
+    assert not out.exists()
+
+
+def test_an_output_path_that_is_not_a_writable_folder(tmp_path, capsys):
+    a_file = tmp_path / "a_file"
+    a_file.write_text("x")
+    assert _generate(a_file) == 2
+    assert f"--out {a_file} is a file, not a folder" in capsys.readouterr().err
+    assert _generate(a_file / "below") == 2  # a folder cannot be made under a file
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"error: cannot write to the output folder {a_file / 'below'}") and "\n" not in err
+
+
+def test_a_failed_run_leaves_nothing_that_blocks_the_rerun(tmp_path, capsys, monkeypatch):
+    from gcmp.data_gen.generate import SceneGenerator
+    from gcmp.errors import GcmpError
+
+    def fail(self, chunk):
+        raise GcmpError("scene 0: the renderer failed")
+
+    out = tmp_path / "ds"
+    with monkeypatch.context() as patch:
+        patch.setattr(SceneGenerator, "chunk", fail)
+        assert _generate(out, "--workers", "1") == 2
+    assert "the renderer failed" in capsys.readouterr().err
+    assert not out.exists()
+    assert _generate(out, "--workers", "1", "--num-scenes", "2") == 0
+
+
 def test_bad_user_asset_names_the_file(tmp_path, capsys):
     missing = tmp_path / "missing.yaml"
     missing.write_text(yaml.safe_dump({"assets": {"my_vase": {

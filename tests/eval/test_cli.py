@@ -74,6 +74,23 @@ def test_score_errors_are_one_line(dataset_dir, tmp_path, capsys, content, messa
     assert not (tmp_path / "m.json").exists()
 
 
+def test_score_input_and_output_errors_are_one_line(dataset_dir, tmp_path, capsys):
+    preds = tmp_path / "p.jsonl"
+    preds.write_bytes(b'{"scene_id": "x", "expression_index": 0, "boxes": [], "scores": []}\n\xff\xfe not text\n')
+    score = ["score", "--predictions", str(preds), "--data", str(dataset_dir), "--out", str(tmp_path / "m.json")]
+    assert run_cli(main, score) == 2
+    assert f"{preds} line 2: not UTF-8 text" in capsys.readouterr().err
+    preds.write_text("")
+    assert run_cli(main, [*score, "--split", "test", "test"]) == 2
+    assert "--split names test more than once" in capsys.readouterr().err
+    folder = tmp_path / "out"
+    folder.mkdir()
+    assert run_cli(main, [*score[:-1], str(folder)]) == 2
+    err = capsys.readouterr().err
+    assert f"--out {folder} is a folder" in err and err.count("\n") == 1
+    assert not (tmp_path / "m.json").exists()
+
+
 def test_missing_split_and_bad_names(dataset_dir, tmp_path, capsys):
     assert run_cli(main, ["baseline", "--kind", "random", "--data", str(dataset_dir), "--split", "nope",
                           "--out", str(tmp_path / "p.jsonl")]) == 2

@@ -97,3 +97,29 @@ def test_suite_errors_name_the_key(tmp_path):
     path.write_text(yaml.safe_dump(bad))
     with pytest.raises(ConfigError, match=r"tasks\.t\.scene\.relations.*'beside'"):
         load_suite(path)
+
+
+@pytest.mark.parametrize("change, key, says", [
+    ({"templates": [{"plain": "put the {obj into the {container}"}]}, r"templates\[0\]\.plain", "not a valid template"),
+    ({"templates": [{"plain": "put it", "enriched": ["{obj"]}]}, r"templates\[0\]\.enriched\[0\]", "not a valid"),
+    ({"scene": {"distractors": [4, -2]}}, r"scene\.distractors", r"0 <= low <= high, got \[4, -2\]"),
+    ({"scene": {"num_containers": [-1, 2]}}, r"scene\.num_containers", "0 <= low"),
+    ({"scene": {"texture_prob": 1.5}}, r"scene\.texture_prob", r"\[0, 1\]"),
+])
+def test_bad_task_entries_name_the_key(tmp_path, change, key, says):
+    suite = yaml.safe_load(DEFAULT_SUITE.read_text())
+    suite["tasks"]["visual_manipulation"].update(change)
+    path = tmp_path / "tasks.yaml"
+    path.write_text(yaml.safe_dump(suite))
+    with pytest.raises(ConfigError, match=rf"tasks\.visual_manipulation\.{key}'.*{says}"):
+        load_suite(path)
+
+
+def test_a_slot_the_generator_does_not_fill_names_the_template(tmp_path):
+    suite = yaml.safe_load(DEFAULT_SUITE.read_text())
+    suite["tasks"]["visual_manipulation"]["templates"] = [{"plain": "put the {colour} thing into the {container}"}]
+    path = tmp_path / "tasks.yaml"
+    path.write_text(yaml.safe_dump(suite))
+    loaded = load_suite(path)
+    with pytest.raises(ConfigError, match=r"templates\[0\]\.plain': unknown slot '\{colour\}' .*fills: container, obj"):
+        loaded.episode("visual_manipulation", 0)
