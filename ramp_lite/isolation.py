@@ -131,17 +131,11 @@ class ProgramServer:
     def run(self, source: str, functions: Mapping[str, Callable[..., Any]], limits: SandboxLimits) -> ExecutionResult:
         """Run `source` in a child with `functions` served here; see the module docstring."""
         with self._lock:
-            control = self._server()
             mine, theirs = socket.socketpair()
             kill_r, kill_w = os.pipe()  # per program, so that a late request never reaches the next one
             try:
-                request = (source, tuple(functions), limits)
-                try:
-                    _send(control, request, fds=(theirs.fileno(), kill_r))
-                except OSError:  # the server died since the last program: start another once
-                    self.close()
-                    control = self._server()
-                    _send(control, request, fds=(theirs.fileno(), kill_r))
+                control = self._server()
+                _send(control, (source, tuple(functions), limits), fds=(theirs.fileno(), kill_r))
                 if self._unreported:
                     self._unreported = False
                     _recv(control)  # the server sends it before it reads our request
@@ -149,6 +143,14 @@ class ProgramServer:
                 os.close(kill_r)
                 kill_r = -1
                 return self._serve(control, mine, kill_w, functions, limits)
+            except SandboxError:
+                raise
+            except (EOFError, OSError) as exc:
+                self.close()
+                raise ProgramCrashed(f"the sandbox server process failed ({type(exc).__name__}: {exc})") from None
+            except BaseException:
+                self.close()  # interrupted mid-program (Ctrl-C): its reports must not reach the next program
+                raise
             finally:
                 theirs.close()
                 mine.close()
@@ -161,16 +163,12 @@ class ProgramServer:
         # backstop for a server that fails to stop its child: it reports within the limit plus grace
         control.settimeout(limits.max_seconds + GRACE_SECONDS + 10.0)
         channel.settimeout(limits.max_seconds + GRACE_SECONDS + 10.0)
-        try:
-            answer, refused = self._answer_calls(channel, kill, functions, limits)
-            if answer is not None and refused is None:
-                # the child only exits now: read the server's report of it before the next program
-                self._unreported = True
-                return _outcome(answer, 0, None, limits)
-            _, status, killed = _recv(control)
-        except (EOFError, OSError) as exc:
-            self.close()
-            raise ProgramCrashed(f"the sandbox server process failed ({type(exc).__name__}: {exc})") from None
+        answer, refused = self._answer_calls(channel, kill, functions, limits)
+        if answer is not None and refused is None:
+            # the child only exits now: the server's report of it is read before the next program
+            self._unreported = True
+            return _outcome(answer, 0, None, limits)
+        _, status, killed = _recv(control)
         return _outcome(answer, status, refused if killed == "refused" else killed, limits)
 
     @staticmethod
@@ -205,6 +203,11 @@ class ProgramServer:
                 channel.sendall(frame)
             except OSError:  # the child was killed while we answered
                 pass
+
+    @property
+    def pid(self) -> int | None:
+        """The server process's id (None before the first program and after `close`)."""
+        return None if self._proc is None else self._proc.pid
 
     def _server(self) -> socket.socket:
         if self._owner != os.getpid():  # a forked copy of this object: never touch the parent's server
@@ -312,20 +315,16 @@ def _outcome(answer: Any, status: int, killed: str | None, limits: SandboxLimits
     raise _ERRORS.get(kind, ProgramCrashed)(str(reason), line if isinstance(line, int) else None)
 
 
-_SERVER = ProgramServer()
+SERVER = ProgramServer()
+"""The server `run_program` uses (one per process)."""
 
 
 def run_isolated(source: str, functions: Mapping[str, Callable[..., Any]], limits: SandboxLimits) -> ExecutionResult:
     """Run `source` in a child process of the shared server (see `ramp_lite.sandbox.run_program`)."""
-    return _SERVER.run(source, functions, limits)
+    return SERVER.run(source, functions, limits)
 
 
-def close_server() -> None:
-    """Stop the shared server process (a later program starts a new one)."""
-    _SERVER.close()
-
-
-atexit.register(close_server)
+atexit.register(SERVER.close)
 
 
 # ----------------------------------------------------------------------------- the server process

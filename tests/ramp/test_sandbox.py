@@ -147,6 +147,18 @@ def test_a_crash_of_the_interpreter_is_a_failure_and_the_next_program_runs(api):
     assert run_program("print(detect('the red block')[0].x1)", api).output == "10\n"
 
 
+def test_a_dead_server_is_replaced(api):
+    import os
+    import signal
+
+    from ramp_lite.isolation import SERVER
+
+    run_program("x = 1", api)
+    os.kill(SERVER.pid, signal.SIGKILL)
+    os.waitpid(SERVER.pid, 0)
+    assert run_program("print(locate('the bowl').x)", api).output == "20\n"
+
+
 def test_images_reach_the_program(api):
     result = run_program("img = get_image()\nprint(img.shape, img[0, 0, 0] + 1)", api)
     assert result.output == "(8, 8, 3) 1\n"
