@@ -60,6 +60,7 @@ def _ops(threads: int) -> dict:
     import torch.nn.functional as F
 
     torch.set_num_threads(threads)
+    torch.manual_seed(0)  # the modules' initial weights
     g = torch.Generator().manual_seed(0)
     out = {"matmul 64x20000 @ 20000x64": torch.randn(64, 20000, generator=g) @ torch.randn(20000, 64, generator=g)}
     x = torch.randn(8192, 96, generator=g)
