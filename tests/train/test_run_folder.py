@@ -110,6 +110,16 @@ def test_every_step_checkpoint_is_a_model_folder(finished_run):
     assert state["step"] == 4 and "training_state/optimizer.bin" in state["files"]
 
 
+def test_saved_weights_have_the_same_bytes_every_time(finished_run, tmp_path):
+    # tied weights: safetensors would write their names as metadata in a random order
+    model = GCMP.from_pretrained(finished_run / "final")
+    weights = lambda d: {p.name: p.read_bytes() for p in d.glob("*.safetensors")}  # noqa: E731
+    first = weights(finished_run / "final")
+    for k in range(4):
+        model.save_pretrained(tmp_path / str(k))
+        assert weights(tmp_path / str(k)) == first
+
+
 @pytest.mark.parametrize("override, key", [
     ("optim.lr_lm=-1", "optim.lr_lm"), ("optim.betas=[0.9, 1.5]", "optim.betas[1]"),
     ("optim.weight_decay=-0.1", "optim.weight_decay"),
