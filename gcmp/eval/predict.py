@@ -65,6 +65,8 @@ def predict_split(
         raise GcmpError(f"--batch-size must be at least 1, got {batch_size}")
     if num_beams < 1:
         raise GcmpError(f"--num-beams must be at least 1, got {num_beams}")
+    if max_new_tokens < 1:
+        raise GcmpError(f"--max-new-tokens must be at least 1, got {max_new_tokens}")
     if limit is not None and limit < 0:
         raise GcmpError(f"--limit must be non-negative, got {limit}")
     if isinstance(checkpoint, GCMP):

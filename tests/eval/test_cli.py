@@ -91,6 +91,13 @@ def test_score_input_and_output_errors_are_one_line(dataset_dir, tmp_path, capsy
     assert not (tmp_path / "m.json").exists()
 
 
+@pytest.mark.parametrize("flag", ["--batch-size", "--num-beams", "--max-new-tokens"])
+def test_predict_counts_must_be_positive(dataset_dir, tmp_path, capsys, flag):
+    assert run_cli(main, ["predict", "--checkpoint", str(tmp_path / "none"), "--data", str(dataset_dir),
+                          "--out", str(tmp_path / "p.jsonl"), flag, "0"]) == 2
+    assert f"{flag} must be at least 1, got 0" in capsys.readouterr().err
+
+
 def test_missing_split_and_bad_names(dataset_dir, tmp_path, capsys):
     assert run_cli(main, ["baseline", "--kind", "random", "--data", str(dataset_dir), "--split", "nope",
                           "--out", str(tmp_path / "p.jsonl")]) == 2
