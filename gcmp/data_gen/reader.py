@@ -3,10 +3,20 @@
 Training, evaluation and ramp_lite read datasets only through this module, so a
 missing folder, a missing split or a file without the required columns is one
 clear error that names the path.
+
+Splits are memory-mapped, so memory does not grow with the dataset: the first read
+of a parquet shard copies it, one batch at a time, into an uncompressed Arrow file
+(the format `datasets` keeps its own cache in), and every later read maps that file.
+A row is read from disk only when it is accessed and its image decoded only then.
+The copies live in `DIR/.arrow/` (or under `$GCMP_ARROW_CACHE`, for a read-only
+dataset folder), named by a fingerprint of the shard's size and parquet footer, so a
+shard rewritten in place gets a new copy and the stale one is removed.
 """
 
 from __future__ import annotations
 
+import hashlib
+import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterator, Sequence
@@ -14,13 +24,17 @@ from typing import Any, Iterator, Sequence
 import datasets
 import pyarrow as pa
 import pyarrow.parquet as pq
+from datasets.table import MemoryMappedTable, concat_tables
 
 from gcmp.data_gen.writer import FEATURES, LABEL_COLUMNS, split_files
 from gcmp.errors import GcmpError
-from gcmp.io import read_json
+from gcmp.io import atomic_path, read_json
 
 REQUIRED_COLUMNS = ("scene_id", "scene_index", "split", "image", "width", "height", "objects", "expressions")
-
+ARROW_DIR = ".arrow"
+ARROW_CACHE_ENV = "GCMP_ARROW_CACHE"
+_ARROW_FORMAT = b"gcmp-arrow-1"  # bump when the copy's layout changes
+_BATCH_ROWS = 64
 
 @dataclass(frozen=True)
 class RefRecord:
@@ -74,7 +88,7 @@ def _split_paths(data_dir: str | Path, split: str) -> list[Path]:
     return files
 
 
-def _read(path: Path, columns: Sequence[str] | None) -> pa.Table:
+def _check_columns(path: Path, columns: Sequence[str] | None) -> pa.Schema:
     try:
         schema = pq.read_schema(path)
     except (pa.ArrowException, OSError) as exc:
@@ -82,21 +96,82 @@ def _read(path: Path, columns: Sequence[str] | None) -> pa.Table:
     missing = [c for c in (columns or REQUIRED_COLUMNS) if c not in schema.names]
     if missing:
         raise GcmpError(f"{path} lacks required column(s) {', '.join(missing)}")
+    return schema
+
+
+def arrow_cache_dir(data_dir: str | Path) -> Path:
+    """Where the memory-mapped Arrow copies of a dataset's shards live (see the module docstring)."""
+    data_dir = Path(data_dir)
+    root = os.environ.get(ARROW_CACHE_ENV)
+    if not root:
+        return data_dir / ARROW_DIR
+    return Path(root) / hashlib.sha256(str(data_dir.resolve()).encode("utf-8")).hexdigest()[:16]
+
+
+def _fingerprint(path: Path, schema: pa.Schema) -> str:
+    """A key of a parquet file's content read from its size and footer (row groups, column sizes)."""
     try:
-        return pq.read_table(path, columns=list(columns) if columns else None)
+        size = path.stat().st_size
+        with open(path, "rb") as fh:
+            fh.seek(max(0, size - 8))
+            tail = fh.read(8)
+            footer_size = int.from_bytes(tail[:4], "little")
+            if size < 12 or tail[4:] != b"PAR1" or footer_size > size - 12:
+                raise GcmpError(f"corrupt parquet file {path}: no parquet footer")
+            fh.seek(size - 8 - footer_size)
+            footer = fh.read(footer_size)
+    except OSError as exc:
+        raise GcmpError(f"cannot read parquet file {path}: {exc}") from None
+    digest = hashlib.sha256(_ARROW_FORMAT)
+    for part in (str(size).encode(), footer, schema.to_string().encode("utf-8")):
+        digest.update(part)
+    return digest.hexdigest()[:20]
+
+
+def _arrow_schema(schema: pa.Schema) -> pa.Schema:
+    """The schema a shard is read with: gcmp's features (images decode to PIL) when it has only known columns."""
+    if all(name in FEATURES for name in schema.names):
+        return datasets.Features({name: FEATURES[name] for name in schema.names}).arrow_schema
+    return schema
+
+
+def _arrow_copy(path: Path, cache: Path) -> Path:
+    """The Arrow copy of parquet shard `path` in `cache`, written on first use (batch by batch)."""
+    schema = _arrow_schema(pq.read_schema(path))
+    target = cache / f"{path.stem}.{_fingerprint(path, schema)}.arrow"
+    if target.is_file():
+        return target
+    try:
+        cache.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise GcmpError(f"cannot write the Arrow copy of {path} into {cache} ({exc.strerror}); "
+                        f"set {ARROW_CACHE_ENV} to a writable folder") from None
+    try:
+        with atomic_path(target) as tmp:
+            parquet = pq.ParquetFile(path)
+            with pa.OSFile(str(tmp), "wb") as sink, pa.ipc.new_stream(sink, schema) as writer:
+                for batch in parquet.iter_batches(batch_size=_BATCH_ROWS):
+                    writer.write_batch(batch.cast(schema))
     except (pa.ArrowException, OSError) as exc:
         raise GcmpError(f"corrupt parquet file {path}: {exc}") from None
+    for stale in cache.glob(f"{path.stem}.*.arrow"):
+        if stale != target:
+            stale.unlink(missing_ok=True)
+    return target
 
 
 def load_split(data_dir: str | Path, split: str, columns: Sequence[str] | None = None) -> datasets.Dataset:
-    """A split as an in-memory `datasets.Dataset` (images decode to PIL on access).
+    """A split as a memory-mapped `datasets.Dataset` (rows read on access, images decode to PIL on access).
 
-    `columns` limits what is read (e.g. `LABEL_COLUMNS` to skip the images).
+    `columns` limits what is returned (e.g. `LABEL_COLUMNS` to skip the images).
     """
     files = _split_paths(data_dir, split)
-    table = pa.concat_tables([_read(f, columns) for f in files])
-    features = datasets.Features({name: FEATURES[name] for name in table.column_names if name in FEATURES})
-    return datasets.Dataset(table.cast(features.arrow_schema) if len(features) == table.num_columns else table)
+    for path in files:
+        _check_columns(path, columns)
+    cache = arrow_cache_dir(data_dir)
+    table = concat_tables([MemoryMappedTable.from_file(str(_arrow_copy(path, cache))) for path in files])
+    ds = datasets.Dataset(table, split=split)
+    return ds.select_columns(list(columns)) if columns else ds
 
 
 def load_coco(data_dir: str | Path, split: str) -> dict[str, Any]:

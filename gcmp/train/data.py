@@ -1,5 +1,9 @@
 """Training data: dataset rows flattened to (image, expression) pairs, per-pair transforms, collation.
 
+Nothing here holds a split in memory: the split is memory-mapped (`gcmp.data_gen.reader`),
+the pairs keep two integers each and read their text and boxes from the scene row when
+accessed, and per-scene targets (the pointer head's, the aux head's) are computed when a
+scene is asked for, so memory does not grow with the dataset.
 Each pair is asked either as a box or as a point (mixed by `data.point_ratio`); the
 choice is a function of (seed, epoch, pair index) only, so a resumed run sees the
 same pairs as an uninterrupted one. Images are resized as a whole to the
@@ -12,10 +16,12 @@ from __future__ import annotations
 
 import dataclasses
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Callable, Sequence
+from typing import Any, Callable
 
 import numpy as np
+import pyarrow.compute as pc
 import torch
 from PIL import ImageOps
 from torch.utils.data import Dataset
@@ -48,26 +54,98 @@ class Pair:
         return BoxCodec.encode(targets, self.width, self.height, mode)
 
 
-def load_pairs(data_dir: str, split: str, limit: int | None = None, anchors: bool = False):
-    """(split dataset, pairs) for one split; the dataset still holds the images, indexed by `Pair.row`.
-    With `anchors`, each pair also gets the boxes of its program's anchors (`anchor_ids`)."""
-    ds = load_split(data_dir, split)
-    labels = ds.select_columns([c for c in ds.column_names if c != "image"])
+class Pairs(Sequence):
+    """The (image, expression) pairs of a split in dataset order, read from the split when accessed.
+
+    Memory holds two integers per pair (`rows`: its scene row, `expressions`: its index in the
+    row); `pairs[i]` builds the `Pair` from the scene row, and the last row's pairs are kept,
+    since pairs of one scene are usually asked for together. With `anchors`, each pair also
+    gets the boxes of its program's anchors (`anchor_ids`). `pairs[[i, j, ...]]` (or a slice)
+    is the sub-sequence of those pairs.
+    """
+
+    def __init__(self, split_ds, rows: np.ndarray, expressions: np.ndarray, anchors: bool = False):
+        self.labels = split_ds.select_columns(
+            [c for c in ("scene_id", "scene_index", "split", "width", "height", "objects", "expressions")
+             if c in split_ds.column_names])
+        self.rows = np.asarray(rows, dtype=np.int64)
+        self.expressions = np.asarray(expressions, dtype=np.int64)
+        self.anchors = anchors
+        self._last: tuple[int, list[Pair]] | None = None
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+    def __getitem__(self, index):
+        if isinstance(index, (slice, list, np.ndarray)):
+            return Pairs(self.labels, self.rows[index], self.expressions[index], self.anchors)
+        if not -len(self) <= index < len(self):
+            raise IndexError(f"pair index {index} out of range ({len(self)} pairs)")
+        return self.scene_pairs(int(self.rows[index]))[int(self.expressions[index])]
+
+    def scene_pairs(self, row: int) -> list[Pair]:
+        """Every pair of scene row `row`, in expression order."""
+        if self._last is None or self._last[0] != row:
+            self._last = (row, scene_pairs(self.labels[row], row, self.anchors))
+        return self._last[1]
+
+    def texts(self) -> list[str]:
+        """Every pair's expression text, read from the Arrow column without building the pairs."""
+        column = self.labels.data.column("expressions")
+        counts = pc.list_value_length(column).to_numpy(zero_copy_only=False).astype(np.int64)
+        texts = pc.struct_field(pc.list_flatten(column), "text")
+        return texts.take((np.cumsum(counts) - counts)[self.rows] + self.expressions).to_pylist()
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {**self.__dict__, "_last": None}  # DataLoader workers read rows themselves
+
+
+def scene_pairs(row: dict[str, Any], row_index: int, anchors: bool = False) -> list[Pair]:
+    """The pairs of one scene row (with its `objects` and `expressions`), in expression order."""
+    boxes = {o["id"]: tuple(float(v) for v in o["bbox"]) for o in row["objects"]} if anchors else {}
     pairs = []
-    for row_index, row in enumerate(labels):
-        boxes = {o["id"]: tuple(float(v) for v in o["bbox"]) for o in row["objects"]} if anchors else {}
-        for ref in refs_from_row(row):
-            anchor_boxes = tuple(boxes[i] for i in anchor_ids(row["expressions"][ref.expression_index]["program"],
-                                                              row["objects"])) if anchors else ()
-            pairs.append(
-                Pair(row_index, ref.scene_id, ref.expression_index, ref.text, ref.target_boxes,
-                     ref.target_points, ref.width, ref.height, anchor_boxes)
-            )
-            if limit is not None and len(pairs) >= limit:
-                return ds, pairs
-    if not pairs:
+    for ref in refs_from_row(row):
+        anchor_boxes = tuple(boxes[i] for i in anchor_ids(row["expressions"][ref.expression_index]["program"],
+                                                          row["objects"])) if anchors else ()
+        pairs.append(Pair(row_index, ref.scene_id, ref.expression_index, ref.text, ref.target_boxes,
+                          ref.target_points, ref.width, ref.height, anchor_boxes))
+    return pairs
+
+
+def load_pairs(data_dir: str, split: str, limit: int | None = None, anchors: bool = False):
+    """(split dataset, `Pairs`) for one split (the first `limit` pairs); the dataset still holds
+    the images, indexed by `Pair.row`. With `anchors`, pairs carry their anchors' boxes."""
+    ds = load_split(data_dir, split)
+    counts = pc.list_value_length(ds.data.column("expressions")).to_numpy(zero_copy_only=False).astype(np.int64)
+    rows = np.repeat(np.arange(len(counts)), counts)
+    expressions = np.arange(len(rows)) - np.repeat(np.cumsum(counts) - counts, counts)
+    if limit is not None:
+        rows, expressions = rows[:limit], expressions[:limit]
+    if not len(rows):
         raise GcmpError(f"split '{split}' of {data_dir} has no expressions to train on")
-    return ds, pairs
+    return ds, Pairs(ds, rows, expressions, anchors)
+
+
+def object_values(split_ds, key: str) -> list[str]:
+    """The distinct values of object field `key` (colour, shape, ...) over a split, sorted."""
+    objects = pc.list_flatten(split_ds.data.column("objects"))
+    return sorted(v for v in pc.unique(pc.struct_field(objects, key)).to_pylist() if v is not None)
+
+
+class SceneTargets:
+    """`targets[row]`: `fn(objects, width, height)` of scene row `row` of a split, computed when
+    asked (the last row is kept: a scene's pairs are usually asked for together)."""
+
+    def __init__(self, split_ds, fn: Callable[[list[dict], int, int], torch.Tensor]):
+        self.labels = split_ds.select_columns(["objects", "width", "height"])
+        self.fn = fn
+        self._last: tuple[int, torch.Tensor] | None = None
+
+    def __getitem__(self, row: int) -> torch.Tensor:
+        if self._last is None or self._last[0] != row:
+            scene = self.labels[row]
+            self._last = (row, self.fn(scene["objects"], scene["width"], scene["height"]))
+        return self._last[1]
 
 
 _SIDE = re.compile(r"\b(left|right)(most)?\b")
@@ -136,7 +214,8 @@ class PairDataset(Dataset):
         noise_words: float = 0.0,
     ):
         self.split_ds = split_ds
-        self.pairs = list(pairs)
+        self.images = split_ds.select_columns(["image"])
+        self.pairs = pairs
         self.preprocess = preprocess
         self.seed = seed
         self.point_ratio = point_ratio
@@ -162,7 +241,7 @@ class PairDataset(Dataset):
 
     def image(self, row: int):
         """The PIL image of scene row `row`."""
-        return self.split_ds[row]["image"]
+        return self.images[row]["image"]
 
     def _pixels(self, row: int, flip: bool) -> torch.Tensor:
         """Preprocessed image of scene `row`; the last one is kept, since shared-image batches

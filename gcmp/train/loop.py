@@ -9,6 +9,7 @@ the checkpoint, so `resume=True` continues exactly where a killed run stopped.
 from __future__ import annotations
 
 import contextlib
+import functools
 import json
 import math
 import os
@@ -35,7 +36,7 @@ from gcmp.model.tokenizer import build_tokenizer, load_tokenizer
 from gcmp.train.cache import FeatureCache, cache_fingerprint
 from gcmp.train.checkpoint import keep_trainable_only, list_checkpoints, load_checkpoint, save_checkpoint
 from gcmp.train.config import TrainConfig
-from gcmp.train.data import Collator, PairDataset, load_pairs
+from gcmp.train.data import Collator, PairDataset, SceneTargets, load_pairs, object_values
 
 METRICS_FILE = "metrics.jsonl"
 
@@ -139,9 +140,8 @@ class Trainer:
                                                anchors=self.anchors)
         self.tokenizer = self._tokenizer()
         pointer = cfg.model.pointer.enabled
-        objects = self.train_ds["objects"] if cfg.model.aux.enabled or pointer else None
         if cfg.model.aux.enabled:
-            self._fill_aux_vocab(objects)
+            self._fill_aux_vocab()
         set_seed(cfg.seed)  # the same initial weights on every process and on resume
         model = GCMP.build(cfg.model, self.tokenizer)
         if cfg.gradient_checkpointing:
@@ -180,48 +180,35 @@ class Trainer:
 
         features = self._feature_cache() if cfg.cache_vision_features else None
         grid = model.vision.grid
-        aux_labels = self._aux_labels(objects, grid) if cfg.model.aux.enabled else None
+        aux = cfg.model.aux
+        aux_labels = SceneTargets(self.train_ds, functools.partial(
+            patch_labels, grid=grid, colors=aux.colors, shapes=aux.shapes, extra=aux.extra_vocabs(),
+        )) if aux.enabled else None
         self.pointer_grid = grid if pointer else None
         self.dataset = PairDataset(
             self.train_ds, self.pairs, model.preprocess, cfg.seed, cfg.data.point_ratio, features,
-            aux_labels=aux_labels, aux_target_grid=grid if cfg.model.aux.target else None,
-            pointer_grid=self.pointer_grid, dense=self._dense_targets(objects, grid) if pointer else None,
+            aux_labels=aux_labels, aux_target_grid=grid if aux.target else None, pointer_grid=self.pointer_grid,
+            dense=SceneTargets(self.train_ds, functools.partial(dense_targets, grid=grid)) if pointer else None,
             hflip=cfg.data.hflip, grid=grid, noise_words=cfg.data.noise_words,
         )
         self.collate = Collator(self.tokenizer, cfg.model.max_prompt_tokens, cfg.model.max_target_tokens,
                                 pointer_offset=model.pointer_offset if pointer else None,
                                 share_images=cfg.data.pairs_per_image > 1,
                                 anchor_offset=model.anchor_offset if self.anchors else None)
-        self.pair_rows = [p.row for p in self.pairs]
         self.val = self._val_sample() if cfg.eval.val_samples > 0 else None
 
     # ---- setup helpers ----------------------------------------------------------------------------
-    def _fill_aux_vocab(self, objects: list[list[dict]]) -> None:
+    def _fill_aux_vocab(self) -> None:
         """Empty aux vocabularies get the training split's colours/shapes (saved with the model config)."""
         aux = self.cfg.model.aux
         if not aux.colors:
-            aux.colors = sorted({o["color"] for scene in objects for o in scene})
+            aux.colors = object_values(self.train_ds, "color")
         if not aux.shapes:
-            aux.shapes = sorted({o["shape"] for scene in objects for o in scene})
+            aux.shapes = object_values(self.train_ds, "shape")
         if aux.texture and not aux.textures:
-            aux.textures = sorted({o["texture"] for scene in objects for o in scene})
+            aux.textures = object_values(self.train_ds, "texture")
         if aux.category and not aux.categories:
-            aux.categories = sorted({o["category"] for scene in objects for o in scene})
-
-    def _aux_labels(self, objects: list[list[dict]], grid: tuple[int, int]) -> torch.Tensor:
-        """Per-patch labels (rows, gh*gw, 2 + extra) of every training scene, from its objects' boxes."""
-        aux = self.cfg.model.aux
-        sizes = self.train_ds.select_columns(["width", "height"])
-        return torch.stack([
-            patch_labels(scene, size["width"], size["height"], grid, aux.colors, aux.shapes, aux.extra_vocabs())
-            for scene, size in zip(objects, sizes)
-        ])
-
-    def _dense_targets(self, objects: list[list[dict]], grid: tuple[int, int]) -> torch.Tensor:
-        """Per-cell pointer-head targets (rows, gh*gw, 8) of every training scene."""
-        sizes = self.train_ds.select_columns(["width", "height"])
-        return torch.stack([dense_targets(scene, size["width"], size["height"], grid)
-                            for scene, size in zip(objects, sizes)])
+            aux.categories = object_values(self.train_ds, "category")
 
     def _tokenizer(self):
         cfg, acc = self.cfg, self.accelerator
@@ -231,7 +218,7 @@ class Trainer:
         path = self.out / "tokenizer"
         if acc.is_main_process and not (path / "tokenizer.json").is_file():
             tmp = self.out / "tokenizer.tmp"
-            build_tokenizer(p.text for p in self.pairs).save_pretrained(str(tmp))
+            build_tokenizer(self.pairs.texts()).save_pretrained(str(tmp))
             tmp.rename(path)
         acc.wait_for_everyone()
         return load_tokenizer(path)
@@ -351,7 +338,7 @@ class Trainer:
             self.dataset.set_epoch(epoch)
             indices = epoch_indices(
                 len(self.pairs), cfg.seed, epoch, per_epoch, acc.process_index, acc.num_processes, bs,
-                rows=self.pair_rows, pairs_per_image=cfg.data.pairs_per_image,
+                rows=self.pairs.rows, pairs_per_image=cfg.data.pairs_per_image,
             )
             loader = DataLoader(
                 self.dataset, batch_size=bs, sampler=indices[micro * bs:], collate_fn=self.collate,
