@@ -98,8 +98,8 @@ def pipeline(workers: int, threads: int, scenes: int, size: int) -> tuple[float,
     """
     from gcmp.config import load_config
     from gcmp.data_gen.config import DataConfig
-    from gcmp.data_gen.generate import _run_chunks, chunk_indices, num_chunks
-    from gcmp.data_gen.writer import _read_chunk, finished_chunks
+    from gcmp.data_gen.generate import run_chunks, chunk_indices, num_chunks
+    from gcmp.data_gen.writer import read_chunk, finished_chunks
 
     per_chunk = max(1, scenes // (4 * workers))
     config = Path(__file__).resolve().parents[1] / "configs" / "data" / "default.yaml"
@@ -110,10 +110,10 @@ def pipeline(workers: int, threads: int, scenes: int, size: int) -> tuple[float,
     for chunks in (list(range(workers)), list(range(num_chunks(cfg)))):
         with tempfile.TemporaryDirectory() as tmp:
             start = time.perf_counter()
-            _run_chunks(cfg, Path(tmp), chunks, workers, threads, progress=False)
+            run_chunks(cfg, Path(tmp), chunks, workers, threads, progress=False)
             seconds = time.perf_counter() - start
             done = finished_chunks(tmp)
-            exprs = sum(len(e) for c in chunks for e in _read_chunk(done[c], ["expressions"]).column("expressions").to_pylist())
+            exprs = sum(len(e) for c in chunks for e in read_chunk(done[c], ["expressions"]).column("expressions").to_pylist())
         runs.append((sum(len(chunk_indices(cfg, c)) for c in chunks), exprs, seconds))
     (n0, e0, t0), (n1, e1, t1) = runs
     return (n1 - n0) / (t1 - t0), (e1 - e0) / (t1 - t0)

@@ -120,7 +120,7 @@ def bench_paper_shape() -> dict:
     with torch.device("meta"):
         vision = VisionEncoder(cfg.vision)
         base = T5ForConditionalGeneration(T5Config(**shape))
-        model = GCMP._assemble(cfg, vision, base, build_tokenizer([]))
+        model = GCMP.from_parts(cfg, vision, base, build_tokenizer([]))
     count = lambda params: sum(p.numel() for p in params)
     groups = model.parameter_groups()
     return {

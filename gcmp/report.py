@@ -91,7 +91,7 @@ def _training_section(qs: "Quickstart") -> list[str]:
 
 
 def _perception_section(qs: "Quickstart") -> list[str]:
-    from gcmp.eval.report import _md_table, breakdown_table, load_metrics, split_table, table6
+    from gcmp.eval.report import md_table, breakdown_table, load_metrics, split_table, table6
 
     names = ["gcmp", "name-only", "random-object"]
     entries = load_metrics([qs.eval / f"{n}-metrics.json" for n in names], names)
@@ -103,7 +103,7 @@ def _perception_section(qs: "Quickstart") -> list[str]:
     for table in (table6(entries), breakdown_table(entries, "by_type", "By reference type",
                                                    ("simple", "attribute", "spatial", "knowledge")),
                   split_table(entries)):
-        out += [_md_table(table).replace("## ", "### ", 1), ""]
+        out += [md_table(table).replace("## ", "### ", 1), ""]
     out += ["![mAP by type](eval/report/bars.png)", ""]
     return out
 

@@ -193,8 +193,9 @@ def _run_chunk(chunk: int) -> tuple[int, int, int]:
     return chunk, len(rows), sum(len(r["expressions"]) for r in rows)
 
 
-def _run_chunks(cfg: DataConfig, out_dir: Path, todo: Sequence[int], workers: int,
-                render_threads: int | None, progress: bool) -> None:
+def run_chunks(cfg: DataConfig, out_dir: Path, todo: Sequence[int], workers: int,
+               render_threads: int | None, progress: bool) -> None:
+    """Generate and write the chunk files `todo` into `out_dir/.work/` with `workers` processes."""
     bar = tqdm(total=sum(len(chunk_indices(cfg, c)) for c in todo), unit="scene", desc="generate",
                disable=not progress, dynamic_ncols=True)
     exprs = 0
@@ -292,7 +293,7 @@ def generate(
     mine = [c for c in range(num_chunks(cfg)) if c % num_shards == shard_index]
     done = finished_chunks(out_dir)
     todo = [c for c in mine if c not in done]
-    _run_chunks(cfg, out_dir, todo, workers, render_threads, progress)
+    run_chunks(cfg, out_dir, todo, workers, render_threads, progress)
     if num_shards > 1:
         atomic_write_json(out_dir / WORK_DIR / "part.json", {"num_shards": num_shards, "shard_index": shard_index})
         return None

@@ -200,7 +200,8 @@ def finished_chunks(out_dir: str | Path) -> dict[int, Path]:
     return result
 
 
-def _read_chunk(path: Path, columns: Sequence[str] | None = None) -> pa.Table:
+def read_chunk(path: Path, columns: Sequence[str] | None = None) -> pa.Table:
+    """A chunk file as an Arrow table (`columns` only); a corrupt file is a `GcmpError` naming it."""
     try:
         return pq.read_table(path, columns=list(columns) if columns else None, schema=SCHEMA)
     except (pa.ArrowException, OSError) as exc:
@@ -230,7 +231,7 @@ def finalize_dataset(
     Returns the statistics written into the dataset card.
     """
     out_dir = Path(out_dir)
-    labels = pa.concat_tables([_read_chunk(p, ["scene_index", "split"]) for p in chunk_files])
+    labels = pa.concat_tables([read_chunk(p, ["scene_index", "split"]) for p in chunk_files])
     split_counts = Counter(labels.column("split").to_pylist())
     splits = [s for s in SPLITS if split_counts.get(s)] + sorted(s for s in split_counts if s not in SPLITS)
 
@@ -243,7 +244,7 @@ def finalize_dataset(
         pending_rows = 0
         shard = 0
         for path in chunk_files:
-            table = _read_chunk(path)
+            table = read_chunk(path)
             mask = pa.compute.equal(table.column("split"), split)
             part = table.filter(mask)
             if part.num_rows == 0:

@@ -224,7 +224,8 @@ def _is_number(cell: str) -> bool:
     return cell.strip("*").replace(".", "", 1).isdigit() or cell == "–"
 
 
-def _md_table(table: Table) -> str:
+def md_table(table: Table) -> str:
+    """`table` as Markdown under its `## title` (with its note); grouped columns get the group in their header."""
     headers = table.headers
     if table.groups:
         expanded = [g for g, span in table.groups for _ in range(span)]
@@ -359,8 +360,8 @@ def write_report(
     subtitle = ("Percentages. mAP@T: COCO box AP at IoU T (pycocotools, each expression its own image). "
                 "acc@0.5: top-1 box on single-target expressions. no_target_acc: no box above the score threshold "
                 "where nothing is referred to. f1_1@0.5: predicted set equals the targets (gRefCOCO F1 = 1).")
-    md = [f"# {title}", "", subtitle, ""] + [_md_table(t) for t in tables[:1]]
-    md += ["![mAP bars](bars.png)", ""] + [_md_table(t) for t in tables[1:]]
+    md = [f"# {title}", "", subtitle, ""] + [md_table(t) for t in tables[:1]]
+    md += ["![mAP bars](bars.png)", ""] + [md_table(t) for t in tables[1:]]
     if examples:
         md.append(_md_gallery(examples))
     atomic_write_text(out_dir / "report.md", "\n".join(md))

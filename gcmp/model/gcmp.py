@@ -1,9 +1,12 @@
-"""GCMP: vision encoder -> projector -> image tokens prepended to a T5 prompt -> target text.
+"""GCMP, the paper's model: vision encoder -> projector -> image tokens prepended to a T5 prompt -> box text.
 
 The vision tokens of one layer are projected to the LM width and put in front of
 the embedded prompt as `inputs_embeds` (with an attention mask); the decoder is
-trained with cross-entropy on the `BoxCodec` target text. `predict` runs beam
-search and scores each box from its tokens' log-probabilities.
+trained with cross-entropy on the `BoxCodec` target text (`x1,y1,x2,y2;...` or
+`none`). `predict` runs beam search and scores each box from its tokens'
+log-probabilities. The tiny recipe's model, which points at image patches instead
+of spelling coordinates, is `gcmp.model.pointer.PointerGCMP`, a subclass;
+`GCMP.build` and `GCMP.from_pretrained` pick the class from the config.
 
 A saved GCMP is a folder:
 
@@ -14,7 +17,7 @@ A saved GCMP is a folder:
     vision.safetensors      encoder weights -- absent when the encoder is frozen and loaded from
                             timm pretrained weights or a checkpoint_path (a reference)
     aux.safetensors         the dense auxiliary head (`model.aux.enabled`; training only)
-    pointer.safetensors     the pointer head (`model.pointer.enabled`, see `gcmp.model.pointer`)
+    pointer.safetensors     the pointer head (a `PointerGCMP`, see `gcmp.model.pointer`)
     tokenizer/              the tokenizer
     README.md               the model card (parts, parameter counts, how to load)
 """
@@ -29,6 +32,7 @@ from typing import Any, Sequence
 
 import numpy as np
 import torch
+import torch.nn.functional as F
 from PIL import Image
 from safetensors import SafetensorError
 from safetensors.torch import _remove_duplicate_names, load_model, save_file, save_model
@@ -43,13 +47,14 @@ from gcmp.model.aux_head import AuxConfig, DenseAuxHead
 from gcmp.model.card import write_model_card
 from gcmp.model.box_codec import MODES, BoxCodec
 from gcmp.model.language import LMConfig, finish_lm, load_base_lm, scratch_t5_config
-from gcmp.model.pointer import PointerConfig, PointerHead, read_boxes
+from gcmp.model.pointer_head import PointerConfig
 from gcmp.model.projector import ProjectorConfig, build_projector
 from gcmp.model.tokenizer import load_tokenizer
 from gcmp.model.vision import VisionConfig, VisionEncoder, create_timm_model
 
 FORMAT_VERSION = 1
 CONFIG_FILE = "config.json"
+LOSS_TERMS = ("aux_loss", "pointer_loss", "refine_loss")  # added to the LM loss when a model has them
 
 
 @dataclass
@@ -141,17 +146,22 @@ def _part(state: dict[str, torch.Tensor] | None, prefix: str) -> dict[str, torch
     return {k[len(prefix):]: v for k, v in state.items() if k.startswith(prefix)}
 
 
-def _first_prompts(image_index: torch.Tensor | None, num_images: int, device: torch.device) -> torch.Tensor:
-    """(num_images,) index of the first prompt about each image (`image_index` None: prompt i is image i)."""
-    if image_index is None:
-        return torch.arange(num_images, device=device)
-    prompts = torch.arange(len(image_index), device=device)
-    first = torch.full((num_images,), len(image_index), dtype=torch.long, device=device)
-    return first.scatter_reduce(0, image_index, prompts, reduce="amin")
+def example_mean_loss(logits: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
+    """Cross-entropy averaged over each target's tokens (labels -100 ignored), then over the examples.
+
+    Every expression weighs the same whatever its target's length, and the mean over a
+    batch split across processes or micro-batches equals the mean over the whole batch.
+    """
+    tokens = F.cross_entropy(logits.float().transpose(1, 2), labels, ignore_index=-100, reduction="none")
+    mask = labels != -100
+    return ((tokens * mask).sum(1) / mask.sum(1).clamp(min=1)).mean()
 
 
 class GCMP(nn.Module):
-    """The Goal-Conditioned Multimodal Perceptor. Build with `GCMP.build` or `GCMP.from_pretrained`."""
+    """The Goal-Conditioned Multimodal Perceptor. Build with `GCMP.build` or `GCMP.from_pretrained`
+    (both return a `PointerGCMP` when `model.pointer.enabled`)."""
+
+    HEAD_FILES = {"aux_head": "aux.safetensors"}  # heads beside the projector -> their checkpoint file
 
     def __init__(
         self,
@@ -170,17 +180,33 @@ class GCMP(nn.Module):
         self.aux_head = DenseAuxHead(
             config.aux, lm.config.d_model, word_ids=self._word_ids, embedding=lm.get_input_embeddings()
         ) if config.aux.enabled else None
-        self.pointer_head = PointerHead(lm.config.d_model, config.pointer) \
-            if config.pointer.enabled else None
 
     def _word_ids(self, word: str) -> list[int]:
         """Token ids of `word` as it appears inside a prompt (no special tokens)."""
         return self.tokenizer(" " + word, add_special_tokens=False)["input_ids"] or [self.tokenizer.unk_token_id]
 
+    def heads(self) -> dict[str, nn.Module]:
+        """The heads this model has beside the projector, by attribute name (see `HEAD_FILES`)."""
+        return {name: getattr(self, name) for name in self.HEAD_FILES if getattr(self, name, None) is not None}
+
     # ---- construction -------------------------------------------------------------------
     @classmethod
+    def model_class(cls, config: GCMPConfig) -> type["GCMP"]:
+        """The class of a model with `config` (`PointerGCMP` for `model.pointer.enabled`), which must
+        be `cls` or a subclass of it."""
+        wanted: type[GCMP] = GCMP
+        if config.pointer.enabled:
+            from gcmp.model.pointer import PointerGCMP
+
+            wanted = PointerGCMP
+        if not issubclass(wanted, cls):
+            raise GcmpError(f"a model with model.pointer.enabled={config.pointer.enabled} is a {wanted.__name__}, "
+                            f"not a {cls.__name__}: load or build it with GCMP")
+        return wanted
+
+    @classmethod
     def build(cls, config: GCMPConfig, tokenizer: PreTrainedTokenizerBase | None = None) -> "GCMP":
-        """A new GCMP from `config`: timm encoder, fresh projector, T5 by name or from scratch."""
+        """A new model from `config`: timm encoder, fresh projector, T5 by name or from scratch."""
         if tokenizer is None:
             source = config.tokenizer or config.lm.name
             if source is None:
@@ -192,16 +218,19 @@ class GCMP(nn.Module):
         else:
             t5 = scratch_t5_config(config.lm, len(tokenizer), tokenizer.pad_token_id, tokenizer.eos_token_id)
             base = T5ForConditionalGeneration(t5)
-        return cls._assemble(config, vision, base, tokenizer)
+        return cls.from_parts(config, vision, base, tokenizer)
 
     @classmethod
-    def _assemble(cls, config: GCMPConfig, vision: VisionEncoder, base: nn.Module, tokenizer) -> "GCMP":
+    def from_parts(cls, config: GCMPConfig, vision: VisionEncoder, base: nn.Module, tokenizer) -> "GCMP":
+        """A model of the class `config` asks for around a built encoder and base T5, with a fresh
+        projector and `config.lm`'s freezing and LoRA applied (e.g. random weights in the paper's shapes)."""
+        model_cls = cls.model_class(config)
         if base.config.vocab_size < len(tokenizer):
             raise GcmpError(
                 f"tokenizer has {len(tokenizer)} tokens but the language model's vocab_size is {base.config.vocab_size}"
             )
         projector = build_projector(config.projector, vision.width, base.config.d_model)
-        return cls(config, vision, projector, finish_lm(base, config.lm), tokenizer)
+        return model_cls(config, vision, projector, finish_lm(base, config.lm), tokenizer)
 
     @property
     def device(self) -> torch.device:
@@ -219,9 +248,8 @@ class GCMP(nn.Module):
             if p.requires_grad:
                 groups["vision"].append(p)
         groups["projector"] = [p for p in self.projector.parameters() if p.requires_grad]
-        for head in (self.aux_head, self.pointer_head):  # trained at the projector's learning rate
-            if head is not None:
-                groups["projector"] += list(head.parameters())
+        for head in self.heads().values():  # trained at the projector's learning rate
+            groups["projector"] += list(head.parameters())
         for name, p in self.lm.named_parameters():
             if p.requires_grad:
                 groups["lora" if "lora_" in name else "lm"].append(p)
@@ -252,7 +280,7 @@ class GCMP(nn.Module):
         """Vision tokens (B, N, C) before the projector (what the feature cache stores)."""
         return self.vision(pixel_values)
 
-    def _encoder_inputs(
+    def encoder_inputs(
         self,
         input_ids: torch.Tensor,
         attention_mask: torch.Tensor,
@@ -260,6 +288,11 @@ class GCMP(nn.Module):
         vision_features: torch.Tensor | None,
         image_index: torch.Tensor | None = None,
     ) -> tuple[torch.Tensor, torch.Tensor]:
+        """The LM encoder's `inputs_embeds` (projected image tokens, then the embedded prompt) and mask.
+
+        `image_index` (B,): prompt b is about image `image_index[b]` of `pixel_values` /
+        `vision_features` (fewer images than prompts; each is encoded once).
+        """
         if vision_features is None:
             if pixel_values is None:
                 raise ValueError("give pixel_values or vision_features")
@@ -282,191 +315,36 @@ class GCMP(nn.Module):
         pixel_values: torch.Tensor | None = None,
         vision_features: torch.Tensor | None = None,
         aux_labels: torch.Tensor | None = None,
-        dense_targets: torch.Tensor | None = None,
         image_index: torch.Tensor | None = None,
-    ):
-        """Seq2seq output (with `.loss` when `labels` are given; padding in labels is -100).
+    ) -> Seq2SeqLMOutput:
+        """Seq2seq output; with `labels` (padding -100) also the training loss (see `_add_losses`).
 
         With the aux head enabled and `aux_labels` (B, num_image_tokens, 2 or 3) given (see
-        `gcmp.model.aux_head`), the output also carries `.aux_loss`. A pointer model's logits
-        cover the words and then one entry per image patch (`pointer_offset + cell`);
-        `dense_targets` (B, num_image_tokens, 8) adds its weighted dense loss as `.pointer_loss`
-        (and, with `model.pointer.refine` and `pixel_values`, the box refiner's as `.refine_loss`).
-        `image_index` (B,): prompt b is about image `image_index[b]` of `pixel_values` /
-        `vision_features` (fewer images than prompts; each is encoded once).
+        `gcmp.model.aux_head`), the output also carries `.aux_loss`. `image_index`: see
+        `encoder_inputs`.
         """
-        embeds, mask = self._encoder_inputs(input_ids, attention_mask, pixel_values, vision_features, image_index)
-        if self.pointer_head is not None:
-            out = self._pointer_forward(embeds, mask, labels, attention_mask)
-            if dense_targets is not None:
-                cfg = self.config.pointer
-                dense = self.pointer_head.dense_outputs(self._dense_inputs(out.encoder_last_hidden_state, embeds))
-                out["pointer_loss"] = self.pointer_head.dense_loss(dense, dense_targets, cfg.box_weight, cfg.centre_weight)
-                if self.pointer_head.refiner is not None and pixel_values is not None:
-                    first = _first_prompts(image_index, len(pixel_values), dense.device)
-                    out["refine_loss"] = cfg.refine_weight * self.pointer_head.refine_loss(
-                        pixel_values, dense[first], dense_targets[first], self.vision.grid)
-        else:
-            out = self.lm(inputs_embeds=embeds, attention_mask=mask, labels=labels)
+        embeds, mask = self.encoder_inputs(input_ids, attention_mask, pixel_values, vision_features, image_index)
+        decoder_ids = None if labels is None else self.base_lm.prepare_decoder_input_ids_from_labels(labels)
+        out = self.lm(inputs_embeds=embeds, attention_mask=mask, decoder_input_ids=decoder_ids)
+        return self._add_losses(out, labels, embeds, aux_labels)
+
+    def _add_losses(self, out: Seq2SeqLMOutput, labels: torch.Tensor | None, embeds: torch.Tensor,
+                    aux_labels: torch.Tensor | None) -> Seq2SeqLMOutput:
+        """Put the losses on `out`: `.aux_loss` (with `aux_labels`) and, with `labels`, `.lm_loss`
+        (`example_mean_loss`) and `.loss`, the objective the training loop minimises: `lm_loss` +
+        `model.aux.weight` x `aux_loss` + the other `LOSS_TERMS` `out` holds (weighted where made)."""
         if self.aux_head is not None and aux_labels is not None:
             n = aux_labels.shape[1]
             tokens = out.encoder_last_hidden_state if self.config.aux.on == "encoder" else embeds
             out["aux_loss"] = self.aux_head.loss(tokens[:, :n], aux_labels)
+        if labels is not None:
+            out["lm_loss"] = example_mean_loss(out.logits, labels)
+            total = out["lm_loss"]
+            for key in LOSS_TERMS:
+                if key in out:
+                    total = total + (self.config.aux.weight if key == "aux_loss" else 1.0) * out[key]
+            out["loss"] = total
         return out
-
-    # ---- pointer decoding -------------------------------------------------------------------
-    @property
-    def pointer_offset(self) -> int:
-        """Label / logit index of pointer cell 0 (the LM's output vocabulary comes first)."""
-        return self.base_lm.config.vocab_size
-
-    @property
-    def anchor_offset(self) -> int:
-        """Label / logit index of anchor-pointer cell 0 (`model.pointer.anchors`): after the target pointers."""
-        return self.pointer_offset + self.vision.num_tokens
-
-    def _decoder_embeddings(self, ids: torch.Tensor, patches: torch.Tensor) -> torch.Tensor:
-        """Decoder input embeddings: word embeddings, or the pointer head's embedding of the pointed patch."""
-        offset, n = self.pointer_offset, self.vision.num_tokens
-        ids = ids.masked_fill(ids < 0, self.base_lm.config.pad_token_id)
-        is_pointer = ids >= offset
-        words = self.lm.get_input_embeddings()(ids.masked_fill(is_pointer, 0))
-        cells = (ids - offset).clamp(min=0)
-        anchor = cells >= n
-        pointed = self.pointer_head.embeddings(patches, torch.where(anchor, cells - n, cells), anchor).to(words.dtype)
-        return torch.where(is_pointer[..., None], pointed, words)
-
-    def _joint_logits(self, states: torch.Tensor, patches: torch.Tensor, bias: torch.Tensor | None,
-                      decoder_ids: torch.Tensor) -> torch.Tensor:
-        """(B, T, vocab + N (+ N)) logits: the LM head's words, then the pointer over patches (+ `bias`,
-        + the position term of `model.pointer.relative`), then (`model.pointer.anchors`) the anchor
-        pointer over patches. `decoder_ids` (B, T' >= T): the decoder inputs so far."""
-        base = self.base_lm
-        scaled = states * (base.config.d_model**-0.5) if base.config.scale_decoder_outputs else states
-        words = base.lm_head(scaled)
-        pointers = self.pointer_head.logits(states, patches, bias)
-        if self.pointer_head.relative is not None:
-            cells = torch.full_like(decoder_ids, -1)  # the anchor cell each decoder input holds, or -1
-            if self.pointer_head.anchor_query is not None:
-                cells = torch.where(decoder_ids >= self.anchor_offset, decoder_ids - self.anchor_offset, cells)
-            pointers = pointers + self.pointer_head.relative_logits(states, cells, self.vision.grid)
-        parts = [words.float(), pointers]
-        if self.pointer_head.anchor_query is not None:
-            parts.append(self.pointer_head.anchor_logits(states, patches, bias))
-        return torch.cat(parts, -1)
-
-    def _dense_inputs(self, enc: torch.Tensor, embeds: torch.Tensor) -> torch.Tensor:
-        """The per-patch tokens the pointer head's dense outputs read (see `PointerConfig.dense_skip`)."""
-        n = self.vision.num_tokens
-        return enc[:, :n] + embeds[:, :n] if self.config.pointer.dense_skip else enc[:, :n]
-
-    def _pointer_encode(self, embeds: torch.Tensor, mask: torch.Tensor, prompt_mask: torch.Tensor):
-        """LM encoder outputs (B, N + L, D) and the pointer's word-match terms (B, H, N) or None."""
-        enc = self.base_lm.encoder(inputs_embeds=embeds, attention_mask=mask).last_hidden_state
-        n = self.vision.num_tokens
-        bias = self.pointer_head.word_match(embeds[:, :n], embeds[:, n:], enc[:, n:], prompt_mask)
-        return enc, bias
-
-    def _decode_states(self, decoder_ids: torch.Tensor, enc: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
-        n = self.vision.num_tokens
-        dec = self.base_lm.decoder(
-            inputs_embeds=self._decoder_embeddings(decoder_ids, enc[:, :n]),
-            encoder_hidden_states=enc, encoder_attention_mask=mask,
-        )
-        return dec.last_hidden_state
-
-    def _pointer_forward(self, embeds, mask, labels: torch.Tensor | None, prompt_mask: torch.Tensor):
-        enc, bias = self._pointer_encode(embeds, mask, prompt_mask)
-        if labels is None:
-            raise ValueError("a pointer GCMP's forward needs labels (use predict to decode)")
-        start = torch.full_like(labels[:, :1], self.base_lm.config.decoder_start_token_id)
-        decoder_ids = torch.cat([start, labels[:, :-1]], 1)
-        states = self._decode_states(decoder_ids, enc, mask)
-        logits = self._joint_logits(states, enc[:, : self.vision.num_tokens], bias, decoder_ids)
-        return Seq2SeqLMOutput(logits=logits, encoder_last_hidden_state=enc)
-
-    def _predict_pointer_batch(self, pils, exprs, mode, max_new_tokens) -> list[Prediction]:
-        """Greedy decoding over words + pointers; boxes/points read from the pointed cells' dense outputs.
-
-        A pointer's score is its probability at the step it was chosen; a cell is pointed at
-        most once per expression; at most `model.pointer.max_targets` pointers are decoded
-        (`model.pointer.set_decoding`: word or pointer by the pointers' total probability).
-        """
-        device = self.device
-        pixel_values = self.preprocess(pils).to(device)
-        enc_in = self.tokenize_prompts(exprs, mode).to(device)
-        embeds, mask = self._encoder_inputs(enc_in["input_ids"], enc_in["attention_mask"], pixel_values, None)
-        enc, bias = self._pointer_encode(embeds, mask, enc_in["attention_mask"])
-        n, offset, eos = self.vision.num_tokens, self.pointer_offset, self.base_lm.config.eos_token_id
-        patches = enc[:, :n]
-        dense = self.pointer_head.dense_outputs(self._dense_inputs(enc, embeds)).cpu()
-        b = len(pils)
-        ids = torch.full((b, 1), self.base_lm.config.decoder_start_token_id, dtype=torch.long, device=device)
-        done = torch.zeros(b, dtype=torch.bool, device=device)
-        cells: list[list[tuple[int, float]]] = [[] for _ in range(b)]
-        words: list[list[int]] = [[] for _ in range(b)]
-        used = torch.zeros(b, n, dtype=torch.bool, device=device)
-        anchors = self.pointer_head.anchor_query is not None
-        used_anchor = torch.zeros(b, n, dtype=torch.bool, device=device)
-        max_targets = self.config.pointer.max_targets
-        for _ in range(max_new_tokens):
-            logits = self._joint_logits(self._decode_states(ids, enc, mask)[:, -1:], patches, bias, ids)[:, 0]
-            targets = logits[:, offset:offset + n]  # views: masking them masks `logits`
-            targets[used] = float("-inf")
-            targets[torch.tensor([len(c) >= max_targets for c in cells], device=device)] = float("-inf")
-            if anchors:  # anchors come first, each once, at most max_targets of them
-                anchor = logits[:, offset + n:]
-                anchor[used_anchor] = float("-inf")
-                anchor[used.any(1) | (used_anchor.sum(1) >= max_targets)] = float("-inf")
-            probs = logits.softmax(-1)
-            nxt = probs.argmax(-1)
-            if self.config.pointer.set_decoding:  # point when the cells together beat the best word
-                options = [probs[:, :offset].max(-1), (probs[:, offset:offset + n].sum(-1),
-                                                       probs[:, offset:offset + n].argmax(-1) + offset)]
-                if anchors:
-                    options.append((probs[:, offset + n:].sum(-1), probs[:, offset + n:].argmax(-1) + offset + n))
-                mass = torch.stack([m for m, _ in options], -1)
-                nxt = torch.stack([t for _, t in options], -1).gather(1, mass.argmax(-1, keepdim=True))[:, 0]
-            for i in range(b):
-                if done[i]:
-                    continue
-                t = int(nxt[i])
-                if t == eos:
-                    done[i] = True
-                elif t >= offset + n:
-                    used_anchor[i, t - offset - n] = True
-                elif t >= offset:
-                    cells[i].append((t - offset, float(probs[i, t])))
-                    used[i, t - offset] = True
-                else:
-                    words[i].append(t)
-            nxt = nxt.masked_fill(done, self.base_lm.config.pad_token_id)
-            ids = torch.cat([ids, nxt[:, None]], 1)
-            if bool(done.all()):
-                break
-        read = [read_boxes(dense[i], [c for c, _ in cells[i]], 1.0, 1.0, self.vision.grid) for i in range(b)]
-        if self.pointer_head.refiner is not None and any(cells):
-            image_index = torch.tensor([i for i in range(b) for _ in cells[i]], device=device)
-            boxes, points = self.pointer_head.refine_boxes(
-                pixel_values, image_index, torch.tensor([x for r in read for x in r[0]], device=device),
-                torch.tensor([x for r in read for x in r[1]], device=device))
-            boxes, points = boxes.cpu().tolist(), points.cpu().tolist()
-            ends = np.cumsum([len(c) for c in cells]).tolist()
-            read = [(boxes[e - len(c):e], points[e - len(c):e]) for c, e in zip(cells, ends)]
-        preds = []
-        for i, pil in enumerate(pils):
-            w, h = pil.width, pil.height
-            boxes = [[x1 * w, y1 * h, x2 * w, y2 * h] for x1, y1, x2, y2 in read[i][0]]
-            points = [[x * w, y * h] for x, y in read[i][1]]
-            scores = [p for _, p in cells[i]]
-            targets = boxes if mode == "box" else points
-            text = BoxCodec.encode(targets, pil.width, pil.height, mode) if targets else \
-                self.tokenizer.decode(words[i], skip_special_tokens=True)
-            if mode == "box":
-                preds.append(Prediction(boxes=boxes, scores=scores, raw_text=text))
-            else:
-                preds.append(Prediction(boxes=[], scores=scores, raw_text=text, points=points))
-        return preds
 
     # ---- prediction -----------------------------------------------------------------------
     @torch.no_grad()
@@ -488,9 +366,9 @@ class GCMP(nn.Module):
         different text lengths compare fairly. When other beams contain the same box
         (same grid coordinates), its score is the maximum over those beams.
 
-        A pointer model (`model.pointer.enabled`) decodes greedily (`num_beams` does not
-        apply): each box is read from the patch its pointer token chose and scored by that
-        pointer's probability; `raw_text` is the boxes written by the `BoxCodec`.
+        A `PointerGCMP` decodes greedily (`num_beams` does not apply): each box is read from
+        the patch its pointer token chose and scored by that pointer's probability; `raw_text`
+        is the boxes written by the `BoxCodec`.
         """
         if mode not in MODES:
             raise GcmpError(f"predict mode must be one of {list(MODES)}, got {mode!r}")
@@ -503,10 +381,7 @@ class GCMP(nn.Module):
             for start in range(0, len(images), batch_size):
                 pils = [_to_pil(im) for im in images[start : start + batch_size]]
                 exprs = list(expressions[start : start + batch_size])
-                if self.pointer_head is not None:
-                    results += self._predict_pointer_batch(pils, exprs, mode, max_new_tokens)
-                else:
-                    results += self._predict_batch(pils, exprs, mode, num_beams, max_new_tokens)
+                results += self._predict_batch(pils, exprs, mode, num_beams, max_new_tokens)
         finally:
             self.train(was_training)
         return results
@@ -515,7 +390,7 @@ class GCMP(nn.Module):
         device = self.device
         pixel_values = self.preprocess(pils).to(device)
         enc = self.tokenize_prompts(exprs, mode).to(device)
-        embeds, mask = self._encoder_inputs(enc["input_ids"], enc["attention_mask"], pixel_values, None)
+        embeds, mask = self.encoder_inputs(enc["input_ids"], enc["attention_mask"], pixel_values, None)
         out = self.lm.generate(
             inputs_embeds=embeds,
             attention_mask=mask,
@@ -589,10 +464,8 @@ class GCMP(nn.Module):
         _save_state(self.projector, directory / "projector.safetensors", _part(state_dict, "projector."))
         if not self.config.vision.is_reference:
             _save_state(self.vision.model, directory / "vision.safetensors", _part(state_dict, "vision.model."))
-        if self.aux_head is not None:
-            _save_state(self.aux_head, directory / "aux.safetensors", _part(state_dict, "aux_head."))
-        if self.pointer_head is not None:
-            _save_state(self.pointer_head, directory / "pointer.safetensors", _part(state_dict, "pointer_head."))
+        for name, head in self.heads().items():
+            _save_state(head, directory / self.HEAD_FILES[name], _part(state_dict, name + "."))
         self.tokenizer.save_pretrained(str(directory / "tokenizer"))
         write_model_card(self, directory)
         # config.json last: a folder without it is visibly incomplete
@@ -600,7 +473,8 @@ class GCMP(nn.Module):
 
     @classmethod
     def from_pretrained(cls, directory: str | Path) -> "GCMP":
-        """Load a folder written by `save_pretrained`; a missing or corrupt file is a `GcmpError` naming it."""
+        """Load a folder written by `save_pretrained` as the class its config.json asks for (a
+        `PointerGCMP` for `model.pointer.enabled`); a missing or corrupt file is a `GcmpError` naming it."""
         directory = Path(directory)
         if not directory.is_dir():
             raise GcmpError(f"GCMP checkpoint folder not found: {directory}")
@@ -632,13 +506,11 @@ class GCMP(nn.Module):
             if "lm_config" not in meta:
                 raise GcmpError(f"corrupt GCMP checkpoint file {config_path}: no lm_config")
             base = T5ForConditionalGeneration(T5Config.from_dict(meta["lm_config"]))
-            model = cls._assemble(config, vision, base, tokenizer)
+            model = cls.from_parts(config, vision, base, tokenizer)
             _load_state(model.lm, directory / "lm.safetensors")
         _load_state(model.projector, directory / "projector.safetensors")
-        if model.aux_head is not None:
-            _load_state(model.aux_head, directory / "aux.safetensors")
-        if model.pointer_head is not None:
-            _load_state(model.pointer_head, directory / "pointer.safetensors")
+        for name, head in model.heads().items():
+            _load_state(head, directory / model.HEAD_FILES[name])
         model.eval()
         return model
 
@@ -646,7 +518,7 @@ class GCMP(nn.Module):
     def _assemble_reference(cls, config, vision, base, tokenizer, directory: Path) -> "GCMP":
         """A GCMP on a base LM loaded by name, with its saved LoRA adapter."""
         if not config.lm.lora.enabled:
-            return cls._assemble(config, vision, base, tokenizer)
+            return cls.from_parts(config, vision, base, tokenizer)
         from peft import PeftModel
 
         adapter = directory / "lm_adapter"
@@ -659,4 +531,4 @@ class GCMP(nn.Module):
         except (OSError, ValueError, RuntimeError, SafetensorError) as exc:
             raise GcmpError(f"corrupt LoRA adapter in {adapter}: {str(exc).splitlines()[0]}") from None
         projector = build_projector(config.projector, vision.width, base.config.d_model)
-        return cls(config, vision, projector, lm, tokenizer)
+        return cls.model_class(config)(config, vision, projector, lm, tokenizer)

@@ -1,331 +1,249 @@
-"""Pointer location tokens: the decoder points at image patches, boxes are read from the patch.
+"""PointerGCMP: the tiny recipe's model, whose decoder points at image patches instead of spelling digits.
 
-With `model.pointer.enabled`, the decoder's output vocabulary is the LM's words plus
-one token per image patch (as Kosmos-2's patch-index tokens). A pointer token's
-logit is the dot product of the decoder state with the LM encoder's output at that
-patch, and its input embedding on the next step is (a projection of) that output,
-so the decoder copies what it pointed at. A box target is written as the pointer
-token of the cell holding the box centre; several targets as several pointers in
-raster order; no target as the word ``none``.
+The paper's GCMP (`gcmp.model.gcmp`) writes each box as the text `x1,y1,x2,y2`. A tiny
+model trained from scratch in minutes does not learn to spell coordinates, so this one
+answers with pointer tokens (`gcmp.model.pointer_head`): its output vocabulary is the
+LM's words plus one token per image patch (and, with `model.pointer.anchors`, one more
+per patch for a relation's anchors). Each target is the pointer of the cell holding its
+centre; its box is read from the pointed cell by the dense head (and refined from the
+pixels around it), then written in the `BoxCodec` format, so callers see the same
+`Prediction`s as from the paper's model.
 
-The box itself is read from a dense head on the same patch outputs (CenterNet /
-FCOS style): each cell regresses the corners of the object it lies on, relative to
-the cell centre in cell units, and the point of that object. A generator gives
-these labels for every object of every scene, not only the expression's targets,
-so the head learns geometry from the whole image while the decoder learns to point.
-A centre heatmap (which cells hold an object's centre) is a third dense target.
+    decoder state h -> logits = [ lm_head(h) (words) | query(h) . key(E_i) (+ word match) per patch i
+                                  (| anchor pointers) ]
+    pointer to patch i as the next decoder input -> embed(E_i)     (E: LM encoder outputs at the image)
 
-`GCMP.predict` writes the read boxes back as `BoxCodec` text, so a pointer model
-answers in the same format as a text-coordinate one.
-
-Labels: pointer cell `i` of a scene is label `vocab_size + i` in the decoder's target
-sequence (`vocab_size` = the LM's output size); `dense_targets` packs the per-cell
-regression targets of a scene.
+`GCMP.build` and `GCMP.from_pretrained` return a `PointerGCMP` for a config with
+`model.pointer.enabled`; its checkpoint folder adds `pointer.safetensors`.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Any, Sequence
-
 import numpy as np
 import torch
-import torch.nn.functional as F
-from torch import nn
+from transformers.modeling_outputs import Seq2SeqLMOutput
 
-from gcmp.config import config_error
-from gcmp.model.aux_head import cell_geometry, mirror_cells, visible_largest_first
-from gcmp.model.refine import BoxRefiner, jitter_boxes
-
-RELATIVE_FEATURES = 8  # see PointerHead.relative_logits
-
-# columns of `dense_targets`
-MASK, CENTRE, BOX, POINT = 0, 1, slice(2, 6), slice(6, 8)
-DENSE_COLUMNS = 8
+from gcmp.model.box_codec import BoxCodec
+from gcmp.model.gcmp import GCMP, Prediction
+from gcmp.model.pointer_head import PointerHead, read_boxes
 
 
-@dataclass
-class PointerConfig:
-    """Args:
-    enabled: decode boxes as pointers over image patches (see the module docstring).
-    box_weight: weight of the dense L1 loss on the corner and point offsets.
-    centre_weight: weight of the dense centre-heatmap cross-entropy.
-    max_targets: at most this many pointers are decoded per expression.
-    word_match: add a shallow grounding term to every pointer logit: the cosine similarity of
-      the projected image token (before the LM encoder) with each prompt token's input
-      embedding, weighted by a learned gate on that token's encoder output and summed. It
-      gives words like "red" or "block" a direct path to the patches that look like them.
-    dense_skip: the dense head (corners, point, centre map) reads the LM encoder output plus
-      the projected vision token of its patch, a skip connection past the encoder (which mixes
-      the text into the image tokens).
-    refine: refine each read box (and point) from the pixels around it with a small CNN
-      (`gcmp.model.refine`), trained on every object of every scene; needs the images, so
-      not with the feature cache.
-    refine_weight: weight of the refiner's L1 loss (logged as `refine_loss`).
-    step_gate: scale the word-match term at each decoding step by a learned gate on the decoder
-      state (it starts near 1), so that after reading a relation ("left of the red block") the
-      decoder can turn down the pull towards the object the words name.
-    anchors: relational expressions ("the cup left of the red block", "all things with the same
-      colour as the ball") first point at their anchor objects with a second set of pointer
-      tokens (label `pointer_offset + N + cell`, N = number of patches), then at the targets.
-      The anchors are read from the expression's program; the decoder conditions the target
-      pointers on the anchor it pointed at, and `predict` drops the anchor pointers from the answer.
-    relative: add a position term to every target-pointer logit: a weight vector read from the
-      decoder state (a linear map, zero at first) times fixed features of each cell, its x and y
-      and, once the decoder has pointed at anchors (`anchors`), its offset from their mean
-      (left/right/up/down parts, distance) and whether it is an anchor's cell. "Left of",
-      "nearest to", "leftmost" become a choice of weights instead of something the dot
-      product has to learn from the patch features.
-    set_decoding: in `predict`, decide at each step between a word (`none`, end of sequence) and a
-      pointer by the pointers' *total* probability, then point at the likeliest cell. Plain greedy
-      compares each cell alone with the end of sequence, so once the mass is split over several
-      remaining targets it stops early (an answer with three targets rarely gets three boxes).
-    word_match_heads: with `step_gate`, this many word-match terms, each with its own gate on the
-      prompt words (so one can learn the target's words, another an anchor's) and its own step
-      gate: the decoder picks at each step which words pull the pointer.
-    """
-
-    enabled: bool = False
-    box_weight: float = 1.0
-    centre_weight: float = 1.0
-    max_targets: int = 8
-    word_match: bool = False
-    dense_skip: bool = False
-    refine: bool = False
-    refine_weight: float = 1.0
-    step_gate: bool = False
-    word_match_heads: int = 1
-    set_decoding: bool = False
-    anchors: bool = False
-    relative: bool = False
-
-    def validate(self) -> None:
-        if self.box_weight < 0 or self.centre_weight < 0 or self.refine_weight < 0:
-            raise config_error("model.pointer.box_weight", "loss weights must be >= 0")
-        if self.max_targets <= 0:
-            raise config_error("model.pointer.max_targets", f"must be positive, got {self.max_targets}")
-        if self.step_gate and not self.word_match:
-            raise config_error("model.pointer.step_gate", "gates the word-match term: needs model.pointer.word_match")
-        if self.word_match_heads < 1 or (self.word_match_heads > 1 and not self.step_gate):
-            raise config_error("model.pointer.word_match_heads",
-                               f"must be 1, or more with model.pointer.step_gate (got {self.word_match_heads})")
+def first_prompts(image_index: torch.Tensor | None, num_images: int, device: torch.device) -> torch.Tensor:
+    """(num_images,) index of the first prompt about each image (`image_index` None: prompt i is image i)."""
+    if image_index is None:
+        return torch.arange(num_images, device=device)
+    prompts = torch.arange(len(image_index), device=device)
+    first = torch.full((num_images,), len(image_index), dtype=torch.long, device=device)
+    return first.scatter_reduce(0, image_index, prompts, reduce="amin")
 
 
-class PointerHead(nn.Module):
-    """Pointer logits, pointer input embeddings and dense box/point/centre outputs per patch."""
+class PointerGCMP(GCMP):
+    """A GCMP whose boxes are pointers over the image patches (`model.pointer`, see the module docstring)."""
 
-    def __init__(self, dim: int, cfg: PointerConfig):
-        super().__init__()
-        self.dim = dim
-        self.query = nn.Linear(dim, dim)
-        self.key = nn.Linear(dim, dim)
-        self.embed = nn.Linear(dim, dim)
-        self.dense = nn.Sequential(nn.Linear(dim, dim), nn.GELU(), nn.Linear(dim, 1 + 4 + 2))
-        if cfg.word_match:
-            self.word_gate = nn.Linear(dim, cfg.word_match_heads)
-            self.word_scale = nn.Parameter(torch.tensor(5.0))
-        else:
-            self.word_gate = None
-        self.step_gate = nn.Linear(dim, cfg.word_match_heads) if cfg.step_gate else None
-        if self.step_gate is not None:
-            nn.init.zeros_(self.step_gate.weight)
-            nn.init.constant_(self.step_gate.bias, 3.0)  # sigmoid(3) = 0.95: the plain word match at first
-        self.refiner = BoxRefiner() if cfg.refine else None
-        self.relative = nn.Linear(dim, RELATIVE_FEATURES) if cfg.relative else None
-        if self.relative is not None:  # start without a position term
-            nn.init.zeros_(self.relative.weight)
-            nn.init.zeros_(self.relative.bias)
-        if cfg.anchors:
-            self.anchor_query = nn.Linear(dim, dim)
-            self.anchor_role = nn.Parameter(torch.zeros(dim))  # added to an anchor pointer's input embedding
-        else:
-            self.anchor_query = None
+    HEAD_FILES = {**GCMP.HEAD_FILES, "pointer_head": "pointer.safetensors"}
 
-    def logits(self, decoder_states: torch.Tensor, patches: torch.Tensor,
-               bias: torch.Tensor | None = None) -> torch.Tensor:
-        """(B, T, N) pointer logits of decoder states (B, T, D) over patch outputs (B, N, D),
-        plus the word-match term `bias` (B, H, N) when given (its H heads step-gated with `step_gate`)."""
-        q = self.query(decoder_states.float())
-        k = self.key(patches.float())
-        logits = q @ k.transpose(1, 2) / self.dim**0.5
-        if bias is None:
-            return logits
-        if self.step_gate is not None:
-            return logits + torch.sigmoid(self.step_gate(decoder_states.float())) @ bias  # (B, T, H) @ (B, H, N)
-        return logits + bias.sum(1)[:, None, :]
+    def __init__(self, config, vision, projector, lm, tokenizer):
+        super().__init__(config, vision, projector, lm, tokenizer)
+        self.pointer_head = PointerHead(lm.config.d_model, config.pointer)
 
-    def relative_logits(self, decoder_states: torch.Tensor, anchor_cells: torch.Tensor,
-                        grid: tuple[int, int]) -> torch.Tensor:
-        """(B, T, N) position term of the target pointers (`PointerConfig.relative`).
+    @property
+    def pointer_offset(self) -> int:
+        """Label / logit index of pointer cell 0 (the LM's output vocabulary comes first)."""
+        return self.base_lm.config.vocab_size
 
-        decoder_states (B, T, D); anchor_cells (B, T') with T' >= T: the anchor cell each decoder
-        input holds, -1 where it holds none; step t of the last T sees the anchors of inputs <= t.
+    @property
+    def anchor_offset(self) -> int:
+        """Label / logit index of anchor-pointer cell 0 (`model.pointer.anchors`): after the target pointers."""
+        return self.pointer_offset + self.vision.num_tokens
+
+    # ---- training -----------------------------------------------------------------------------
+    def forward(
+        self,
+        input_ids: torch.Tensor,
+        attention_mask: torch.Tensor,
+        labels: torch.Tensor | None = None,
+        pixel_values: torch.Tensor | None = None,
+        vision_features: torch.Tensor | None = None,
+        aux_labels: torch.Tensor | None = None,
+        dense_targets: torch.Tensor | None = None,
+        image_index: torch.Tensor | None = None,
+    ) -> Seq2SeqLMOutput:
+        """As `GCMP.forward`, with logits over the words and then one entry per image patch
+        (`pointer_offset + cell`; anchors after those). `labels` are required (decode with `predict`).
+
+        `dense_targets` (B, num_image_tokens, 8) adds the dense head's weighted loss as
+        `.pointer_loss` (and, with `model.pointer.refine` and `pixel_values`, the box refiner's
+        as `.refine_loss`); both are part of `.loss`.
         """
-        n = grid[0] * grid[1]
-        cx, cy, _, _ = cell_geometry(1.0, 1.0, grid)
-        cx, cy = cx.to(decoder_states.device), cy.to(decoder_states.device)
-        is_anchor = (anchor_cells >= 0).float()
-        seen = (F.one_hot(anchor_cells.clamp(min=0), n).float() * is_anchor[..., None]).cumsum(1)
-        seen = seen[:, -decoder_states.shape[1]:]  # (B, T, N): anchor cells pointed so far
-        count = seen.sum(-1, keepdim=True)
-        has = (count > 0).float()
-        dx = cx - (seen * cx).sum(-1, keepdim=True) / count.clamp(min=1)
-        dy = cy - (seen * cy).sum(-1, keepdim=True) / count.clamp(min=1)
-        features = torch.stack([
-            cx.expand_as(dx), cy.expand_as(dy), F.relu(dx) * has, F.relu(-dx) * has, F.relu(dy) * has,
-            F.relu(-dy) * has, torch.sqrt(dx**2 + dy**2 + 1e-6) * has, (seen > 0).float(),
-        ], -1)  # (B, T, N, RELATIVE_FEATURES)
-        weights = self.relative(decoder_states.float())  # (B, T, RELATIVE_FEATURES)
-        return (features * weights[:, :, None, :]).sum(-1)
+        if labels is None:
+            raise ValueError("a pointer GCMP's forward needs labels (use predict to decode)")
+        embeds, mask = self.encoder_inputs(input_ids, attention_mask, pixel_values, vision_features, image_index)
+        enc, bias = self._encode(embeds, mask, attention_mask)
+        start = torch.full_like(labels[:, :1], self.base_lm.config.decoder_start_token_id)
+        decoder_ids = torch.cat([start, labels[:, :-1]], 1)
+        states = self._decode_states(decoder_ids, enc, mask)
+        logits = self._joint_logits(states, enc[:, : self.vision.num_tokens], bias, decoder_ids)
+        out = Seq2SeqLMOutput(logits=logits, encoder_last_hidden_state=enc)
+        if dense_targets is not None:
+            cfg, head = self.config.pointer, self.pointer_head
+            dense = head.dense_outputs(self._dense_inputs(enc, embeds))
+            out["pointer_loss"] = head.dense_loss(dense, dense_targets, cfg.box_weight, cfg.centre_weight)
+            if head.refiner is not None and pixel_values is not None:
+                first = first_prompts(image_index, len(pixel_values), dense.device)
+                out["refine_loss"] = cfg.refine_weight * head.refine_loss(
+                    pixel_values, dense[first], dense_targets[first], self.vision.grid)
+        return self._add_losses(out, labels, embeds, aux_labels)
 
-    def anchor_logits(self, decoder_states: torch.Tensor, patches: torch.Tensor,
-                      bias: torch.Tensor | None = None) -> torch.Tensor:
-        """(B, T, N) anchor-pointer logits (`PointerConfig.anchors`): their own query, the same keys,
-        plus the word-match heads summed (the words name the anchor)."""
-        q = self.anchor_query(decoder_states.float())
-        logits = q @ self.key(patches.float()).transpose(1, 2) / self.dim**0.5
-        return logits if bias is None else logits + bias.sum(1)[:, None, :]
+    # ---- the pointer decoder ------------------------------------------------------------------
+    def _encode(self, embeds: torch.Tensor, mask: torch.Tensor, prompt_mask: torch.Tensor):
+        """LM encoder outputs (B, N + L, D) and the pointer's word-match terms (B, H, N) or None."""
+        enc = self.base_lm.encoder(inputs_embeds=embeds, attention_mask=mask).last_hidden_state
+        n = self.vision.num_tokens
+        bias = self.pointer_head.word_match(embeds[:, :n], embeds[:, n:], enc[:, n:], prompt_mask)
+        return enc, bias
 
-    def word_match(self, image_tokens: torch.Tensor, text_embeds: torch.Tensor, text_states: torch.Tensor,
-                   text_mask: torch.Tensor) -> torch.Tensor | None:
-        """(B, H, N) word-match terms of the H heads (see `PointerConfig.word_match`), or None when off.
+    def _dense_inputs(self, enc: torch.Tensor, embeds: torch.Tensor) -> torch.Tensor:
+        """The per-patch tokens the pointer head's dense outputs read (see `PointerConfig.dense_skip`)."""
+        n = self.vision.num_tokens
+        return enc[:, :n] + embeds[:, :n] if self.config.pointer.dense_skip else enc[:, :n]
 
-        image_tokens (B, N, D): projected image tokens; text_embeds / text_states (B, L, D): the
-        prompt's input embeddings / LM encoder outputs; text_mask (B, L): 1 for real tokens.
-        """
-        if self.word_gate is None:
-            return None
-        gate = torch.sigmoid(self.word_gate(text_states.float())) * text_mask.float()[..., None]  # (B, L, H)
-        sim = F.normalize(image_tokens.float(), dim=-1) @ F.normalize(text_embeds.float(), dim=-1).transpose(1, 2)
-        return self.word_scale * (sim @ gate).transpose(1, 2)  # (B, N, L) @ (B, L, H) -> (B, H, N)
+    def _decoder_embeddings(self, ids: torch.Tensor, patches: torch.Tensor) -> torch.Tensor:
+        """Decoder input embeddings: word embeddings, or the pointer head's embedding of the pointed patch."""
+        offset, n = self.pointer_offset, self.vision.num_tokens
+        ids = ids.masked_fill(ids < 0, self.base_lm.config.pad_token_id)
+        is_pointer = ids >= offset
+        words = self.lm.get_input_embeddings()(ids.masked_fill(is_pointer, 0))
+        cells = (ids - offset).clamp(min=0)
+        anchor = cells >= n
+        pointed = self.pointer_head.embeddings(patches, torch.where(anchor, cells - n, cells), anchor).to(words.dtype)
+        return torch.where(is_pointer[..., None], pointed, words)
 
-    def embeddings(self, patches: torch.Tensor, cells: torch.Tensor, anchor: torch.Tensor | None = None) -> torch.Tensor:
-        """Decoder input embeddings (B, T, D) of pointer tokens `cells` (B, T) (values clamped to range);
-        where `anchor` (B, T) is true, of anchor pointers (the same plus the anchor role vector)."""
-        picked = torch.gather(patches, 1, cells.clamp(0, patches.shape[1] - 1)[..., None].expand(-1, -1, patches.shape[2]))
-        out = self.embed(picked)
-        if anchor is not None and self.anchor_query is not None:
-            out = out + anchor[..., None].to(out.dtype) * self.anchor_role
-        return out
+    def _decode_states(self, decoder_ids: torch.Tensor, enc: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+        n = self.vision.num_tokens
+        dec = self.base_lm.decoder(
+            inputs_embeds=self._decoder_embeddings(decoder_ids, enc[:, :n]),
+            encoder_hidden_states=enc, encoder_attention_mask=mask,
+        )
+        return dec.last_hidden_state
 
-    def dense_outputs(self, patches: torch.Tensor) -> torch.Tensor:
-        """(B, N, 7): centre logit, corner offsets (x1, y1, x2, y2) and point offset, in cell units."""
-        return self.dense(patches.float())
+    def _joint_logits(self, states: torch.Tensor, patches: torch.Tensor, bias: torch.Tensor | None,
+                      decoder_ids: torch.Tensor) -> torch.Tensor:
+        """(B, T, vocab + N (+ N)) logits: the LM head's words, then the pointer over patches (+ `bias`,
+        + the position term of `model.pointer.relative`), then (`model.pointer.anchors`) the anchor
+        pointer over patches. `decoder_ids` (B, T' >= T): the decoder inputs so far."""
+        base, head = self.base_lm, self.pointer_head
+        scaled = states * (base.config.d_model**-0.5) if base.config.scale_decoder_outputs else states
+        words = base.lm_head(scaled)
+        pointers = head.logits(states, patches, bias)
+        if head.relative is not None:
+            cells = torch.full_like(decoder_ids, -1)  # the anchor cell each decoder input holds, or -1
+            if head.anchor_query is not None:
+                cells = torch.where(decoder_ids >= self.anchor_offset, decoder_ids - self.anchor_offset, cells)
+            pointers = pointers + head.relative_logits(states, cells, self.vision.grid)
+        parts = [words.float(), pointers]
+        if head.anchor_query is not None:
+            parts.append(head.anchor_logits(states, patches, bias))
+        return torch.cat(parts, -1)
 
-    def dense_loss(self, out: torch.Tensor, targets: torch.Tensor, box_weight: float, centre_weight: float):
-        """Weighted L1 on the corners/point of the cells on an object + cross-entropy of the centre map.
+    # ---- prediction ---------------------------------------------------------------------------
+    def _predict_batch(self, pils, exprs, mode, num_beams, max_new_tokens) -> list[Prediction]:
+        """Greedy decoding over words + pointers (`num_beams` does not apply); boxes/points read
+        from the pointed cells' dense outputs. A box's score is its pointer's probability at the
+        step it was chosen."""
+        pixel_values = self.preprocess(pils).to(self.device)
+        prompts = self.tokenize_prompts(exprs, mode).to(self.device)
+        embeds, mask = self.encoder_inputs(prompts["input_ids"], prompts["attention_mask"], pixel_values, None)
+        enc, bias = self._encode(embeds, mask, prompts["attention_mask"])
+        dense = self.pointer_head.dense_outputs(self._dense_inputs(enc, embeds)).cpu()
+        cells, words = self._decode_pointers(enc, mask, bias, max_new_tokens)
+        read = self._read_boxes(pixel_values, dense, [[c for c, _ in pointed] for pointed in cells])
+        preds = []
+        for pil, (boxes, points), pointed, said in zip(pils, read, cells, words):
+            w, h = pil.width, pil.height
+            boxes = [[x1 * w, y1 * h, x2 * w, y2 * h] for x1, y1, x2, y2 in boxes]
+            points = [[x * w, y * h] for x, y in points]
+            targets = boxes if mode == "box" else points
+            text = BoxCodec.encode(targets, w, h, mode) if targets else \
+                self.tokenizer.decode(said, skip_special_tokens=True)
+            preds.append(Prediction(boxes=boxes if mode == "box" else [], scores=[p for _, p in pointed],
+                                    raw_text=text, points=points if mode == "point" else []))
+        return preds
 
-        The centre map is a softmax over each image's cells against the (normalised) centre
-        cells, so it does not drown in background cells. Both terms are per-image means
-        averaged over the images (an image without objects adds 0), so a batch split across
-        processes or micro-batches gives the same loss as the whole batch. `out`: `dense_outputs`.
-        """
-        mask = (targets[..., MASK] > 0).float()  # (B, N)
-        wanted = torch.cat([targets[..., BOX], targets[..., POINT]], -1)
-        l1 = (out[..., 1:7] - wanted).abs().mean(-1)  # (B, N)
-        box = ((l1 * mask).sum(1) / mask.sum(1).clamp(min=1)).mean()
-        centre = targets[..., CENTRE]
-        dist = centre / centre.sum(1, keepdim=True).clamp(min=1e-9)
-        centre_loss = -(dist * F.log_softmax(out[..., 0], -1)).sum(1).mean()
-        return box_weight * box + centre_weight * centre_loss
+    def _decode_pointers(self, enc: torch.Tensor, mask: torch.Tensor, bias: torch.Tensor | None,
+                         max_new_tokens: int) -> tuple[list[list[tuple[int, float]]], list[list[int]]]:
+        """Greedy decoding of a batch: per expression, its target pointers as (cell, probability) in
+        the order chosen, and the word ids it said (`none`). Anchor pointers are fed back to the
+        decoder but not returned."""
+        b, n, offset = enc.shape[0], self.vision.num_tokens, self.pointer_offset
+        eos, device = self.base_lm.config.eos_token_id, enc.device
+        ids = torch.full((b, 1), self.base_lm.config.decoder_start_token_id, dtype=torch.long, device=device)
+        done = torch.zeros(b, dtype=torch.bool, device=device)
+        used = torch.zeros(b, n, dtype=torch.bool, device=device)  # target cells pointed at
+        used_anchor = torch.zeros(b, n, dtype=torch.bool, device=device)  # anchor cells pointed at
+        cells: list[list[tuple[int, float]]] = [[] for _ in range(b)]
+        words: list[list[int]] = [[] for _ in range(b)]
+        for _ in range(max_new_tokens):
+            logits = self._joint_logits(self._decode_states(ids, enc, mask)[:, -1:], enc[:, :n], bias, ids)[:, 0]
+            self._mask_pointers(logits, used, used_anchor, [len(c) for c in cells])
+            probs = logits.softmax(-1)
+            nxt = self._next_tokens(probs)
+            for i in range(b):
+                if done[i]:
+                    continue
+                t = int(nxt[i])
+                if t == eos:
+                    done[i] = True
+                elif t >= offset + n:
+                    used_anchor[i, t - offset - n] = True
+                elif t >= offset:
+                    cells[i].append((t - offset, float(probs[i, t])))
+                    used[i, t - offset] = True
+                else:
+                    words[i].append(t)
+            nxt = nxt.masked_fill(done, self.base_lm.config.pad_token_id)
+            ids = torch.cat([ids, nxt[:, None]], 1)
+            if bool(done.all()):
+                break
+        return cells, words
 
-    def refine_loss(self, pixel_values: torch.Tensor, out: torch.Tensor, targets: torch.Tensor,
-                    grid: tuple[int, int]) -> torch.Tensor:
-        """The refiner's loss on images `pixel_values` (I, 3, H, W) with their dense outputs (I, N, 7)
-        and targets (I, N, 8): one proposal per object centre cell from the dense head (detached)
-        and one jittered true box (see `gcmp.model.refine`)."""
-        cells = (targets[..., CENTRE] > 0) & (targets[..., MASK] > 0)
-        image_index, cell = cells.nonzero(as_tuple=True)
-        truth = cell_boxes(targets[image_index, cell][:, 2:8], cell, 1.0, 1.0, grid)
-        coarse = cell_boxes(out[image_index, cell][:, 1:7].detach(), cell, 1.0, 1.0, grid)[:, :4]
-        proposals = torch.cat([coarse, jitter_boxes(truth[:, :4])])
-        return self.refiner.loss(pixel_values, image_index.repeat(2), proposals, truth.repeat(2, 1))
+    def _mask_pointers(self, logits: torch.Tensor, used: torch.Tensor, used_anchor: torch.Tensor,
+                       counts: list[int]) -> None:
+        """Rule out (in place) the pointers that may not come next: a cell already pointed at, any
+        target after `model.pointer.max_targets` of them (`counts`: targets so far), and an anchor
+        once a target was pointed at or `max_targets` anchors were."""
+        n, offset, limit = self.vision.num_tokens, self.pointer_offset, self.config.pointer.max_targets
+        targets = logits[:, offset:offset + n]  # views: masking them masks `logits`
+        targets[used] = float("-inf")
+        targets[torch.tensor([c >= limit for c in counts], device=logits.device)] = float("-inf")
+        if self.pointer_head.anchor_query is not None:
+            anchor = logits[:, offset + n:]
+            anchor[used_anchor] = float("-inf")
+            anchor[used.any(1) | (used_anchor.sum(1) >= limit)] = float("-inf")
 
-    def refine_boxes(self, pixel_values: torch.Tensor, image_index: torch.Tensor, boxes: torch.Tensor,
-                     points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Refined normalised boxes (K, 4) (corners sorted) and points (K, 2) of coarse ones."""
-        out = self.refiner(pixel_values, image_index, boxes, points).clamp(0.0, 1.0)
-        return sorted_corners(out[:, :4]), out[:, 4:]
+    def _next_tokens(self, probs: torch.Tensor) -> torch.Tensor:
+        """(B,) the next token of each expression: the likeliest; with `model.pointer.set_decoding`, a
+        pointer when the cells' total probability beats the best word (then the likeliest cell)."""
+        if not self.config.pointer.set_decoding:
+            return probs.argmax(-1)
+        n, offset = self.vision.num_tokens, self.pointer_offset
+        options = [probs[:, :offset].max(-1), (probs[:, offset:offset + n].sum(-1),
+                                               probs[:, offset:offset + n].argmax(-1) + offset)]
+        if self.pointer_head.anchor_query is not None:
+            options.append((probs[:, offset + n:].sum(-1), probs[:, offset + n:].argmax(-1) + offset + n))
+        mass = torch.stack([m for m, _ in options], -1)
+        return torch.stack([t for _, t in options], -1).gather(1, mass.argmax(-1, keepdim=True))[:, 0]
 
-
-def cell_boxes(offsets: torch.Tensor, cells: torch.Tensor, width: float, height: float,
-               grid: tuple[int, int]) -> torch.Tensor:
-    """(K, 6) [x1, y1, x2, y2, px, py] of an image of `width` x `height` (corners sorted) from
-    per-cell offsets (K, 6) in cell units (the dense head's layout) at cells (K,)."""
-    cx, cy, cw, ch = cell_geometry(width, height, grid)
-    cells = cells.to(cx.device)
-    centres = torch.stack([cx[cells], cy[cells]] * 3, 1).to(offsets.device)
-    xy = centres + offsets.float() * torch.tensor([cw, ch] * 3, device=offsets.device)
-    return torch.cat([sorted_corners(xy[:, :4]), xy[:, 4:]], 1)
-
-
-def sorted_corners(boxes: torch.Tensor) -> torch.Tensor:
-    """(K, 4) boxes with x1 <= x2 and y1 <= y2 (a regressed box may come out crossed)."""
-    lo, hi = torch.minimum(boxes[:, :2], boxes[:, 2:4]), torch.maximum(boxes[:, :2], boxes[:, 2:4])
-    return torch.cat([lo, hi], 1)
-
-
-def centre_cell(box: Sequence[float], width: float, height: float, grid: tuple[int, int]) -> int:
-    """Row-major index of the cell holding the centre of pixel box `box`."""
-    gh, gw = grid
-    x = (float(box[0]) + float(box[2])) / 2
-    y = (float(box[1]) + float(box[3])) / 2
-    col = min(gw - 1, max(0, int(x / (width / gw))))
-    row = min(gh - 1, max(0, int(y / (height / gh))))
-    return row * gw + col
-
-
-def pointer_cells(boxes: Sequence[Sequence[float]], width: float, height: float, grid: tuple[int, int]) -> list[int]:
-    """The pointer targets of an expression: its boxes' centre cells, unique, in raster order."""
-    return sorted({centre_cell(b, width, height, grid) for b in boxes})
-
-
-def anchor_cells(boxes: Sequence[Sequence[float]], width: float, height: float, grid: tuple[int, int]) -> list[int]:
-    """The anchor pointers of an expression: its anchors' centre cells in program order, unique."""
-    return list(dict.fromkeys(centre_cell(b, width, height, grid) for b in boxes))
-
-
-def dense_targets(objects: Sequence[dict[str, Any]], width: float, height: float, grid: tuple[int, int]) -> torch.Tensor:
-    """(N, 8) per-cell targets of a scene: [on-object mask, centre, x1, y1, x2, y2, px, py].
-
-    A cell is on an object when its centre lies in the object's visible box or it is the
-    object's centre cell; the smallest such object wins (usually the nearer one, as in
-    `gcmp.model.aux_head.patch_labels`). Offsets are pixels minus the cell centre, in cell units.
-    """
-    cx, cy, cw, ch = cell_geometry(width, height, grid)
-    cx, cy = cx.numpy(), cy.numpy()
-    out = np.zeros((len(cx), DENSE_COLUMNS), dtype=np.float32)  # numpy: a scene's few small ops, no torch overhead
-    centres = np.stack([cx, cy] * 3, 1)
-    scale = np.array([cw, ch] * 3, dtype=np.float32)
-    visible = visible_largest_first(objects)
-    for obj in visible:
-        x1, y1, x2, y2 = (float(v) for v in obj["bbox"])
-        px, py = (float(v) for v in obj.get("point") or ((x1 + x2) / 2, (y1 + y2) / 2))
-        cells = (cx >= x1) & (cx <= x2) & (cy >= y1) & (cy <= y2)
-        cells[centre_cell(obj["bbox"], width, height, grid)] = True
-        out[cells, MASK] = 1.0
-        out[cells, CENTRE] = 0.0
-        out[cells, 2:] = (np.array([x1, y1, x2, y2, px, py], dtype=np.float32) - centres[cells]) / scale
-    for obj in visible:  # centres after painting, so an occluded object's centre still counts
-        out[centre_cell(obj["bbox"], width, height, grid), CENTRE] = 1.0
-    return torch.from_numpy(out)
-
-
-def mirror_dense(dense: torch.Tensor, grid: tuple[int, int]) -> torch.Tensor:
-    """`dense_targets` of the left-right mirrored image: cell columns reversed, x offsets negated."""
-    out = mirror_cells(dense, grid).clone()
-    x1, x2 = out[:, BOX.start].clone(), out[:, BOX.start + 2].clone()
-    out[:, BOX.start], out[:, BOX.start + 2], out[:, POINT.start] = -x2, -x1, -out[:, POINT.start]
-    return out
-
-
-def read_boxes(dense: torch.Tensor, cells: Sequence[int], width: float, height: float,
-               grid: tuple[int, int]) -> tuple[list[list[float]], list[list[float]]]:
-    """Pixel boxes and points of an image of `width` x `height` read from dense outputs (N, 7) at `cells`."""
-    if not cells:
-        return [], []
-    index = torch.tensor(list(cells), dtype=torch.long)
-    out = cell_boxes(dense[index, 1:7], index, width, height, grid).cpu()
-    limits = torch.tensor([width, height] * 3, dtype=out.dtype)
-    out = torch.minimum(out.clamp(min=0.0), limits)
-    return out[:, :4].tolist(), out[:, 4:].tolist()
+    def _read_boxes(self, pixel_values: torch.Tensor, dense: torch.Tensor, cells: list[list[int]]):
+        """Per expression, (boxes, points) normalised to the image, read from the dense outputs
+        (B, N, 7) at its pointed `cells` and refined from the pixels with `model.pointer.refine`."""
+        read = [read_boxes(dense[i], pointed, 1.0, 1.0, self.vision.grid) for i, pointed in enumerate(cells)]
+        if self.pointer_head.refiner is None or not any(cells):
+            return read
+        device = pixel_values.device
+        image_index = torch.tensor([i for i, pointed in enumerate(cells) for _ in pointed], device=device)
+        boxes, points = self.pointer_head.refine_boxes(
+            pixel_values, image_index, torch.tensor([x for r in read for x in r[0]], device=device),
+            torch.tensor([x for r in read for x in r[1]], device=device))
+        boxes, points = boxes.cpu().tolist(), points.cpu().tolist()
+        ends = np.cumsum([len(pointed) for pointed in cells]).tolist()
+        return [(boxes[e - len(c):e], points[e - len(c):e]) for c, e in zip(cells, ends)]

@@ -31,7 +31,7 @@ from gcmp.data_gen.reader import load_split, refs_from_row
 from gcmp.errors import GcmpError
 from gcmp.model.aux_head import mirror_cells, target_patch_labels
 from gcmp.model.box_codec import BoxCodec
-from gcmp.model.pointer import anchor_cells, mirror_dense, pointer_cells
+from gcmp.model.pointer_head import anchor_cells, mirror_dense, pointer_cells
 
 
 @dataclass(frozen=True)
@@ -187,7 +187,7 @@ class PairDataset(Dataset):
     `aux_labels[row] -> Tensor` (per-patch labels, `gcmp.model.aux_head.patch_labels`) adds
     `aux_labels` to each item; with `aux_target_grid` (gh, gw) each item's labels get a third
     column marking the patches inside the pair's target boxes. With `pointer_grid` (gh, gw)
-    (a pointer model, `gcmp.model.pointer`) each item carries `pointer_cells`, its targets'
+    (a pointer model, `gcmp.model.pointer_head`) each item carries `pointer_cells`, its targets'
     centre cells (the target text is then only used for `none`), and with `dense[row] ->
     Tensor` its scene's `dense_targets`. With `hflip`, each scene is mirrored left-right
     with probability 1/2 per epoch (a function of seed, epoch and row, so all pairs of a

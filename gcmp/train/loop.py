@@ -19,7 +19,6 @@ from typing import Any, Sequence
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 from accelerate import Accelerator
 from accelerate.utils import DistributedType, set_seed
 from torch.optim.lr_scheduler import LambdaLR
@@ -30,8 +29,8 @@ from tqdm.auto import tqdm
 from gcmp.config import save_config, to_dict
 from gcmp.errors import GcmpError
 from gcmp.model.aux_head import patch_labels
-from gcmp.model.pointer import dense_targets
-from gcmp.model.gcmp import GCMP
+from gcmp.model.gcmp import GCMP, LOSS_TERMS
+from gcmp.model.pointer_head import dense_targets
 from gcmp.model.tokenizer import build_tokenizer, load_tokenizer
 from gcmp.train.cache import FeatureCache, cache_fingerprint
 from gcmp.train.checkpoint import keep_trainable_only, list_checkpoints, load_checkpoint, save_checkpoint
@@ -39,9 +38,6 @@ from gcmp.train.config import TrainConfig
 from gcmp.train.data import Collator, PairDataset, SceneTargets, load_pairs, object_values
 
 METRICS_FILE = "metrics.jsonl"
-
-
-AUX_LOSSES = ("aux_loss", "pointer_loss", "refine_loss")
 
 
 def resolve_mixed_precision(value: str) -> str:
@@ -88,17 +84,6 @@ def epoch_indices(
     else:
         perm = rng.permutation(num_pairs)[:per_epoch]
     return [int(i) for i in perm.reshape(-1, world, batch_size)[:, rank].reshape(-1)]
-
-
-def example_mean_loss(logits: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
-    """Cross-entropy averaged over each target's tokens, then over the examples.
-
-    Every expression weighs the same whatever its target's length, and the mean over a
-    batch split across processes or micro-batches equals the mean over the whole batch.
-    """
-    tokens = F.cross_entropy(logits.float().transpose(1, 2), labels, ignore_index=-100, reduction="none")
-    mask = labels != -100
-    return ((tokens * mask).sum(1) / mask.sum(1).clamp(min=1)).mean()
 
 
 def _flat(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
@@ -267,7 +252,7 @@ class Trainer:
         for batch in loader:
             batch = {k: v.to(device) for k, v in batch.items()}
             with self.accelerator.autocast():
-                losses.append(float(example_mean_loss(model(**batch).logits, batch["labels"])) * len(batch["labels"]))
+                losses.append(float(model(**batch).lm_loss) * len(batch["labels"]))
             counts.append(len(batch["labels"]))
         single = [p for p in self.val.pairs if len(p.boxes) == 1]
         hits = 0
@@ -330,7 +315,7 @@ class Trainer:
         per_epoch = micro_per_epoch * bs * acc.num_processes
         bar = tqdm(total=self.total_steps, initial=step, desc="train", disable=not acc.is_local_main_process)
         window_loss = torch.zeros((), device=acc.device)
-        window_aux = {k: torch.zeros((), device=acc.device) for k in AUX_LOSSES}
+        window_aux = {k: torch.zeros((), device=acc.device) for k in LOSS_TERMS}
         window_micro, window_start, window_cpu = 0, time.perf_counter(), time.process_time()
         last: dict[str, Any] = {}
         self.model.train()
@@ -348,16 +333,12 @@ class Trainer:
                 batch = {k: v.to(acc.device) for k, v in batch.items()}
                 sync = (micro + 1) % ga == 0
                 with contextlib.nullcontext() if sync else acc.no_sync(self.model):
-                    out = self.model(**batch)
-                    loss = example_mean_loss(out.logits, batch["labels"])
-                    total = loss
-                    for key in AUX_LOSSES:
-                        weight = cfg.model.aux.weight if key == "aux_loss" else 1.0
-                        if key in out:  # the pointer's losses are weighted inside (model.pointer.*_weight)
-                            total = total + weight * out[key]
+                    out = self.model(**batch)  # .loss: the objective; .lm_loss and LOSS_TERMS: its parts
+                    for key in LOSS_TERMS:
+                        if key in out:
                             window_aux[key] += out[key].detach().float()
-                    acc.backward(total / ga)
-                window_loss += loss.detach().float()
+                    acc.backward(out.loss / ga)
+                window_loss += out.lm_loss.detach().float()
                 window_micro += 1
                 micro += 1
                 if not sync:
@@ -379,7 +360,7 @@ class Trainer:
                             "samples_per_cpu_s": window_micro * bs / max(cpu, 1e-9)}
                     last.update({f"lr_{g['name']}": g["lr"] for g in self.optimizer.param_groups})
                     refine = pointer and cfg.model.pointer.refine
-                    for key, enabled in zip(AUX_LOSSES, (cfg.model.aux.enabled, pointer, refine)):
+                    for key, enabled in zip(LOSS_TERMS, (cfg.model.aux.enabled, pointer, refine)):
                         if enabled:
                             last[key] = acc.reduce(window_aux[key] / window_micro, reduction="mean").item()
                             window_aux[key].zero_()

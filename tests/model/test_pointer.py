@@ -8,7 +8,7 @@ import torch
 
 from gcmp.errors import ConfigError
 from gcmp.model import GCMP, BoxCodec
-from gcmp.model.pointer import CENTRE, MASK, centre_cell, dense_targets, pointer_cells, read_boxes
+from gcmp.model.pointer_head import CENTRE, MASK, centre_cell, dense_targets, pointer_cells, read_boxes
 from gcmp.train.data import Collator
 
 POINTER = {"pointer.enabled": True}

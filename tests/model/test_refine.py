@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import torch
 
-from gcmp.model.gcmp import _first_prompts
+from gcmp.model.pointer import first_prompts
 from gcmp.model.refine import BoxRefiner, jitter_boxes
 
 
@@ -50,6 +50,6 @@ def test_refiner_learns_to_snap_jittered_boxes_to_the_object():
 
 
 def test_first_prompt_of_each_image():
-    assert _first_prompts(None, 3, torch.device("cpu")).tolist() == [0, 1, 2]
-    assert _first_prompts(torch.tensor([0, 0, 1, 1, 1, 2]), 3, torch.device("cpu")).tolist() == [0, 2, 5]
+    assert first_prompts(None, 3, torch.device("cpu")).tolist() == [0, 1, 2]
+    assert first_prompts(torch.tensor([0, 0, 1, 1, 1, 2]), 3, torch.device("cpu")).tolist() == [0, 2, 5]
 

@@ -28,7 +28,7 @@ def test_text_coordinates_without_aux_or_pointer(tiny_args, tmp_path, capsys):
     assert "aux_loss" not in summary and "pointer_loss" not in summary
     assert not (out / "final" / "aux.safetensors").exists()
     assert not (out / "final" / "pointer.safetensors").exists()
-    assert GCMP.from_pretrained(out / "final").pointer_head is None
+    assert type(GCMP.from_pretrained(out / "final")) is GCMP  # the paper's model class, not PointerGCMP
 
 
 def test_train_with_target_aux_loss(tiny_args, tmp_path, capsys):

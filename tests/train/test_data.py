@@ -9,7 +9,8 @@ from gcmp.data_gen.reader import iter_refs
 from gcmp.model.box_codec import BoxCodec
 from gcmp.model.tokenizer import build_tokenizer
 from gcmp.train.data import Collator, PairDataset, insert_noise_word, load_pairs, mirror_pair, pair_mode
-from gcmp.train.loop import epoch_indices, example_mean_loss
+from gcmp.model.gcmp import example_mean_loss
+from gcmp.train.loop import epoch_indices
 
 
 def _preprocess(images):
@@ -103,7 +104,7 @@ def test_collator_shares_the_image_of_pairs_from_one_scene(data_dir):
 
 def test_mirroring_a_scene_matches_the_labels_of_the_mirrored_objects():
     from gcmp.model.aux_head import mirror_cells, patch_labels
-    from gcmp.model.pointer import dense_targets, mirror_dense
+    from gcmp.model.pointer_head import dense_targets, mirror_dense
     from gcmp.train.data import Pair, mirror_text
 
     assert mirror_text("the leftmost block left of the right cup, not bright") == \
