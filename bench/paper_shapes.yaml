@@ -17,3 +17,8 @@ flan_t5_xl:
   pad_token_id: 0
   eos_token_id: 1
   decoder_start_token_id: 0
+# A toy stand-in for both, for `bench/gpu_paper.py --tiny` on a CPU (the suite runs it).
+tiny:
+  vision: {name: vit_tiny_patch16_224, model_kwargs: {img_size: 32, patch_size: 8, depth: 2, embed_dim: 32, num_heads: 2}}
+  t5: {d_model: 32, d_ff: 64, d_kv: 8, num_heads: 2, num_layers: 1, num_decoder_layers: 1,
+       feed_forward_proj: gated-gelu, tie_word_embeddings: false, dropout_rate: 0.0}

@@ -1,6 +1,14 @@
 """Training benchmarks on CPU, plus the paper model's shape checked on the meta device.
 
     python bench/train.py [--scenes 120] [--steps 30] [--repeats 2]
+    python bench/train.py --memory-only [--memory-data SMALL LARGE]
+
+0. memory: peak RSS and set-up time of `gcmp-train` (tiny_cpu, a fresh process each) for 5 steps
+   on a small and a large dataset rendered at 224 px (default: 500 and 6,000 scenes of
+   configs/data/default.yaml with 4 expressions each, generated into a temporary folder, which
+   takes a while; `--memory-data` reuses two datasets). Each dataset runs twice, first with an
+   empty Arrow cache (the shards are copied once, `gcmp.data_gen.reader`), then with it warm;
+   the large/small ratio of the peak RSS is the figure (target <= 1.25);
 
 1. samples/s of `configs/train/tiny_cpu.yaml` (trainable encoder) on a synthetic dataset, and
    the same with `data.pairs_per_image=1` (each pair encodes its own image) as the baseline of
@@ -26,8 +34,10 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
@@ -55,6 +65,55 @@ def _train(data_dir: Path, out: Path, *overrides: str) -> list[dict]:
                                           "checkpoint_every=0", *overrides])
     train(cfg)
     return _metrics(out)
+
+
+def _train_process(data_dir: Path, out: Path, arrow_cache: Path, steps: int) -> dict:
+    """One `gcmp-train` process on tiny_cpu: its peak RSS (MiB), wall time and reported set-up time."""
+    cmd = [sys.executable, "-m", "gcmp.train", "--config", str(TINY), f"data_dir={data_dir}", f"output_dir={out}",
+           f"max_steps={steps}", "eval.val_samples=0", "checkpoint_every=0", "tracking.log_every=1"]
+    env = {**os.environ, "GCMP_ARROW_CACHE": str(arrow_cache), "PYTHONPATH": str(REPO)}
+    start = time.perf_counter()
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, env=env, text=True)
+    stdout = proc.stdout.read()
+    _, status, usage = os.wait4(proc.pid, 0)
+    if os.waitstatus_to_exitcode(status) != 0:
+        raise RuntimeError(f"gcmp-train failed on {data_dir}")
+    summary = json.loads(stdout.strip().splitlines()[-1])
+    return {"peak_rss_mib": usage.ru_maxrss / 1024, "wall_s": time.perf_counter() - start,
+            "setup_s": summary["setup_s"]}
+
+
+def _memory_datasets(work: Path) -> tuple[Path, Path]:
+    """500 and 6,000 scenes of the default data config at 224 px, 4 expressions each."""
+    config = REPO / "configs" / "data" / "default.yaml"
+    out = []
+    for scenes in (500, 6000):
+        folder = work / f"data{scenes}"
+        subprocess.run([sys.executable, "-m", "gcmp.data_gen.cli", "generate", "--config", str(config), "--out",
+                        str(folder), "--num-scenes", str(scenes), "--workers", "1", "--no-progress",
+                        "expressions.per_scene=4"], check=True, env={**os.environ, "PYTHONPATH": str(REPO)})
+        out.append(folder)
+    return out[0], out[1]
+
+
+def bench_memory(small: Path, large: Path, work: Path, steps: int = 5) -> dict:
+    """Peak RSS and set-up time of gcmp-train on `small` and `large`, cold and warm Arrow cache.
+
+    Runs alternate small/large, so load from other processes falls on both.
+    """
+    from gcmp.train.data import load_pairs
+
+    out: dict = {}
+    for name, data in (("small", small), ("large", large)):
+        ds, pairs = load_pairs(str(data), "train")
+        out[f"memory_{name}_train_scenes"], out[f"memory_{name}_train_pairs"] = len(ds), len(pairs)
+    for phase in ("cold", "warm"):
+        for name, data in (("small", small), ("large", large)):
+            run = _train_process(data, work / f"mem_{phase}_{name}", work / f"arrow_{name}", steps)
+            out.update({f"memory_{name}_{phase}_{k}": v for k, v in run.items()})
+        out[f"memory_rss_ratio_{phase}"] = out[f"memory_large_{phase}_peak_rss_mib"] / \
+            out[f"memory_small_{phase}_peak_rss_mib"]
+    return out
 
 
 def bench_tiny(data_dir: Path, work: Path, steps: int) -> dict:
@@ -134,11 +193,23 @@ def bench_paper_shape() -> dict:
     }
 
 
+def _print_memory(r: dict) -> None:
+    for phase, label in (("cold", "empty Arrow cache"), ("warm", "warm Arrow cache")):
+        print(f"gcmp-train, 5 steps, {label}: peak RSS {r[f'memory_small_{phase}_peak_rss_mib']:.0f} MiB on "
+              f"{r['memory_small_train_scenes']} train scenes, {r[f'memory_large_{phase}_peak_rss_mib']:.0f} MiB on "
+              f"{r['memory_large_train_scenes']} -> ratio {r[f'memory_rss_ratio_{phase}']:.3f} (target <= 1.25); "
+              f"set-up {r[f'memory_small_{phase}_setup_s']:.1f} s / {r[f'memory_large_{phase}_setup_s']:.1f} s, "
+              f"process {r[f'memory_small_{phase}_wall_s']:.1f} s / {r[f'memory_large_{phase}_wall_s']:.1f} s")
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--scenes", type=int, default=120, help="synthetic scenes in the benchmark dataset")
     parser.add_argument("--steps", type=int, default=30, help="optimizer steps for the tiny samples/s figure")
     parser.add_argument("--repeats", type=int, default=2, help="alternating cached/uncached runs (best counts)")
+    parser.add_argument("--memory-data", nargs=2, type=Path, metavar=("SMALL", "LARGE"), default=None,
+                        help="datasets for the memory figure (default: generate 500 and 6,000 scenes)")
+    parser.add_argument("--memory-only", action="store_true", help="only the memory figure")
     args = parser.parse_args(argv)
 
     from gcmp.data_gen.reader import iter_refs
@@ -147,6 +218,12 @@ def main(argv=None) -> int:
     results: dict = {"device": "cpu", "torch_threads": torch.get_num_threads()}
     with tempfile.TemporaryDirectory(prefix="gcmp-bench-") as tmp:
         work = Path(tmp)
+        small, large = args.memory_data or _memory_datasets(work)
+        results.update(bench_memory(small, large, work))
+        _print_memory(results)
+        if args.memory_only:
+            print(json.dumps(results))
+            return 0
         data_dir = make_synthetic_dataset(work / "data", num_scenes=args.scenes, seed=0, splits=("train",))
         num_pairs = sum(1 for _ in iter_refs(data_dir, "train"))
         results["train_pairs"] = num_pairs

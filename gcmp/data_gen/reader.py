@@ -10,7 +10,7 @@ of a parquet shard copies it, one batch at a time, into an uncompressed Arrow fi
 A row is read from disk only when it is accessed and its image decoded only then.
 The copies live in `DIR/.arrow/` (or under `$GCMP_ARROW_CACHE`, for a read-only
 dataset folder), named by a fingerprint of the shard's size and parquet footer, so a
-shard rewritten in place gets a new copy and the stale one is removed.
+shard rewritten in place gets a new copy, and copies of older or deleted shards are removed.
 """
 
 from __future__ import annotations
@@ -154,9 +154,10 @@ def _arrow_copy(path: Path, cache: Path) -> Path:
                     writer.write_batch(batch.cast(schema))
     except (pa.ArrowException, OSError) as exc:
         raise GcmpError(f"corrupt parquet file {path}: {exc}") from None
-    for stale in cache.glob(f"{path.stem}.*.arrow"):
-        if stale != target:
-            stale.unlink(missing_ok=True)
+    for old in cache.glob("*.arrow"):  # older copies of this shard, copies of shards no longer there
+        if old != target and (old.name.startswith(path.stem + ".")
+                              or not (path.parent / (old.name.split(".")[0] + ".parquet")).is_file()):
+            old.unlink(missing_ok=True)
     return target
 
 

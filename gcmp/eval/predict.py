@@ -23,8 +23,9 @@ from gcmp.model import GCMP
 def _expressions(ds, limit: int | None) -> Iterator[tuple[int, str, int, str]]:
     """(row index, scene_id, expression index, text) in dataset order, at most `limit`."""
     count = 0
-    for row_index, (scene_id, expressions) in enumerate(zip(ds["scene_id"], ds["expressions"])):
-        for k, expr in enumerate(expressions):
+    for row_index, row in enumerate(ds.select_columns(["scene_id", "expressions"])):  # rows streamed from disk
+        scene_id = row["scene_id"]
+        for k, expr in enumerate(row["expressions"]):
             if limit is not None and count >= limit:
                 return
             yield row_index, scene_id, k, expr["text"]

@@ -104,6 +104,7 @@ class Trainer:
     """Holds the pieces of one training run; `run()` trains and returns a summary."""
 
     def __init__(self, cfg: TrainConfig, resume: bool = False):
+        self.started = time.perf_counter()
         self.cfg = cfg
         self.resume = resume
         self.out = Path(cfg.output_dir)
@@ -318,6 +319,7 @@ class Trainer:
         window_aux = {k: torch.zeros((), device=acc.device) for k in LOSS_TERMS}
         window_micro, window_start, window_cpu = 0, time.perf_counter(), time.process_time()
         last: dict[str, Any] = {}
+        setup_s = time.perf_counter() - self.started  # data, tokenizer, model, caches: before the first step
         self.model.train()
         while step < self.total_steps:
             self.dataset.set_epoch(epoch)
@@ -396,7 +398,7 @@ class Trainer:
         acc.wait_for_everyone()
         if cfg.tracking.log_with:
             acc.end_training()
-        return {"steps": step, "final_dir": str(final), **last}
+        return {"steps": step, "final_dir": str(final), "setup_s": setup_s, **last}
 
 
 def train(cfg: TrainConfig, resume: bool = False) -> dict[str, Any]:

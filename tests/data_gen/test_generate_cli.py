@@ -15,17 +15,21 @@ import yaml
 from pycocotools.coco import COCO
 
 from gcmp.data_gen.cli import main
+from gcmp.data_gen.reader import ARROW_DIR
 from gcmp.data_gen.writer import SPLITS
 from gcmp.errors import run_cli
 
 REPO = Path(__file__).resolve().parents[2]
 DEFAULT_CONFIG = REPO / "configs" / "data" / "default.yaml"
+SLURM = REPO / "scripts" / "slurm"
 SMALL = ["--num-scenes", "12", "--no-progress", "scenes_per_chunk=2", "render.width=96", "render.height=96",
          "expressions.per_scene=4"]
 
 
 def _files(folder: Path) -> dict[str, bytes]:
-    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+    """Every file of a dataset folder, except the reader's Arrow copies (a cache, made when a split is read)."""
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*"))
+            if p.is_file() and ARROW_DIR not in p.relative_to(folder).parts}
 
 
 def _generate(out: Path, *extra: str) -> int:
@@ -63,16 +67,22 @@ def test_workers_give_identical_bytes(reference, tmp_path):
     assert _files(out) == _files(reference)
 
 
-def test_shards_then_merge_equal_single_run(reference, tmp_path):
-    parts = [tmp_path / f"part{i}" for i in range(2)]
-    for i, part in enumerate(parts):
-        assert _generate(part, "--num-shards", "2", "--shard-index", str(i)) == 0
-        assert not (part / "data").exists()
-    out = tmp_path / "merged"
-    assert run_cli(main, ["merge", str(parts[0]), str(parts[1]), "--out", str(out)]) == 0
-    assert _files(out) == _files(reference)
+def test_slurm_array_shards_then_merge_equal_single_run(reference, tmp_path):
+    """scripts/slurm/*.sbatch as a 3-task SLURM array would run them, then the merge job: one run's bytes."""
+    env = {**os.environ, "GCMP_DATA": f"{sys.executable} -m gcmp.data_gen.cli", "SLURM_ARRAY_TASK_COUNT": "3",
+           "SLURM_ARRAY_TASK_MIN": "4"}
+    run = tmp_path / "run"
+    for task in (4, 5, 6):  # an array submitted as --array=4-6
+        subprocess.run(["bash", str(SLURM / "generate_shard.sbatch"), str(run), "--config", str(DEFAULT_CONFIG),
+                        "--seed", "5", *SMALL], env={**env, "SLURM_ARRAY_TASK_ID": str(task)}, check=True,
+                       capture_output=True)
+    parts = sorted(run.glob("part-*"))
+    assert [p.name for p in parts] == ["part-0", "part-1", "part-2"]
+    assert all(not (p / "data").exists() and len(list((p / ".work").glob("chunk-*"))) == 2 for p in parts)
     # A merge with a shard missing names the missing chunks.
-    assert run_cli(main, ["merge", str(parts[0]), "--out", str(tmp_path / "half")]) == 2
+    assert run_cli(main, ["merge", str(parts[0]), str(parts[2]), "--out", str(tmp_path / "partial")]) == 2
+    subprocess.run(["bash", str(SLURM / "merge_shards.sbatch"), str(run)], env=env, check=True, capture_output=True)
+    assert _files(run / "dataset") == _files(reference)
 
 
 def test_resume_after_kill(reference, tmp_path):

@@ -7,7 +7,7 @@ import pyarrow.parquet as pq
 import pytest
 from pycocotools.coco import COCO
 
-from gcmp.data_gen.reader import available_splits, iter_refs, load_coco, load_split
+from gcmp.data_gen.reader import ARROW_CACHE_ENV, ARROW_DIR, available_splits, iter_refs, load_coco, load_split
 from gcmp.data_gen.synthetic import make_synthetic_dataset
 from gcmp.data_gen.writer import SPLITS
 from gcmp.errors import GcmpError
@@ -80,3 +80,30 @@ def test_expression_program_is_json_string(synth):
     row = load_split(synth, "val")[0]
     assert all(isinstance(e["program"], str) for e in row["expressions"])
     assert json.loads(row["meta"]) == {"synthetic": True}
+
+
+def test_splits_are_memory_mapped_from_arrow_copies(tmp_path, monkeypatch):
+    data = make_synthetic_dataset(tmp_path / "ds", num_scenes=6, seed=1, splits=("train",))
+    monkeypatch.delenv(ARROW_CACHE_ENV, raising=False)
+    ds = load_split(data, "train")
+    copies = sorted((data / ARROW_DIR).glob("*.arrow"))
+    assert [p.name.split(".")[0] for p in copies] == ["train-00000-of-00001"]
+    assert [f["filename"] for f in ds.cache_files] == [str(copies[0])]  # rows come from the mapped file
+    first = (ds[0]["scene_id"], ds[0]["expressions"][0]["text"], ds[0]["image"].size)
+    assert load_split(data, "train", columns=["scene_id"]).column_names == ["scene_id"]
+    assert sorted((data / ARROW_DIR).glob("*.arrow")) == copies  # read again: the same copy
+    # the folder regenerated in place with other content: the new rows, the stale copy gone
+    make_synthetic_dataset(tmp_path / "ds", num_scenes=6, seed=2, splits=("train",))
+    again = load_split(data, "train")
+    assert (again[0]["scene_id"], again[0]["expressions"][0]["text"]) != first[:2]
+    assert again[0]["scene_id"] == datasets.load_dataset("parquet", data_files=str(data / "data" / "*.parquet"),
+                                                         split="train")[0]["scene_id"]
+    assert len(list((data / ARROW_DIR).glob("*.arrow"))) == 1 and not copies[0].exists()
+    # elsewhere, for a read-only dataset folder; a location that cannot be made is a one-line error
+    monkeypatch.setenv(ARROW_CACHE_ENV, str(tmp_path / "cache"))
+    assert load_split(data, "train")[0]["scene_id"] == again[0]["scene_id"]
+    assert len(list((tmp_path / "cache").rglob("*.arrow"))) == 1
+    (tmp_path / "file").write_text("x")
+    monkeypatch.setenv(ARROW_CACHE_ENV, str(tmp_path / "file"))
+    with pytest.raises(GcmpError, match=ARROW_CACHE_ENV):
+        load_split(data, "train")
