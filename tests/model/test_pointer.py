@@ -237,3 +237,45 @@ def test_pointer_config_is_validated(tiny_config):
         tiny_config(**POINTER, **{"pointer.step_gate": True})
     with pytest.raises(ConfigError, match="model.pointer.word_match_heads"):
         tiny_config(**POINTER, **{"pointer.word_match": True, "pointer.word_match_heads": 2})
+
+
+def test_one_loading_entry_point_picks_the_class_from_the_config(tiny_config, tokenizer, tiny_model, tmp_path):
+    from gcmp.errors import GcmpError
+    from gcmp.model.pointer import PointerGCMP
+
+    torch.manual_seed(0)
+    pointer = GCMP.build(tiny_config(**POINTER), tokenizer)
+    assert type(pointer) is PointerGCMP and type(tiny_model) is GCMP
+    pointer.save_pretrained(tmp_path / "p")
+    tiny_model.save_pretrained(tmp_path / "t")
+    assert type(GCMP.from_pretrained(tmp_path / "p")) is PointerGCMP
+    assert type(PointerGCMP.from_pretrained(tmp_path / "p")) is PointerGCMP
+    assert type(GCMP.from_pretrained(tmp_path / "t")) is GCMP
+    with pytest.raises(GcmpError, match="is a GCMP, not a PointerGCMP"):
+        PointerGCMP.from_pretrained(tmp_path / "t")
+    assert set(pointer.heads()) == {"pointer_head"} and tiny_model.heads() == {}
+
+
+def test_the_models_loss_is_the_training_objective(tiny_config, tokenizer, images):
+    """`.loss` is what the loop minimises: per-expression LM loss + aux.weight x aux_loss + pointer_loss."""
+    from gcmp.model.aux_head import patch_labels
+    from gcmp.model.gcmp import example_mean_loss
+
+    torch.manual_seed(0)
+    model = GCMP.build(tiny_config(**POINTER, **{"aux.enabled": True, "aux.weight": 0.3, "aux.colors": ["red"],
+                                                 "aux.shapes": ["block"]}), tokenizer)
+    collate = Collator(tokenizer, 32, 32, pointer_offset=model.pointer_offset)
+    pixels = model.preprocess(images[:2])
+    batch = collate([{"prompt": "box: the red block", "target": "", "pointer_cells": [3], "pixel_values": pixels[0]},
+                     {"prompt": "box: x", "target": BoxCodec.none_text, "pointer_cells": [], "pixel_values": pixels[1]}])
+    objects = [{**_obj([1, 1, 20, 20]), "color": "red", "shape": "block"}]
+    dense = torch.stack([dense_targets(objects, 60, 40, model.vision.grid)] * 2)
+    aux = torch.stack([patch_labels(objects, 60, 40, model.vision.grid, ["red"], ["block"])] * 2)
+    out = model(**batch, dense_targets=dense, aux_labels=aux)
+    assert torch.equal(out.lm_loss, example_mean_loss(out.logits, batch["labels"]))
+    assert torch.allclose(out.loss, out.lm_loss + 0.3 * out.aux_loss + out.pointer_loss)
+    text = GCMP.build(tiny_config(), tokenizer)
+    labels = tokenizer(["1,2,3,4", "none"], padding=True, return_tensors="pt")["input_ids"]
+    enc = text.tokenize_prompts(["the red block", "x"], "box")
+    plain = text(**enc, labels=labels.masked_fill(labels == tokenizer.pad_token_id, -100), pixel_values=pixels)
+    assert torch.equal(plain.loss, plain.lm_loss)

@@ -24,6 +24,10 @@ def test_pairs_are_every_expression(data_dir):
     assert [(p.scene_id, p.expression_index, p.text) for p in pairs] == [(r.scene_id, r.expression_index, r.text) for r in refs]
     assert all(ds[p.row]["scene_id"] == p.scene_id for p in pairs)
     assert len(load_pairs(str(data_dir), "train", limit=5)[1]) == 5
+    # two integers per pair in memory; text straight from the Arrow column, subsets by index
+    assert pairs.texts() == [p.text for p in pairs] and list(pairs.rows) == [p.row for p in pairs]
+    subset = pairs[[4, 0, 7]]
+    assert list(subset) == [pairs[4], pairs[0], pairs[7]] and subset.texts() == [pairs[i].text for i in (4, 0, 7)]
 
 
 def test_box_point_mix_is_deterministic_and_follows_the_ratio():
