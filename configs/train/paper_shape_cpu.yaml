@@ -2,9 +2,10 @@
 # -> mlp2x_gelu -> a T5 built from t5_config, frozen, with LoRA r=16 on q,k,v,o; boxes are BoxCodec
 # text (x1,y1,x2,y2 on the 0-999 grid, spelled digit by digit by the offline tokenizer), decoded with
 # beam search. Only the projector and the LoRA adapters train, as in paper_flant5xl.yaml.
-# Nothing here is pretrained, so the learning rates are higher than the paper's; LoRA above ~5e-3
-# diverges (every answer `none`). With 4 heads of width 16 the frozen decoder miscounted repeated
-# digits ("666" -> "66"); 8 heads learn them (docs/model.md, "The paper's path at CPU size").
+# Nothing here is pretrained, so the learning rates are higher than the paper's; LoRA at 1e-2 learns
+# far less in 200 steps and at 3e-2 diverges (every answer `none`). With 4 heads of width 16 the
+# frozen decoder miscounted repeated digits ("666" -> "66"); 8 heads learn them (docs/model.md,
+# "The paper's path at CPU size"; python bench/paper_shape.py).
 # A test trains it on 8 pairs and checks that it gives their boxes back (tests/train/test_paper_shape.py).
 # gcmp-train --config configs/train/paper_shape_cpu.yaml data_dir=DATA output_dir=runs/paper_shape_cpu
 data_dir: ""
