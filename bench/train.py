@@ -5,8 +5,8 @@
 
 0. memory: peak RSS and set-up time of `gcmp-train` (tiny_cpu, a fresh process each) for 5 steps
    on a small and a large dataset rendered at 224 px (default: 500 and 6,000 scenes of
-   configs/data/default.yaml with 4 expressions each, generated into a temporary folder, which
-   takes a while; `--memory-data` reuses two datasets). Each dataset runs twice, first with an
+   configs/data/default.yaml with 4 expressions each, generated into a temporary folder, a few
+   minutes with up to 4 processes; `--memory-data` reuses two datasets). Each dataset runs twice, first with an
    empty Arrow cache (the shards are copied once, `gcmp.data_gen.reader`), then with it warm;
    the large/small ratio of the peak RSS is the figure (target <= 1.25);
 
@@ -90,7 +90,8 @@ def _memory_datasets(work: Path) -> tuple[Path, Path]:
     for scenes in (500, 6000):
         folder = work / f"data{scenes}"
         subprocess.run([sys.executable, "-m", "gcmp.data_gen.cli", "generate", "--config", str(config), "--out",
-                        str(folder), "--num-scenes", str(scenes), "--workers", "1", "--no-progress",
+                        str(folder), "--num-scenes", str(scenes), "--workers", str(min(4, os.cpu_count() or 1)),
+                        "--no-progress",
                         "expressions.per_scene=4"], check=True, env={**os.environ, "PYTHONPATH": str(REPO)})
         out.append(folder)
     return out[0], out[1]
