@@ -198,8 +198,9 @@ def _run_chunk(chunk: int) -> tuple[int, int, int]:
     return chunk, len(rows), sum(len(r["expressions"]) for r in rows)
 
 
-def _run_chunks(cfg: DataConfig, out_dir: Path, todo: Sequence[int], workers: int,
-                render_threads: int | None, progress: bool) -> None:
+def run_chunks(cfg: DataConfig, out_dir: Path, todo: Sequence[int], workers: int,
+               render_threads: int | None, progress: bool) -> None:
+    """Generate and write the chunk files `todo` into `out_dir/.work/` with `workers` processes."""
     bar = tqdm(total=sum(len(chunk_indices(cfg, c)) for c in todo), unit="scene", desc="generate",
                disable=not progress, dynamic_ncols=True)
     exprs = 0
@@ -306,7 +307,7 @@ def generate(
     done = finished_chunks(out_dir)
     todo = [c for c in mine if c not in done]
     try:
-        _run_chunks(cfg, out_dir, todo, workers, render_threads, progress)
+        run_chunks(cfg, out_dir, todo, workers, render_threads, progress)
     except BaseException:
         if not finished_chunks(out_dir):  # nothing to resume: leave the folder as it was
             shutil.rmtree(out_dir / WORK_DIR, ignore_errors=True)

@@ -431,7 +431,7 @@ class SceneRenderer:
                           (self._rgb, self._depth, self._seg), self._geom_object)
 
     def _label(self, spec, protos, camera, image, depth, ids) -> RenderedScene:
-        m, d, cat = self._model, self._data, self.catalogue
+        d, cat = self._data, self.catalogue
         objects, masks = [], []
         for i, (obj, proto) in enumerate(zip(spec.objects, protos)):
             mask = ids == i

@@ -8,7 +8,7 @@ import pyarrow.parquet as pq
 import pytest
 import torch
 
-from gcmp.errors import GcmpError, run_cli
+from gcmp.errors import run_cli
 from gcmp.model import GCMP
 from gcmp.train.cli import main
 
