@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from gcmp.model import GCMP
-from gcmp.train.checkpoint import list_checkpoints
+from gcmp.train.checkpoint import STATE_DIR, list_checkpoints
 from gcmp.train.cli import main
 
 EXTRA = ("effective_batch_size=8", "max_steps=3", "checkpoint_every=2", "eval.val_samples=0")
@@ -33,7 +33,7 @@ def test_two_process_cpu_run(tiny_args, tmp_path):
     assert json.loads(proc.stdout.strip().splitlines()[-1])["steps"] == 3
 
     (step, ckpt), = list_checkpoints(out)
-    assert step == 2 and {"random_states_0.pkl", "random_states_1.pkl"} <= {p.name for p in ckpt.iterdir()}
+    assert step == 2 and {"random_states_0.pkl", "random_states_1.pkl"} <= {p.name for p in (ckpt / STATE_DIR).iterdir()}
     GCMP.from_pretrained(out / "final")
 
     # the same effective batch in one process sees the same pairs per step: same losses
