@@ -119,7 +119,9 @@ def _ramp_section(qs: "Quickstart") -> list[str]:
     rows = [[t] + [_pct(summaries[n][v]["tasks"].get(t, {}).get("success")) for n in order for v in variants]
             for t in tasks]
     rows.append(["**average**"] + [f"**{_pct(summaries[n][v]['average'])}**" for n in order for v in variants])
-    rows.append(["retrieval accuracy"] + [_pct(summaries[n][v]["retrieval"]) for n in order for v in variants])
+    rows.append(["retrieval top-1 task accuracy"] + [_pct(summaries[n][v]["retrieval_top1"]) for n in order
+                                                     for v in variants])
+    rows.append(["retrieval recall@k"] + [_pct(summaries[n][v]["retrieval_recall"]) for n in order for v in variants])
     out = ["## End-to-end task success (ramp_lite)", "",
            f"`ramp-lite run` with the template generator, {qs.cfg.ramp_episodes} episodes per task and "
            "instruction variant, success % per perceptor (oracle = simulator ground truth, name-only = "

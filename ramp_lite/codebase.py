@@ -1,19 +1,22 @@
 """The codebase of demonstration programs (data in `ramp_lite/data/programs.yaml`).
 
-A `Program` has instruction templates with `{slot}` fields, example slot values, an
-annotation and code with `${slot}` placeholders. `Program.instruction` and
-`Program.example_code` are the demonstration as shown to a planner; `match` and
-`instantiate` are what the offline template generator uses to turn an instruction
-into runnable code.
+A `Program` has instruction templates with `{slot}` fields, a kind for each slot
+(`ramp_lite.grammar.KINDS`, default `object`), an example fill, an annotation and code with
+`${slot}` placeholders. `Program.instruction` and `Program.example_code` are the demonstration
+as shown to a planner. `Program.index_texts` is what retrievers index: every template filled
+with the codebase's shared `fills` (real instructions whose object words every demonstration of
+the suite shares, so that the wording tells demonstrations apart, not an accidental object name
+of one example), and the annotation. `Program.fill` is what the offline template
+generator uses: it reads an instruction against the templates with the slot grammar and gives
+the values for the code, or raises `NoFit` with the reason.
+
+A file ending in `.json` is read as a RoboMP2 codebase (`ramp_lite.robomp2`).
 """
 
 from __future__ import annotations
 
-import itertools
-import re
 import string
 from dataclasses import dataclass, field
-from functools import lru_cache
 from importlib import resources
 from pathlib import Path
 from typing import Callable
@@ -21,18 +24,71 @@ from typing import Callable
 import yaml
 
 from gcmp.errors import GcmpError
+from ramp_lite.grammar import ARTICLES, DEFAULT_KIND, KINDS, SlotGrammar, SlotRefused
 
 DEFAULT_PATH = "programs.yaml"
-# A free-text slot: a short lowercase phrase. Quotes, backslashes and brackets are
-# excluded so a slot value can never break out of the string literal it is put in.
-TEXT_SLOT = r"[a-z0-9][a-z0-9 '\-]*?"
-_SLOT_RE = re.compile(r"\{(\w+)\}")
+MAX_PARSES = 64  # skeleton readings of one instruction looked at per template
+_FORMATTER = string.Formatter()
 
 
-def normalize(text: str) -> str:
-    """Lowercase, single spaces, no trailing punctuation: the form templates are matched in."""
-    text = re.sub(r"\s+", " ", text.strip().lower())
-    return text.rstrip(" .!?;")
+class NoFit(GcmpError):
+    """An instruction that a demonstration cannot be filled from faithfully; the message says why."""
+
+
+def slot_names(template: str) -> list[str]:
+    """The `{slot}` names of a template, in order, each once."""
+    return list(dict.fromkeys(f for _, f, _, _ in _FORMATTER.parse(template) if f))
+
+
+@dataclass(frozen=True)
+class _Token:
+    kind: str  # "word", "article" (an optional article before a slot) or "slot"
+    text: str
+
+
+def _tokens(template: str) -> list[_Token]:
+    words = template.split()
+    out = []
+    for i, w in enumerate(words):
+        if w.startswith("{") and w.endswith("}"):
+            out.append(_Token("slot", w[1:-1]))
+        elif w in ARTICLES and i + 1 < len(words) and words[i + 1].startswith("{"):
+            out.append(_Token("article", w))  # VIMA-Bench drops articles: "put red block into green bowl"
+        else:
+            out.append(_Token("word", w))
+    return out
+
+
+def _parses(tokens: list[_Token], words: list[str], out: list[dict[str, str]]) -> None:
+    """Every way the template's words and slots cover the instruction's words (up to MAX_PARSES)."""
+    bound: dict[str, list[str]] = {}
+
+    def walk(t: int, w: int) -> None:
+        if len(out) >= MAX_PARSES:
+            return
+        if t == len(tokens):
+            if w == len(words):
+                out.append({k: " ".join(v) for k, v in bound.items()})
+            return
+        tok = tokens[t]
+        if tok.kind == "word":
+            if w < len(words) and words[w] == tok.text:
+                walk(t + 1, w + 1)
+        elif tok.kind == "article":
+            if w < len(words) and words[w] in ARTICLES:
+                walk(t + 1, w + 1)
+            walk(t + 1, w)
+        elif tok.text in bound:  # a repeated slot repeats the same words
+            n = len(bound[tok.text])
+            if words[w:w + n] == bound[tok.text]:
+                walk(t + 1, w + n)
+        else:
+            for end in range(w + 1, len(words) + 1):
+                bound[tok.text] = words[w:end]
+                walk(t + 1, end)
+            bound.pop(tok.text, None)
+
+    walk(0, 0)
 
 
 @dataclass(frozen=True)
@@ -45,8 +101,8 @@ class Program:
     example: dict[str, str]
     annotation: str
     code: str
-    slot_patterns: dict[str, str] = field(default_factory=dict)
-    slot_words: dict[str, tuple[str, ...]] = field(default_factory=dict)
+    kinds: dict[str, str] = field(default_factory=dict)  # slot -> kind, every slot of the templates
+    fills: tuple[dict[str, str], ...] = ()  # more slot values the index fills the templates with
     distractor: bool = False
 
     @property
@@ -57,78 +113,104 @@ class Program:
     @property
     def example_code(self) -> str:
         """The code with the example's slot values, as shown in prompts."""
-        return self.instantiate(self.example)
+        return self.instantiate(self.code_values(self.example))
 
     @property
-    def phrasings(self) -> list[str]:
-        """Every template with generic words in its slots ("put the object into the container");
-        a slot with several generic words (relations, directions) gives one phrasing per word."""
-        names = list(self.example)
-        choices = [self.slot_words.get(name, ("object",)) for name in names]
+    def index_texts(self) -> list[str]:
+        """What retrievers index: each template with each fill (with the example when there are no
+        fills), then the annotation."""
         out: list[str] = []
-        for template in self.templates:
-            used = set(_SLOT_RE.findall(template))
-            for values in itertools.product(*[c if n in used else c[:1] for n, c in zip(names, choices)]):
-                text = template.format(**dict(zip(names, values)))
+        for values in self.fills or (self.example,):
+            for template in self.templates:
+                text = template.format(**values)
                 if text not in out:
                     out.append(text)
+        if self.annotation and self.annotation not in out:
+            out.append(self.annotation)
         return out
 
     @property
-    def document(self) -> str:
-        """The text retrievers index: the generic phrasings. Example values are left out on
-        purpose: they are arbitrary ("red block") and would match queries by accident."""
-        return ". ".join(self.phrasings)
+    def generic_texts(self) -> list[str]:
+        """`index_texts` with the word "object" ("objects") in every object (list) slot: the wording
+        alone, for SentenceBERT (see `ramp_lite.grammar.SlotGrammar.generic`)."""
+        generic = {"object": "object", "objects": "objects"}
+        out: list[str] = []
+        for values in self.fills or (self.example,):
+            values = {s: generic.get(self.kinds.get(s, DEFAULT_KIND), v) for s, v in values.items()}
+            for template in self.templates:
+                text = template.format(**values)
+                if text not in out:
+                    out.append(text)
+        if self.annotation and self.annotation not in out:
+            out.append(self.annotation)
+        return out
 
-    def match(self, instruction: str, canonicalize: Callable[[str], str] | None = None) -> dict[str, str] | None:
-        """Slot values when `instruction` fits one of the templates, else None.
+    def code_values(self, slots: dict[str, str]) -> dict[str, str]:
+        """Slot values in the form the code takes them (a list slot becomes a Python list)."""
+        from ramp_lite.grammar import default_grammar
 
-        `canonicalize` (e.g. the rule rewriter) is applied to the instruction and to
-        each template before matching, so paraphrases meet their template.
+        grammar = default_grammar() if any(self.kinds.get(s) == "objects" for s in slots) else None
+        return {s: grammar.check("objects", v) if grammar and self.kinds.get(s) == "objects" else v
+                for s, v in slots.items()}
+
+    def fill(self, instruction: str, grammar: SlotGrammar, canonicalize: Callable[[str], str] | None = None) -> dict[str, str]:
+        """The code's slot values for `instruction`, read against each template with `grammar`.
+
+        `canonicalize` (e.g. the rule rewriter) is applied to the instruction and to each
+        template first, so paraphrases meet their template. Raises `NoFit` when no template
+        reads the instruction with every slot accepted by its kind, or when two readings
+        disagree; the message gives the reason.
         """
-        canon = canonicalize or normalize
-        text = canon(instruction)
-        kinds = tuple(sorted(self.slot_patterns.items()))
+        canon = canonicalize or _plain
+        words = canon(instruction).split()
+        found: list[dict[str, str]] = []
+        refusals: list[str] = []
         for template in self.templates:
-            found = _compile(canon(template), kinds).fullmatch(text)
-            if found:
-                return {k: v.strip() for k, v in found.groupdict().items()}
-        return None
+            parses: list[dict[str, str]] = []
+            _parses(_tokens(canon(template)), words, parses)
+            for parse in parses:
+                values: dict[str, str] = {}
+                for slot, value in parse.items():
+                    try:
+                        values[slot] = grammar.check(self.kinds.get(slot, DEFAULT_KIND), value)
+                    except SlotRefused as exc:
+                        refusals.append(f"slot '{slot}' {exc}")
+                        break
+                else:
+                    if values not in found:
+                        found.append(values)
+        if len(found) == 1:
+            return found[0]
+        if found:
+            readings = " | ".join(", ".join(f"{k}={v}" for k, v in f.items()) for f in found[:3])
+            raise NoFit(f"{self.id}: the instruction reads in {len(found)} ways ({readings})")
+        if refusals:
+            raise NoFit(f"{self.id}: {refusals[0]}")
+        raise NoFit(f"{self.id}: the instruction does not follow its templates")
 
-    def instantiate(self, slots: dict[str, str]) -> str:
-        """The code with `slots` filled in; every slot of the code must be given."""
+    def instantiate(self, values: dict[str, str]) -> str:
+        """The code with slot `values` (as `fill` or `code_values` give them) filled in."""
         try:
-            return string.Template(self.code).substitute(slots)
+            return string.Template(self.code).substitute(values)
         except KeyError as exc:
             raise GcmpError(f"program '{self.id}': no value for slot {exc}") from None
 
 
-@lru_cache(maxsize=None)
-def _compile(template: str, slot_patterns: tuple[tuple[str, str], ...]) -> re.Pattern[str]:
-    kinds = dict(slot_patterns)
-    parts, seen, last = [], set(), 0
-    for m in _SLOT_RE.finditer(template):
-        parts.append(re.escape(template[last:m.start()]))
-        name = m.group(1)
-        if name in seen:  # a repeated slot must repeat the same words
-            parts.append(f"(?P={name})")
-        else:
-            parts.append(f"(?P<{name}>{kinds.get(name, TEXT_SLOT)})")
-            seen.add(name)
-        last = m.end()
-    parts.append(re.escape(template[last:]))
-    return re.compile("".join(parts))
+def _plain(text: str) -> str:
+    """Lower case, single spaces, no trailing punctuation (used without a rewriter)."""
+    return " ".join(text.lower().split()).rstrip(" .!?;")
 
 
 class Codebase:
-    """All programs, in file order."""
+    """All programs, in file order, and the entries of an imported codebase that could not be translated."""
 
-    def __init__(self, programs: list[Program]):
+    def __init__(self, programs: list[Program], unsupported: list[dict] | None = None):
         ids = [p.id for p in programs]
         duplicates = sorted({i for i in ids if ids.count(i) > 1})
         if duplicates:
             raise GcmpError(f"codebase: duplicate program ids {duplicates}")
         self.programs = list(programs)
+        self.unsupported = list(unsupported or [])
 
     def __len__(self) -> int:
         return len(self.programs)
@@ -144,18 +226,13 @@ class Codebase:
         raise GcmpError(f"codebase: no program '{program_id}'")
 
     @property
-    def documents(self) -> list[str]:
-        """The indexed text of every program, in order."""
-        return [p.document for p in self.programs]
-
-    @property
     def tasks(self) -> list[str]:
         """The suite's task names that have demonstrations (distractor domains excluded)."""
         return sorted({p.task for p in self.programs if not p.distractor})
 
 
 def load_codebase(path: str | Path | None = None) -> Codebase:
-    """Read a codebase YAML file (default: the packaged `ramp_lite/data/programs.yaml`)."""
+    """Read a codebase: YAML (default: the packaged `ramp_lite/data/programs.yaml`) or RoboMP2 JSON."""
     if path is None:
         text = resources.files("ramp_lite.data").joinpath(DEFAULT_PATH).read_text()
         where = f"ramp_lite/data/{DEFAULT_PATH}"
@@ -163,47 +240,96 @@ def load_codebase(path: str | Path | None = None) -> Codebase:
         path = Path(path)
         if not path.is_file():
             raise GcmpError(f"codebase file not found: {path}")
-        text, where = path.read_text(), str(path)
+        if path.suffix.lower() == ".json":
+            from ramp_lite.robomp2 import import_codebase
+
+            return import_codebase(path).codebase()
+        text, where = path.read_text(encoding="utf-8"), str(path)
     try:
         data = yaml.safe_load(text) or {}
     except yaml.YAMLError as exc:
         raise GcmpError(f"{where}: not valid YAML ({exc})") from None
-    kinds = data.get("slot_kinds", {})
-    words = {str(k): tuple(str(x) for x in (v if isinstance(v, list) else [v]))
-             for k, v in data.get("slot_words", {}).items()}
-    programs = []
-    for i, entry in enumerate(data.get("programs", [])):
-        programs.append(_program(entry, kinds, words, f"{where}: programs[{i}]"))
+    return parse_codebase(data, where)
+
+
+def parse_codebase(data: dict, where: str) -> Codebase:
+    """A `Codebase` from the mapping of a programs YAML file (`where` names it in errors)."""
+    if not isinstance(data, dict):
+        raise GcmpError(f"{where}: expected a mapping with 'programs'")
+    unknown = set(data) - {"fills", "programs", "unsupported"}
+    if unknown:
+        raise GcmpError(f"{where}: unknown keys {sorted(unknown)}")
+    pools = data.get("fills") or {}
+    if not isinstance(pools, dict) or any(k not in KINDS or not isinstance(v, list) or not v for k, v in pools.items()):
+        raise GcmpError(f"{where}: 'fills' must map slot kinds ({', '.join(KINDS)}) to non-empty lists of values")
+    pools = {k: [str(x) for x in v] for k, v in pools.items()}
+    entries = data.get("programs") or []
+    if not isinstance(entries, list):
+        raise GcmpError(f"{where}: 'programs' must be a list")
+    programs = [_program(entry, pools, f"{where}: programs[{i}]") for i, entry in enumerate(entries)]
     if not programs:
         raise GcmpError(f"{where}: no programs")
-    return Codebase(programs)
+    unsupported = data.get("unsupported") or []
+    if not isinstance(unsupported, list) or not all(isinstance(u, dict) for u in unsupported):
+        raise GcmpError(f"{where}: 'unsupported' must be a list of mappings")
+    return Codebase(programs, unsupported)
 
 
-def _program(entry: dict, kinds: dict[str, str], words: dict[str, tuple[str, ...]], where: str) -> Program:
-    required = ("id", "task", "templates", "example", "annotation", "code")
+def _pool_fills(names: list[str], kinds: dict[str, str], pools: dict[str, list[str]]) -> tuple[dict[str, str], ...]:
+    """The i-th fill gives the k-th slot of a kind the (i + k)-th value of that kind's pool."""
+    used = [kinds[n] for n in names]
+    if not names or any(k not in pools for k in used):
+        return ()
+    count = max(len(pools[k]) for k in used)
+    fills = []
+    for i in range(count):
+        seen: dict[str, int] = {}
+        fill = {}
+        for name, kind in zip(names, used):
+            k = seen.get(kind, 0)
+            seen[kind] = k + 1
+            fill[name] = pools[kind][(i + k) % len(pools[kind])]
+        fills.append(fill)
+    return tuple(fills)
+
+
+def _program(entry: dict, pools: dict[str, list[str]], where: str) -> Program:
+    if not isinstance(entry, dict):
+        raise GcmpError(f"{where}: expected a mapping")
+    required = ("id", "task", "templates", "annotation", "code")
     missing = [k for k in required if k not in entry]
     if missing:
         raise GcmpError(f"{where}: missing {missing}")
-    unknown = set(entry) - set(required) - {"slots", "distractor"}
+    unknown = set(entry) - set(required) - {"slots", "example", "distractor"}
     if unknown:
         raise GcmpError(f"{where}: unknown keys {sorted(unknown)}")
-    slot_kinds = entry.get("slots", {})
-    for slot, kind in slot_kinds.items():
-        if kind not in kinds:
-            raise GcmpError(f"{where} ({entry['id']}): slot '{slot}' has unknown kind '{kind}'")
-    templates = tuple(entry["templates"])
-    example = {k: str(v) for k, v in entry["example"].items()}
-    for template in templates:
-        names = set(_SLOT_RE.findall(template))
-        if names - set(example):
-            raise GcmpError(f"{where} ({entry['id']}): template '{template}' has slots {sorted(names - set(example))} "
-                            "with no example value")
+    pid = str(entry["id"])
+    templates = entry["templates"]
+    if not isinstance(templates, list) or not templates or not all(isinstance(t, str) and t.strip() for t in templates):
+        raise GcmpError(f"{where} ({pid}): 'templates' must be a non-empty list of strings")
+    names = list(dict.fromkeys(n for t in templates for n in slot_names(t)))
+    bad = [n for n in names if not n.isidentifier()]
+    if bad:
+        raise GcmpError(f"{where} ({pid}): slot name '{bad[0]}' is not a word (letters, digits, _)")
+    kinds = {str(k): str(v) for k, v in (entry.get("slots") or {}).items()}
+    for slot, kind in kinds.items():
+        if kind not in KINDS:
+            raise GcmpError(f"{where} ({pid}): slot '{slot}' has unknown kind '{kind}' (known: {', '.join(KINDS)})")
+        if slot not in names:
+            raise GcmpError(f"{where} ({pid}): 'slots' names '{slot}', which no template has")
+    kinds = {n: kinds.get(n, DEFAULT_KIND) for n in names}
+    distractor = bool(entry.get("distractor", False))
+    fills = () if distractor else _pool_fills(names, kinds, pools)
+    example = {str(k): str(v) for k, v in (entry.get("example") or {}).items()} or (fills[0] if fills else {})
+    if set(names) - set(example):
+        raise GcmpError(f"{where} ({pid}): no example value for slots {sorted(set(names) - set(example))}")
     program = Program(
-        id=str(entry["id"]), task=str(entry["task"]), templates=templates, example=example,
-        annotation=str(entry["annotation"]).strip(), code=str(entry["code"]),
-        slot_patterns={slot: kinds[kind] for slot, kind in slot_kinds.items()},
-        slot_words=words,
-        distractor=bool(entry.get("distractor", False)),
+        id=pid, task=str(entry["task"]), templates=tuple(templates), example=example,
+        annotation=str(entry["annotation"]).strip(), code=str(entry["code"]), kinds=kinds,
+        fills=fills, distractor=distractor,
     )
-    program.instantiate(example)  # fails early when a code slot has no example value
+    try:
+        program.instantiate({n: example[n] for n in example})
+    except GcmpError as exc:
+        raise GcmpError(f"{where} ({pid}): {exc}") from None
     return program

@@ -1,9 +1,12 @@
 """`ramp-lite exec`, `ramp-lite run` and `ramp-lite ablate`: programs in the environment.
 
 - `exec --program FILE --task TASK --seed S [--perceptor oracle]` runs one program in
-  one episode and prints JSON with `success` and `error`.
-- `run --tasks YAML --perceptor P --generator G --episodes N --out DIR` plays the
-  suite and writes `results.json` and `results.md`.
+  one episode and prints JSON with `success` and `error`. Exit code: 0 when the episode
+  succeeds, 1 when it fails (the program was rejected, raised or did not solve the task),
+  2 on bad input (a missing file, an unknown task).
+- `run --tasks YAML --perceptor P --generator G --episodes N [--replan N] --out DIR` plays
+  the suite and writes `results.json` and `results.md`; `--replan N` gives the planner up to
+  N more attempts after a program raised or an action failed (0: the paper's planner).
 - `ablate --out DIR` plays the paper's planner ablations and writes `ablation.json`
   and `ablation.md`.
 - `perceive --perceptor P --episodes N --out DIR` scores the perceptor alone on the
@@ -19,6 +22,9 @@ import sys
 from pathlib import Path
 
 from gcmp.errors import GcmpError
+from ramp_lite.cli import emit
+
+EXIT_EPISODE_FAILED = 1
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -37,6 +43,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     _planner_args(run)
     run.add_argument("--episodes", type=int, default=10, help="episodes (seeds) per task and variant (default 10)")
     run.add_argument("--out", required=True, help="output folder")
+    run.add_argument("--replan", type=int, default=0,
+                     help="attempts after a program raised or an action failed (default 0: the paper's planner)")
     run.add_argument("--policy", choices=("planner", "oracle"), default="planner",
                      help="planner (default) or the tasks' oracle policies (ground-truth actions, proves solvability)")
     run.set_defaults(func=run_run)
@@ -74,7 +82,7 @@ def _planner_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--lam", type=float, default=0.25, help="weight of the coarse score (default 0.25)")
 
 
-def _one_torch_thread() -> None:
+def one_torch_thread() -> None:
     """The planner's sentence encoder is tiny: on a busy machine one thread is ~30x faster than
     several competing for the cores (measured 14 ms vs 490 ms per query on 2 shared cores)."""
     import torch
@@ -112,10 +120,10 @@ def run_exec(args: argparse.Namespace) -> int:
     with env:
         episode = suite.episode(args.task, args.seed)
         result = execute(suite, env, perceptor, episode, path.read_text(encoding="utf-8"), args.variant)
-    print(json.dumps({"success": result.success, "error": result.error, "reason": result.reason,
-                      "task": result.task, "seed": result.seed, "instruction": result.instruction,
-                      "api_calls": result.api_calls, "steps": result.steps}))
-    return 0
+    emit(json.dumps({"success": result.success, "error": result.error, "reason": result.reason,
+                     "task": result.task, "seed": result.seed, "instruction": result.instruction,
+                     "api_calls": result.api_calls, "steps": result.steps, "api_failures": result.api_failures}))
+    return 0 if result.success else EXIT_EPISODE_FAILED
 
 
 def run_run(args: argparse.Namespace) -> int:
@@ -126,6 +134,8 @@ def run_run(args: argparse.Namespace) -> int:
 
     if args.episodes < 1:
         raise GcmpError("--episodes must be at least 1")
+    if args.replan < 0:
+        raise GcmpError("--replan must be at least 0")
     if args.policy == "oracle":
         suite, env, _ = _setup(args)
         with env:
@@ -133,22 +143,24 @@ def run_run(args: argparse.Namespace) -> int:
         meta = {"tasks": args.tasks, "policy": "oracle", "episodes": args.episodes, "seed": args.seed,
                 "suite": to_dict(suite.config)}
         summary = write_results(args.out, played, meta, "ramp-lite run: oracle policies")
-        print(f"oracle policies: average success {100 * summary['plain']['average']:.1f}%")
+        emit(f"oracle policies: average success {100 * summary['plain']['average']:.1f}%")
         return 0
-    _one_torch_thread()
+    one_torch_thread()
     config = PlannerConfig(retriever=args.retriever, K=args.K, k=args.k, lam=args.lam)
     planner = Planner(config, generator=make_generator(args.generator))
     suite, env, perceptor = _setup(args)
     with env:
         runner = EpisodeRunner(suite, env, perceptor)
         played = run_suite(runner, planner, args.episodes, args.seed, _split(args.variants), _split(args.only),
-                           progress=_progress)
+                           progress=_progress, replan=args.replan)
     meta = {"tasks": args.tasks, "perceptor": args.perceptor, "generator": args.generator, "episodes": args.episodes,
-            "seed": args.seed, "planner": to_dict(config), "suite": to_dict(suite.config)}
-    summary = write_results(args.out, played, meta, f"ramp-lite run: perceptor {args.perceptor}, generator {args.generator}")
+            "seed": args.seed, "replan": args.replan, "planner": to_dict(config), "suite": to_dict(suite.config)}
+    title = f"ramp-lite run: perceptor {args.perceptor}, generator {args.generator}, re-planning {args.replan}"
+    summary = write_results(args.out, played, meta, title)
     for variant, s in summary.items():
-        print(f"{variant}: average success {100 * s['average']:.1f}%, retrieval {100 * s['retrieval']:.1f}%")
-    print(f"wrote {Path(args.out) / 'results.json'} and results.md")
+        emit(f"{variant}: average success {100 * s['average']:.1f}%, retrieval top-1 {100 * s['retrieval_top1']:.1f}%, "
+             f"recall@{config.k} {100 * s['retrieval_recall']:.1f}%")
+    emit(f"wrote {Path(args.out) / 'results.json'} and results.md")
     return 0
 
 
@@ -158,7 +170,7 @@ def run_ablate(args: argparse.Namespace) -> int:
 
     if args.episodes < 1:
         raise GcmpError("--episodes must be at least 1")
-    _one_torch_thread()
+    one_torch_thread()
     variants = _split(args.variants)
     suite, env, perceptor = _setup(args)
     with env:
@@ -168,7 +180,7 @@ def run_ablate(args: argparse.Namespace) -> int:
     meta = {"tasks": args.tasks, "perceptor": args.perceptor, "generator": "template", "episodes": args.episodes,
             "seed": args.seed, "suite": to_dict(suite.config)}
     write_ablation(args.out, rows, variants, meta, f"ramp-lite ablations: perceptor {args.perceptor}")
-    print(f"wrote {Path(args.out) / 'ablation.json'} and ablation.md ({runner.executed} programs executed)")
+    emit(f"wrote {Path(args.out) / 'ablation.json'} and ablation.md ({runner.executed} programs executed)")
     return 0
 
 
@@ -180,7 +192,7 @@ def run_perceive(args: argparse.Namespace) -> int:
 
     if args.episodes < 1:
         raise GcmpError("--episodes must be at least 1")
-    _one_torch_thread()
+    one_torch_thread()
     config = PlannerConfig(retriever=args.retriever, K=args.K, k=args.k, lam=args.lam)
     planner = Planner(config, generator=make_generator(args.generator))
     suite, env, perceptor = _setup(args)
@@ -192,6 +204,6 @@ def run_perceive(args: argparse.Namespace) -> int:
     write_perception(args.out, report, meta)
     total = report["all"]
     rate = "-" if total["hit_rate"] is None else f"{100 * total['hit_rate']:.1f}%"
-    print(f"{report['perceptor']}: {total['hits']}/{total['answerable']} queries answered right ({rate}); "
-          f"wrote {Path(args.out) / 'perception.json'} and perception.md")
+    emit(f"{report['perceptor']}: {total['hits']}/{total['answerable']} queries answered right ({rate}); "
+         f"wrote {Path(args.out) / 'perception.json'} and perception.md")
     return 0

@@ -2,17 +2,19 @@
 sandbox around the program, the task's success check after it.
 
 `EnvAPI` is the `ramp_lite.api.RobotAPI` that programs call: perception goes to the
-perceptor (on the current observation), actions to the environment. `execute`
-resets the environment to the episode, runs the program through
-`ramp_lite.sandbox.run_program` (which checks it before anything runs, so a
-rejected program leaves the scene untouched) and returns an `EpisodeResult` with
-the success and, on failure, a short reason (counted in reports) and the full error.
+perceptor (on the current observation), actions to the environment; an action that the
+environment reports as failed (nothing to pick where the program pointed) is remembered in
+`EnvAPI.failures`. `execute` resets the environment to the episode (unless `reset=False`: a
+re-planned program goes on from where the last one left the scene), runs the program through
+`ramp_lite.sandbox.run_program` (which checks it before anything runs, so a rejected program
+leaves the scene untouched) and returns an `EpisodeResult` with the success and, on failure,
+a short reason (counted in reports), the full error and the actions that failed.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 
 from gcmp.errors import GcmpError
 from ramp_lite.api import Box, Point
@@ -42,6 +44,7 @@ class EnvAPI:
 
     def __init__(self, env: TabletopEnv, perceptor: Perceptor):
         self.env, self.perceptor = env, perceptor
+        self.failures: list[str] = []  # actions the environment reported as failed, in order
 
     def detect(self, query: str) -> list[Box]:
         return self.perceptor.detect(_text(query, "detect"), self.env.observe())
@@ -69,17 +72,29 @@ class EnvAPI:
         return boxes
 
     def pick_place(self, pick: Box | Point, place: Box | Point, yaw: float | None = None) -> bool:
-        return self.env.pick_place(_target(pick, "pick_place: pick"), _target(place, "pick_place: place"),
-                                   None if yaw is None else float(yaw))
+        pick = _target(pick, "pick_place: pick")
+        done = self.env.pick_place(pick, _target(place, "pick_place: place"), None if yaw is None else float(yaw))
+        if not done:
+            self.failures.append(f"pick_place: nothing to pick at {_where(pick)}")
+        return done
 
     def rotate(self, obj: Box | Point, degrees: float) -> bool:
-        return self.env.rotate(_target(obj, "rotate: obj"), float(degrees))
+        obj = _target(obj, "rotate: obj")
+        done = self.env.rotate(obj, float(degrees))
+        if not done:
+            self.failures.append(f"rotate: nothing to turn at {_where(obj)}")
+        return done
 
     def free_spot(self) -> Point:
         return self.env.free_spot()
 
     def get_image(self):
         return self.env.get_image()
+
+
+def _where(target: Box | Point) -> str:
+    p = target.center if isinstance(target, Box) else target
+    return f"pixel ({p.x:.0f}, {p.y:.0f})"
 
 
 def _text(value, where: str) -> str:
@@ -112,19 +127,22 @@ class EpisodeResult:
     api_calls: int = 0
     steps: int = 0
     seconds: float = 0.0
+    api_failures: list[str] = field(default_factory=list)  # actions the environment reported as failed
 
     def to_dict(self) -> dict:
         return asdict(self)
 
 
 def execute(suite: Suite, env: TabletopEnv, perceptor: Perceptor, episode: Episode, code: str, variant: str = "plain",
-            limits: SandboxLimits | None = None) -> EpisodeResult:
-    """Reset `env` to `episode`, run `code` against the robot API, check the task."""
+            limits: SandboxLimits | None = None, reset: bool = True) -> EpisodeResult:
+    """Reset `env` to `episode` (unless `reset` is False), run `code` against the robot API, check the task."""
     start = time.monotonic()
-    env.reset(episode.scene)
+    if reset:
+        env.reset(episode.scene)
     result = EpisodeResult(episode.task, episode.seed, variant, episode.instruction(variant), False, None, None, code)
+    api = EnvAPI(env, perceptor)
     try:
-        run = run_program(code, EnvAPI(env, perceptor), limits)
+        run = run_program(code, api, limits)
         result.api_calls = run.api_calls
     except SandboxViolation as exc:
         result.reason, result.error = "sandbox: program rejected", str(exc)
@@ -135,6 +153,7 @@ def execute(suite: Suite, env: TabletopEnv, perceptor: Perceptor, episode: Episo
     if result.reason is None:
         result.success, result.reason = suite.check(env, episode)
         result.error = result.reason
+    result.api_failures = list(api.failures)
     result.steps, result.seconds = env.steps, time.monotonic() - start
     return result
 

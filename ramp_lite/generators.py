@@ -19,6 +19,8 @@ from pathlib import Path
 from typing import Protocol
 
 from gcmp.errors import GcmpError
+from ramp_lite.codebase import NoFit
+from ramp_lite.grammar import SlotGrammar, default_grammar
 from ramp_lite.prompt import Prompt
 from ramp_lite.rewriter import Rewriter, load_rule_rewriter
 
@@ -41,24 +43,43 @@ def extract_code(answer: str) -> str:
 
 
 class TemplateGenerator:
-    """Offline: fill the slots of the most relevant demonstration whose template fits.
+    """Offline: fill the slots of the most relevant demonstration that fits the instruction.
 
-    Demonstrations are tried from the last (most relevant) to the first. The
-    instruction and the templates are both put in canonical form by the rule rewriter
-    before matching, so paraphrases that the rules cover still fit.
+    Demonstrations are tried from the last (most relevant) to the first. The instruction and
+    the templates are both put in canonical form by the rule rewriter, and slot values are
+    read with the noun-phrase grammar (`ramp_lite.grammar`): a demonstration whose slots the
+    instruction cannot fill faithfully is skipped, and when none fits, `GenerationError` gives
+    each demonstration's reason. It never writes a program that a failed attempt of the prompt
+    already ran: re-planning moves on to the next demonstration.
     """
 
-    def __init__(self, rewriter: Rewriter | None = None):
+    def __init__(self, rewriter: Rewriter | None = None, grammar: SlotGrammar | None = None):
         self.rewriter = rewriter or load_rule_rewriter()
+        self._grammar = grammar
+
+    @property
+    def grammar(self) -> SlotGrammar:
+        """The slot grammar (built on first use: the expression templates and the asset catalogue)."""
+        if self._grammar is None:
+            self._grammar = default_grammar()
+        return self._grammar
 
     def generate(self, prompt: Prompt) -> str:
-        canonical = self.rewriter.rewrite(prompt.instruction)
+        tried = {a.code for a in prompt.attempts}
+        reasons = []
         for program in reversed(prompt.demonstrations):
-            slots = program.match(canonical, canonicalize=self.rewriter.rewrite)
-            if slots is not None:
-                return program.instantiate(slots)
-        tried = ", ".join(p.id for p in prompt.demonstrations) or "none"
-        raise GenerationError(f"template generator: no demonstration fits '{canonical}' (tried: {tried})")
+            try:
+                code = program.instantiate(program.fill(prompt.instruction, self.grammar, self.rewriter.rewrite))
+            except NoFit as exc:
+                reasons.append(str(exc))
+                continue
+            if code in tried:
+                reasons.append(f"{program.id}: already tried")
+                continue
+            return code
+        canonical = self.rewriter.rewrite(prompt.instruction)
+        raise GenerationError(f"template generator: no demonstration fits '{canonical}' "
+                              f"({'; '.join(reasons) or 'no demonstrations'})")
 
 
 class OpenAIGenerator:

@@ -12,6 +12,16 @@
 
 With the reranker on, demonstrations go into the prompt most relevant last.
 
+Each demonstration is indexed by several texts (`Program.index_texts`: its templates filled
+with real slot values, and its annotation); a retriever scores every text and a
+demonstration keeps its best, so an instruction the codebase holds ranks its demonstration
+first. Coarse scores are put on [0, 1] before they are mixed (`coarse_scale`).
+
+Re-planning: `plan(instruction, attempts=[...])` plans again after failed attempts (the
+program and what went wrong, `Attempt`). The prompt then holds one more demonstration of the
+ranking per failed attempt (up to K) and the failed programs with their errors; the template
+generator fills the most relevant demonstration it has not tried yet.
+
 One departure from the paper: it gives the coarse retriever the raw instruction and
 only the reranker the rewrite. Here the rewrite feeds both, because with an offline
 rule rewriter the politeness words of a paraphrase ("could you please, if it's not
@@ -22,13 +32,16 @@ from __future__ import annotations
 
 import random
 from dataclasses import dataclass, field
-from typing import Any, Iterable, Literal
+from typing import Any, Iterable, Literal, Sequence
 
 from gcmp.config import config_error
 from gcmp.errors import GcmpError
+import numpy as np
+
 from ramp_lite.codebase import Codebase, Program, load_codebase
 from ramp_lite.generators import Generator, TemplateGenerator
-from ramp_lite.prompt import Prompt
+from ramp_lite.grammar import default_grammar
+from ramp_lite.prompt import Attempt, Prompt
 from ramp_lite.reranker import Ranked, Reranker
 from ramp_lite.retriever import SentenceEncoder, build_retriever, load_encoder, top_k
 from ramp_lite.rewriter import Rewriter, load_rule_rewriter
@@ -79,10 +92,19 @@ class Retrieval:
     rewritten: str | None
     ranked: list[Ranked]  # best first
     demonstrations: list[Program] = field(default_factory=list)  # in prompt order
+    top: Program | None = None  # the best-ranked demonstration (None: w/o RAMP, nothing is ranked)
 
     def tasks(self) -> list[str]:
         """The tasks (or distractor domains) of the chosen demonstrations."""
         return [p.task for p in self.demonstrations]
+
+    def top1(self, task: str) -> bool | None:
+        """Whether the best-ranked demonstration is one of `task` (None without a ranking)."""
+        return None if self.top is None else self.top.task == task
+
+    def recall(self, task: str) -> bool:
+        """Whether a demonstration of `task` is among the k in the prompt (recall@k)."""
+        return task in self.tasks()
 
 
 @dataclass
@@ -105,19 +127,33 @@ class Planner:
         self.codebase = codebase or load_codebase()
         self.rewriter = rewriter or load_rule_rewriter()
         self.generator = generator or TemplateGenerator()
-        documents = self.codebase.documents
         needs_encoder = self.config.ramp and (self.config.rerank or self.config.retriever == "sbert")
         self.encoder = (encoder or load_encoder()) if needs_encoder else encoder
-        self.retriever = build_retriever(self.config.retriever, documents, self.encoder) if self.config.ramp else None
-        # The reranker compares the (rewritten) query with each phrasing in the rewriter's
-        # canonical form; the coarse retriever indexes the phrasings as written, where the
-        # wording of each demonstration (place, drop, put) still tells them apart.
-        phrasings = [[self.rewriter.rewrite(t) for t in p.phrasings] for p in self.codebase]
-        self.reranker = Reranker(self.encoder, phrasings) if self.encoder is not None else None
+        # SentenceBERT compares wordings without object names (`SlotGrammar.generic`); TF-IDF and
+        # BM25 index the filled instructions as written, where the wording of each demonstration
+        # (place, drop, put) still tells them apart. The reranker sees the rewriter's canonical form.
+        self.grammar = default_grammar() if self.encoder is not None else None
+        generic = self.config.retriever == "sbert"
+        texts = [p.generic_texts if generic else p.index_texts for p in self.codebase]
+        self._starts = np.cumsum([0] + [len(t) for t in texts[:-1]])
+        self.retriever = (build_retriever(self.config.retriever, [t for ts in texts for t in ts], self.encoder)
+                          if self.config.ramp else None)
+        canonical = [[self.rewriter.rewrite(t) for t in p.generic_texts] for p in self.codebase]
+        self.reranker = Reranker(self.encoder, canonical) if self.encoder is not None else None
+
+    def _generic(self, query: str) -> str:
+        return self.grammar.generic(query) if self.grammar is not None else query
+
+    def coarse_scores(self, query: str) -> np.ndarray:
+        """Per demonstration, the coarse retriever's best score over its texts, on [0, 1]."""
+        per_text = self.retriever.scores(self._generic(query) if self.config.retriever == "sbert" else query)
+        return coarse_scale(self.config.retriever, np.maximum.reduceat(per_text, self._starts))
 
     def retrieve(self, instruction: str) -> Retrieval:
         """Rank the codebase for `instruction` and choose the k demonstrations."""
         cfg = self.config
+        if not instruction.strip():
+            raise GcmpError("the instruction is empty")
         if not cfg.ramp:
             rng = random.Random(f"{cfg.seed}:{instruction}")
             picked = rng.sample(range(len(self.codebase)), cfg.k)
@@ -127,32 +163,72 @@ class Planner:
         rewritten = self.rewriter.rewrite(instruction) if cfg.rewrite else None
         query = rewritten if rewritten is not None else instruction
         if cfg.coarse:
-            scores = self.retriever.scores(query)
+            scores = self.coarse_scores(query)
             candidates = top_k(scores, cfg.K)
             coarse = [float(scores[i]) for i in candidates]
         else:
             candidates, coarse = list(range(len(self.codebase))), None
 
         if cfg.rerank:
-            ranked = self.reranker.rerank(query, candidates, coarse, cfg.lam)
-            chosen = [self.codebase[r.index] for r in ranked[:cfg.k]]
-            demonstrations = list(reversed(chosen))  # most relevant last
+            ranked = self.reranker.rerank(self._generic(query), candidates, coarse, cfg.lam)
         else:
             ranked = [Ranked(i, s, s, None) for i, s in zip(candidates, coarse)]
-            demonstrations = [self.codebase[r.index] for r in ranked[:cfg.k]]  # as retrieved, unreordered
-        return Retrieval(instruction, rewritten, ranked, demonstrations)
+        return Retrieval(instruction, rewritten, ranked, self._demonstrations(ranked, cfg.k),
+                         self.codebase[ranked[0].index])
 
-    def plan(self, instruction: str, image: Any = None) -> Plan:
-        """Retrieve, build the prompt and generate the program for `instruction`."""
-        retrieval = self.retrieve(instruction)
-        prompt = Prompt(instruction=instruction, demonstrations=retrieval.demonstrations,
-                        rewritten=retrieval.rewritten, image=image)
+    def _demonstrations(self, ranked: list[Ranked], k: int) -> list[Program]:
+        chosen = [self.codebase[r.index] for r in ranked[:k]]
+        # with the reranker: most relevant last; without it: as retrieved, best first
+        return list(reversed(chosen)) if self.config.rerank else chosen
+
+    def plan(self, instruction: str, image: Any = None, attempts: Sequence[Attempt] = (),
+             retrieval: Retrieval | None = None) -> Plan:
+        """Retrieve (unless `retrieval` is given), build the prompt and generate the program.
+
+        After failed `attempts` the prompt holds one more demonstration per attempt and the
+        failed programs with their errors.
+        """
+        retrieval = retrieval or self.retrieve(instruction)
+        demonstrations = retrieval.demonstrations
+        if attempts and self.config.ramp:
+            demonstrations = self._demonstrations(retrieval.ranked, min(self.config.k + len(attempts), len(retrieval.ranked)))
+        prompt = Prompt(instruction=instruction, demonstrations=demonstrations, rewritten=retrieval.rewritten,
+                        image=image, attempts=list(attempts))
         return Plan(self.generator.generate(prompt), prompt, retrieval)
 
 
-def retrieval_accuracy(planner: Planner, labelled: Iterable[tuple[str, str]]) -> float:
-    """Share of `(instruction, task)` pairs whose k demonstrations include one of `task`."""
-    hits = [task in planner.retrieve(instruction).tasks() for instruction, task in labelled]
-    if not hits:
-        raise GcmpError("retrieval_accuracy: no instructions given")
-    return sum(hits) / len(hits)
+def coarse_scale(retriever: str, scores: np.ndarray) -> np.ndarray:
+    """Coarse scores on [0, 1]: cosines (TF-IDF, SBERT) clipped at 0, BM25 divided by its best score."""
+    scores = np.asarray(scores, dtype=np.float64)
+    if retriever == "bm25":
+        best = scores.max() if scores.size else 0.0
+        return scores / best if best > 0 else np.zeros_like(scores)
+    return np.clip(scores, 0.0, 1.0)
+
+
+@dataclass(frozen=True)
+class RetrievalScore:
+    """Top-1 task accuracy and recall@k of a planner over labelled instructions."""
+
+    queries: int
+    top1: float | None  # None without a ranking (w/o RAMP)
+    recall: float
+    k: int
+
+    def to_dict(self) -> dict:
+        return {"queries": self.queries, "top1_accuracy": self.top1, "recall_at_k": self.recall, "k": self.k}
+
+
+def retrieval_scores(planner: Planner, labelled: Iterable[tuple[str, str]]) -> RetrievalScore:
+    """Top-1 task accuracy (the best-ranked demonstration is of the task) and recall@k (one of the
+    k in the prompt is) over `(instruction, task)` pairs."""
+    top1, recall = [], []
+    for instruction, task in labelled:
+        retrieval = planner.retrieve(instruction)
+        top1.append(retrieval.top1(task))
+        recall.append(retrieval.recall(task))
+    if not recall:
+        raise GcmpError("retrieval_scores: no instructions given")
+    has_top = all(t is not None for t in top1)
+    return RetrievalScore(len(recall), sum(top1) / len(top1) if has_top else None, sum(recall) / len(recall),
+                          planner.config.k)

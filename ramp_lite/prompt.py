@@ -8,6 +8,9 @@ Layout of `Prompt.text()` (paper §3.2.3 and appendix D):
     # Instruction: <demonstration 1 instruction>
     <demonstration 1 code>
     ...                                   (most relevant demonstration last)
+    [# Failed attempts
+    # Attempt 1 failed: <what went wrong>
+    # <the failed program, commented out>]  (after re-planning only)
     # Task
     # Instruction: <the instruction>
     <nothing: the model continues with code>
@@ -32,6 +35,14 @@ SYSTEM = ("You control a robot arm by writing short Python programs that use onl
           "No imports. Answer with the program only.")
 
 
+@dataclass(frozen=True)
+class Attempt:
+    """A program that was run for the instruction and what went wrong (the error or the API's report)."""
+
+    code: str
+    error: str
+
+
 @dataclass
 class Prompt:
     """Everything a generator needs for one instruction."""
@@ -41,6 +52,7 @@ class Prompt:
     rewritten: str | None = None
     image: Any = None  # H x W x 3 uint8 array of the scene, for multimodal generators
     api_doc: str = field(default=API_DOC)
+    attempts: list[Attempt] = field(default_factory=list)  # failed attempts, oldest first
 
     def examples_text(self) -> str:
         """The demonstrations as instruction comments followed by code."""
@@ -48,7 +60,15 @@ class Prompt:
         return "\n\n".join(blocks)
 
     def task_text(self) -> str:
-        return f"# Task\n# Instruction: {self.instruction}\n"
+        """The failed attempts (if any), then the task's instruction."""
+        failed = ""
+        if self.attempts:
+            blocks = []
+            for n, attempt in enumerate(self.attempts, 1):
+                code = "\n".join(f"# {line}" for line in attempt.code.rstrip().splitlines())
+                blocks.append(f"# Attempt {n} failed: {' '.join(attempt.error.split())}\n{code}")
+            failed = "# Failed attempts (write a different program)\n" + "\n".join(blocks) + "\n\n"
+        return f"{failed}# Task\n# Instruction: {self.instruction}\n"
 
     def text(self) -> str:
         """The whole prompt as one string (for completion models)."""

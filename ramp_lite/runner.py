@@ -2,13 +2,21 @@
 
 `run_suite` plays `episodes` seeds of every task with one planner and one perceptor,
 on the plain and the enriched instructions; `summarize` gives the success rate per
-task and on average with the failure reasons counted, `write_results` writes
-`results.json` and `results.md`. `ablate` repeats this for the paper's planner
-variants (full RAMP, w/o CR, w/o IR, w/o SR, w/o RAMP; the λ sweep for TF-IDF, BM25
-and SBERT) and adds retrieval accuracy: the share of instructions for which a
-demonstration of the right task is among the k in the prompt. Episodes are
-deterministic, so a program already run on an episode is not run again (the
-variants often generate the same program).
+task and on average with the failure reasons counted, and retrieval two ways: top-1 task
+accuracy (the best-ranked demonstration is of the episode's task) and recall@k (one of
+the k demonstrations in the prompt is). `write_results` writes `results.json` and
+`results.md`. `ablate` repeats this for the paper's planner variants (full RAMP, w/o CR,
+w/o IR, w/o SR, w/o RAMP; the λ sweep for TF-IDF, BM25 and SBERT) and for re-planning.
+
+Re-planning (`replan=N`): when an attempt's program raised, was stopped by the sandbox, or
+an action it called failed (`EpisodeResult.api_failures`), the program and that error go
+back to the planner (`Planner.plan(..., attempts=...)`) for up to N more attempts. A new
+attempt goes on from the scene the last one left; the episode's success is checked after
+the last. A program that finished without an error the robot could see (the success check
+is the simulator's, not the robot's) is not re-planned. `replan=0` is the paper's planner.
+
+Episodes are deterministic, so a sequence of programs already run on an episode is not run
+again (the variants often generate the same program).
 """
 
 from __future__ import annotations
@@ -26,7 +34,8 @@ from ramp_lite.executor import EpisodeResult, execute, failed
 from ramp_lite.generators import GenerationError, TemplateGenerator
 from ramp_lite.perceptors import Perceptor
 from ramp_lite.planner import Planner, PlannerConfig
-from ramp_lite.tasks import VARIANTS, Suite, check_variants
+from ramp_lite.prompt import Attempt
+from ramp_lite.tasks import VARIANTS, Episode, Suite, check_variants
 
 LAMBDAS = (0.0, 0.25, 0.5, 0.75, 1.0)
 RETRIEVERS = ("tfidf", "bm25", "sbert")
@@ -37,51 +46,99 @@ COMPONENT_ABLATIONS: dict[str, dict] = {
     "w/o SR": {"rerank": False},
     "w/o RAMP": {"ramp": False},
 }
+ABLATION_REPLAN = 2  # attempts after the first in the ablation's re-planning row
 
 
 @dataclass
 class Played:
-    """One planned and executed episode: the result and whether retrieval found the task."""
+    """One planned and executed episode: the result and how retrieval did."""
 
     result: EpisodeResult
-    retrieved: bool | None  # None: no planner (oracle policies)
+    top1: bool | None  # the best-ranked demonstration is of the task (None: no ranking or no planner)
+    recall: bool | None = None  # a demonstration of the task is among the k (None: no planner)
     demonstrations: list[str] = field(default_factory=list)
+    attempts: int = 1  # programs run (more than 1 after re-planning; 0 when none could be generated)
+
+
+def replan_error(result: EpisodeResult) -> str | None:
+    """What a failed attempt tells the planner, or None when there is nothing to re-plan on: the
+    program raised or was stopped, or an action it called failed."""
+    if result.success:
+        return None
+    failed_actions = "; ".join(result.api_failures)
+    if result.reason and result.reason.startswith(("program raised", "sandbox")):
+        return f"{result.error}" + (f" (before that: {failed_actions})" if failed_actions else "")
+    return f"the program finished but actions failed: {failed_actions}" if failed_actions else None
 
 
 class EpisodeRunner:
-    """Plans and executes episodes; remembers results by (task, seed, program)."""
+    """Plans and executes episodes; remembers results by (task, seed, programs run in order)."""
 
     def __init__(self, suite: Suite, env: TabletopEnv, perceptor: Perceptor):
         self.suite, self.env, self.perceptor = suite, env, perceptor
-        self._done: dict[tuple[str, int, str], EpisodeResult] = {}
+        self._done: dict[tuple[str, int, tuple[str, ...]], EpisodeResult] = {}
+        self._state: tuple | None = None  # the (task, seed, programs) the environment's scene comes from
         self.executed = 0
 
-    def play(self, planner: Planner, task: str, seed: int, variant: str) -> Played:
+    def play(self, planner: Planner, task: str, seed: int, variant: str, replan: int = 0) -> Played:
+        """Plan and run one episode, re-planning up to `replan` times after errors."""
         episode = self.suite.episode(task, seed)
         instruction = episode.instruction(variant)
-        image = None
-        if not isinstance(planner.generator, TemplateGenerator):  # multimodal generators see the scene
-            self.env.reset(episode.scene)
-            image = self.env.get_image()
+        multimodal = not isinstance(planner.generator, TemplateGenerator)  # such generators see the scene
         retrieval = planner.retrieve(instruction)
-        retrieved = task in retrieval.tasks()
         demos = [p.id for p in retrieval.demonstrations]
-        try:
-            code = planner.plan(instruction, image).code
-        except GenerationError as exc:
-            return Played(failed(episode, variant, "generation failed", str(exc)), retrieved, demos)
-        key = (task, seed, code)
+        attempts: list[Attempt] = []
+        codes: list[str] = []
+        result = None
+        for _ in range(replan + 1):
+            image = self._image(episode, codes) if multimodal else None
+            try:
+                code = planner.plan(instruction, image, attempts, retrieval).code
+            except GenerationError as exc:
+                if result is None:
+                    result = failed(episode, variant, "generation failed", str(exc))
+                break
+            codes.append(code)
+            result = self._run(episode, codes, variant)
+            error = replan_error(result)
+            if error is None:
+                break
+            attempts.append(Attempt(code, error))
+        result = replace(result, variant=variant, instruction=instruction)
+        return Played(result, retrieval.top1(task), retrieval.recall(task), demos, len(codes))
+
+    def _run(self, episode: Episode, codes: list[str], variant: str) -> EpisodeResult:
+        key = (episode.task, episode.seed, tuple(codes))
         if key not in self._done:
-            self._done[key] = execute(self.suite, self.env, self.perceptor, episode, code, variant)
+            self._restore(episode, codes[:-1], variant)
+            self._done[key] = execute(self.suite, self.env, self.perceptor, episode, codes[-1], variant,
+                                      reset=len(codes) == 1)
+            self._state = key
             self.executed += 1
-        result = replace(self._done[key], variant=variant, instruction=instruction)
-        return Played(result, retrieved, demos)
+        return self._done[key]
+
+    def _restore(self, episode: Episode, codes: list[str], variant: str) -> None:
+        """Bring the environment to the scene `codes` leave (run them again if it is elsewhere)."""
+        if not codes or self._state == (episode.task, episode.seed, tuple(codes)):
+            return
+        for i, code in enumerate(codes):
+            execute(self.suite, self.env, self.perceptor, episode, code, variant, reset=i == 0)
+        self._state = (episode.task, episode.seed, tuple(codes))
+
+    def _image(self, episode: Episode, codes: list[str]):
+        if codes:
+            self._restore(episode, codes, "plain")
+        else:
+            self.env.reset(episode.scene)
+            self._state = None
+        return self.env.get_image()
 
 
 def run_suite(runner: EpisodeRunner, planner: Planner, episodes: int, seed: int = 0,
               variants: Sequence[str] = VARIANTS, tasks: Sequence[str] | None = None,
-              progress: Callable[[str], None] | None = None) -> list[Played]:
-    """`episodes` seeds (from `seed`) of every task (or `tasks`) on each instruction variant."""
+              progress: Callable[[str], None] | None = None, replan: int = 0) -> list[Played]:
+    """`episodes` seeds (from `seed`) of every task (or `tasks`) on each instruction variant,
+    re-planning up to `replan` times after errors."""
     names = list(tasks) if tasks else runner.suite.names
     check_variants(variants)
     out = []
@@ -89,7 +146,7 @@ def run_suite(runner: EpisodeRunner, planner: Planner, episodes: int, seed: int 
         runner.suite.task(name)
         for variant in variants:
             for k in range(episodes):
-                out.append(runner.play(planner, name, seed + k, variant))
+                out.append(runner.play(planner, name, seed + k, variant, replan))
             if progress is not None:
                 done = [p for p in out if p.result.task == name and p.result.variant == variant]
                 progress(f"{name} [{variant}]: {sum(p.result.success for p in done)}/{len(done)}")
@@ -108,14 +165,15 @@ def run_oracle_policies(suite: Suite, env: TabletopEnv, episodes: int, seed: int
             ok, reason = suite.run_oracle(env, episode)
             result = EpisodeResult(name, seed + k, "plain", episode.plain, ok, reason, reason, None,
                                    steps=env.steps, seconds=time.monotonic() - start)
-            out.append(Played(result, retrieved=None))
+            out.append(Played(result, top1=None))
         if progress is not None:
             progress(f"{name} [oracle policy]: {sum(p.result.success for p in out[-episodes:])}/{episodes}")
     return out
 
 
 def summarize(played: Sequence[Played]) -> dict:
-    """Per variant: success per task, the average over tasks, retrieval accuracy, failure reasons."""
+    """Per variant: success per task, the average over tasks, retrieval top-1 task accuracy and
+    recall@k (averages over tasks; None without a planner), programs run per episode, failure reasons."""
     summary: dict = {}
     for variant in dict.fromkeys(p.result.variant for p in played):
         rows = [p for p in played if p.result.variant == variant]
@@ -123,15 +181,22 @@ def summarize(played: Sequence[Played]) -> dict:
         for name in dict.fromkeys(p.result.task for p in rows):
             mine = [p for p in rows if p.result.task == name]
             tasks[name] = {"episodes": len(mine), "success": _rate(p.result.success for p in mine),
-                           "retrieval": _rate(p.retrieved for p in mine)}
+                           "retrieval_top1": _rate(p.top1 for p in mine),
+                           "retrieval_recall": _rate(p.recall for p in mine)}
         summary[variant] = {
             "tasks": tasks,
             "average": sum(t["success"] for t in tasks.values()) / len(tasks),
-            "retrieval": None if any(t["retrieval"] is None for t in tasks.values())
-            else sum(t["retrieval"] for t in tasks.values()) / len(tasks),
+            "retrieval_top1": _mean(t["retrieval_top1"] for t in tasks.values()),
+            "retrieval_recall": _mean(t["retrieval_recall"] for t in tasks.values()),
+            "attempts": sum(p.attempts for p in rows) / len(rows),
             "failures": dict(Counter(p.result.reason for p in rows if not p.result.success).most_common()),
         }
     return summary
+
+
+def _mean(values) -> float | None:
+    values = list(values)
+    return None if not values or any(v is None for v in values) else sum(values) / len(values)
 
 
 def _rate(values) -> float | None:
@@ -139,8 +204,8 @@ def _rate(values) -> float | None:
     return sum(bool(v) for v in values) / len(values) if values else None
 
 
-def _pct(x: float) -> str:
-    return f"{100 * x:.1f}"
+def _pct(x: float | None) -> str:
+    return "-" if x is None else f"{100 * x:.1f}"
 
 
 def results_markdown(summary: dict, title: str) -> str:
@@ -153,8 +218,11 @@ def results_markdown(summary: dict, title: str) -> str:
         cells = [_pct(summary[v]["tasks"][t]["success"]) if t in summary[v]["tasks"] else "-" for v in variants]
         lines.append(f"| {t} | " + " | ".join(cells) + " |")
     lines.append("| **average** | " + " | ".join(f"**{_pct(summary[v]['average'])}**" for v in variants) + " |")
-    if all(summary[v]["retrieval"] is not None for v in variants):
-        lines.append("| retrieval accuracy | " + " | ".join(_pct(summary[v]["retrieval"]) for v in variants) + " |")
+    if all(summary[v]["retrieval_recall"] is not None for v in variants):
+        lines.append("| retrieval top-1 task accuracy | " + " | ".join(_pct(summary[v]["retrieval_top1"])
+                                                                 for v in variants) + " |")
+        lines.append("| retrieval recall@k | " + " | ".join(_pct(summary[v]["retrieval_recall"]) for v in variants) + " |")
+    lines.append("| programs run per episode | " + " | ".join(f"{summary[v]['attempts']:.2f}" for v in variants) + " |")
     lines += ["", "## Failure reasons", "", "| reason | " + " | ".join(variants) + " |", "|---|" + "---:|" * len(variants)]
     reasons = list(dict.fromkeys(r for v in variants for r in summary[v]["failures"]))
     for r in reasons:
@@ -169,7 +237,8 @@ def write_results(out: str | Path, played: Sequence[Played], config: dict, title
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     summary = summarize(played)
-    episodes = [{**p.result.to_dict(), "retrieved": p.retrieved, "demonstrations": p.demonstrations} for p in played]
+    episodes = [{**p.result.to_dict(), "retrieval_top1": p.top1, "retrieval_recall": p.recall,
+                 "demonstrations": p.demonstrations, "attempts": p.attempts} for p in played]
     atomic_write_json(out / "results.json", {"config": config, "summary": summary, "episodes": episodes}, indent=2)
     atomic_write_text(out / "results.md", results_markdown(summary, title))
     return summary
@@ -177,49 +246,55 @@ def write_results(out: str | Path, played: Sequence[Played], config: dict, title
 
 # ----------------------------------------------------------------------------- ablations
 
-def ablation_configs(base: PlannerConfig) -> list[tuple[str, str, PlannerConfig]]:
-    """(table, row name, planner config) of every ablation: components, then retriever x λ."""
-    rows = [("components", name, replace(base, **change)) for name, change in COMPONENT_ABLATIONS.items()]
+def ablation_configs(base: PlannerConfig) -> list[tuple[str, str, PlannerConfig, int]]:
+    """(table, row name, planner config, re-planning attempts) of every ablation: components (and
+    full RAMP with re-planning), then retriever x λ."""
+    rows = [("components", name, replace(base, **change), 0) for name, change in COMPONENT_ABLATIONS.items()]
+    rows.append(("components", f"RAMP + re-planning ({ABLATION_REPLAN})", base, ABLATION_REPLAN))
     for retriever in RETRIEVERS:
         for lam in LAMBDAS:
-            rows.append(("lambda", f"{retriever} λ={lam:g}", replace(base, retriever=retriever, lam=lam)))
+            rows.append(("lambda", f"{retriever} λ={lam:g}", replace(base, retriever=retriever, lam=lam), 0))
     return rows
 
 
 def ablate(runner: EpisodeRunner, episodes: int, base: PlannerConfig | None = None, seed: int = 0,
            variants: Sequence[str] = VARIANTS, tasks: Sequence[str] | None = None, encoder=None,
            progress: Callable[[str], None] | None = None) -> list[dict]:
-    """Retrieval accuracy and success of every ablation row, per instruction variant."""
+    """Retrieval (top-1 task accuracy, recall@k) and success of every ablation row, per instruction variant."""
     from ramp_lite.retriever import load_encoder
 
     encoder = encoder or load_encoder()
     rows = []
-    for table, name, cfg in ablation_configs(base or PlannerConfig()):
+    for table, name, cfg, replan in ablation_configs(base or PlannerConfig()):
         start = time.monotonic()
         planner = Planner(cfg, encoder=encoder)
-        summary = summarize(run_suite(runner, planner, episodes, seed, variants, tasks))
-        row = {"table": table, "name": name, "config": to_dict(cfg)}
+        summary = summarize(run_suite(runner, planner, episodes, seed, variants, tasks, replan=replan))
+        row = {"table": table, "name": name, "config": to_dict(cfg), "replan": replan}
         for v, s in summary.items():
-            row[v] = {"retrieval": s["retrieval"], "success": s["average"],
+            row[v] = {"retrieval_top1": s["retrieval_top1"], "retrieval_recall": s["retrieval_recall"],
+                      "success": s["average"], "attempts": s["attempts"],
                       "tasks": {t: x["success"] for t, x in s["tasks"].items()}}
         rows.append(row)
         if progress is not None:
-            cells = ", ".join(f"{v}: retrieval {_pct(row[v]['retrieval'])} success {_pct(row[v]['success'])}"
-                              for v in summary)
+            cells = ", ".join(f"{v}: top-1 {_pct(row[v]['retrieval_top1'])} recall {_pct(row[v]['retrieval_recall'])} "
+                              f"success {_pct(row[v]['success'])}" for v in summary)
             progress(f"{name}: {cells} ({time.monotonic() - start:.0f} s)")
     return rows
 
 
 def ablation_markdown(rows: Sequence[dict], variants: Sequence[str], title: str) -> str:
-    """The two ablation tables of the paper (components; retriever x λ)."""
-    head = " | ".join(f"{v} retrieval % | {v} success %" for v in variants)
-    lines = [f"# {title}", "", "## Components (paper Table 4)", "", f"| planner | {head} |",
-             "|---|" + "---:|" * (2 * len(variants))]
+    """The two ablation tables of the paper (components, with re-planning; retriever x λ)."""
+    head = " | ".join(f"{v} top-1 % | {v} recall@k % | {v} success %" for v in variants)
+    lines = [f"# {title}", "", "## Components (paper Table 4) and re-planning", "",
+             "Retrieval as top-1 task accuracy (the best-ranked demonstration is of the task) and recall@k "
+             "(one of the k demonstrations in the prompt is).", "", f"| planner | {head} |",
+             "|---|" + "---:|" * (3 * len(variants))]
     for row in rows:
         if row["table"] == "components":
             lines.append(f"| {row['name']} | " + " | ".join(
-                f"{_pct(row[v]['retrieval'])} | {_pct(row[v]['success'])}" for v in variants) + " |")
-    lines += ["", "## Coarse retriever x λ (paper Table 5): success % (retrieval %)", ""]
+                f"{_pct(row[v]['retrieval_top1'])} | {_pct(row[v]['retrieval_recall'])} | {_pct(row[v]['success'])}"
+                for v in variants) + " |")
+    lines += ["", "## Coarse retriever x λ (paper Table 5): success % (retrieval top-1 %)", ""]
     for v in variants:
         lines += [f"### {v}", "", "| retriever | " + " | ".join(f"λ={lam:g}" for lam in LAMBDAS) + " |",
                   "|---|" + "---:|" * len(LAMBDAS)]
@@ -227,7 +302,7 @@ def ablation_markdown(rows: Sequence[dict], variants: Sequence[str], title: str)
             cells = []
             for lam in LAMBDAS:
                 row = next(r for r in rows if r["table"] == "lambda" and r["name"] == f"{retriever} λ={lam:g}")
-                cells.append(f"{_pct(row[v]['success'])} ({_pct(row[v]['retrieval'])})")
+                cells.append(f"{_pct(row[v]['success'])} ({_pct(row[v]['retrieval_top1'])})")
             lines.append(f"| {retriever} | " + " | ".join(cells) + " |")
         lines.append("")
     return "\n".join(lines)

@@ -2,32 +2,27 @@
 #
 # Each program: id, task (a task of the suite, or a distractor's domain with
 # distractor: true), templates (instruction phrasings with {slot} fields; the first
-# is canonical), example (slot values used to show the demonstration), annotation
-# (one line on what the program does) and code, where ${slot} marks where a slot's
-# value goes. Slot kinds (slot_kinds) restrict what a slot may match; slots not
-# listed are short lowercase phrases.
+# is canonical), slots (the kind of each slot, see ramp_lite/grammar.py: object (the
+# default), objects, number, relation, direction, attribute, fact_np, fact_vp, text),
+# example (slot values used to show the demonstration; default: the first fill),
+# annotation (one line on what the program does) and code, where ${slot} marks where a
+# slot's value goes (object values come without their article: the code says "the ${obj}").
+#
+# fills: slot values of each kind that every suite demonstration is indexed with (its
+# templates filled with the i-th value of each pool, the k-th slot of a kind taking the
+# (i + k)-th value), instead of its own example. All demonstrations share these words, so
+# retrieval goes by the wording of the instruction, not by an object name one example
+# happens to use. Distractors are indexed with their own example.
 
-slot_kinds:
-  number: "-?[0-9]+(?:\\.[0-9]+)?"
-  relation: "to the left of|to the right of|left of|right of|in front of|behind|next to|near|on top of"
-  direction: "left|right|front|back|north|south|east|west"
-  attribute: "shape|color|colour|texture"
-
-# Generic words put into the slots of the phrasings that retrievers index and the
-# reranker compares (slots not listed get "object"): the example values are
-# arbitrary and would match queries by accident. A list gives one phrasing per word.
-slot_words:
-  container: container
-  first: container
-  second: container
-  angle: "90"
-  relation: [left of, right of, in front of, behind, next to]
-  direction: [left, right, front, back, north, south, east, west]
-  fact: edible
-  surface: table
-  tool: tool
-  items: objects
-  objs: objects
+fills:
+  object: [red block, green bowl, striped star, white plate]
+  objects: [red block and green star, blue heart and yellow cross, "striped star, red block and white ring", purple cylinder and green heart]
+  number: ["90", "45", "150", "30"]
+  relation: [left of, right of, in front of, behind]
+  direction: [left, right]
+  attribute: [color, shape, texture, pattern]
+  fact_np: [edible, to cut with, to write with, i can eat]
+  fact_vp: [can be eaten, tightens screws, is used for writing, can cut things]
 
 programs:
   # ---------------------------------------------------------------- task suite
@@ -55,6 +50,19 @@ programs:
       obj = locate("the ${obj}")
       container = locate("the ${container}")
       pick_place(obj, container)
+
+  - id: visual_manipulation_many
+    task: visual_manipulation
+    templates:
+      - "put the {objs} into the {container}"
+      - "put the {objs} in the {container}"
+    slots: {objs: objects}
+    example: {objs: red block and green star, container: white bowl}
+    annotation: Put each of several named objects into one named container.
+    code: |
+      container = detect("the ${container}")[0]
+      for name in ${objs}:
+          pick_place(detect("the " + name)[0], container)
 
   - id: rotate_by_degrees
     task: rotate
@@ -125,7 +133,7 @@ programs:
       - "put every object colored like the {ref} into the {container}"
       - "put the objects matching the color of the {ref} into the {container}"
       - "every object sharing the color of the {ref} belongs in the {container}"
-    example: {ref: blue star, container: red box}
+    example: {ref: blue star, container: red plate}
     annotation: Move all objects whose color matches the reference object into the container.
     code: |
       container = locate("the ${container}")
@@ -150,12 +158,46 @@ programs:
       - "put every object with the same pattern as the {ref} into the {container}"
       - "put the objects whose texture matches the {ref} into the {container}"
       - "collect the objects patterned like the {ref} into the {container}"
-    example: {ref: polka dot heart, container: wooden pan}
+    example: {ref: polka-dot heart, container: wooden pan}
     annotation: Move all objects whose surface pattern matches the reference object into the container.
     code: |
       container = locate("the ${container}")
       for obj in detect_same("texture", "the ${ref}"):
           pick_place(obj, container)
+
+  - id: same_shape_into_it
+    task: same_shape
+    templates:
+      - "put all objects with the same profile as the {ref} into it"
+      - "put all objects with the same shape as the {ref} into it"
+    example: {ref: green pan}
+    annotation: Put every object with the same shape as the reference object into that reference object.
+    code: |
+      base = detect("the ${ref}")[0]
+      for obj in detect_same("shape", "the ${ref}"):
+          pick_place(obj, base)
+
+  - id: same_color_into_it
+    task: same_color
+    templates:
+      - "put all objects with the same color as the {ref} into it"
+    example: {ref: yellow bowl}
+    annotation: Put every object with the same color as the reference object into that reference object.
+    code: |
+      base = detect("the ${ref}")[0]
+      for obj in detect_same("color", "the ${ref}"):
+          pick_place(obj, base)
+
+  - id: same_texture_into_it
+    task: same_texture
+    templates:
+      - "put all objects with the same texture as the {ref} into it"
+    example: {ref: wooden bowl}
+    annotation: Put every object with the same texture as the reference object into that reference object.
+    code: |
+      base = detect("the ${ref}")[0]
+      for obj in detect_same("texture", "the ${ref}"):
+          pick_place(obj, base)
 
   - id: manipulate_old_neighbor
     task: manipulate_old_neighbor
@@ -178,7 +220,7 @@ programs:
       - "put the {obj} into the {container}, then move the object previously at its {direction} into the same {container}"
       - "first put the {obj} into the {container}, then put the object previously at its {direction} into the same {container}"
     slots: {direction: direction}
-    example: {obj: blue cylinder, container: red pan, direction: front}
+    example: {obj: blue cylinder, container: red pan, direction: right}
     annotation: Move an object into a container and afterwards move the object that used to be beside it into the same container.
     code: |
       neighbor = locate("the object to the ${direction} of the ${obj}")
@@ -269,6 +311,7 @@ programs:
     templates:
       - "put something {fact} into the {container}"
       - "put an object that is {fact} into the {container}"
+    slots: {fact: fact_np}
     example: {fact: edible, container: bowl}
     annotation: Find an object by what it is or what it can do (common-sense knowledge) and put it into a container.
     code: |
@@ -281,7 +324,8 @@ programs:
     templates:
       - "put the thing that {fact} into the {container}"
       - "put something that {fact} into the {container}"
-    example: {fact: can cut paper, container: wooden box}
+    slots: {fact: fact_vp}
+    example: {fact: can cut things, container: wooden plate}
     annotation: Ground a description by function or common-sense property and move that object into the container.
     code: |
       obj = locate("the thing that ${fact}")

@@ -51,6 +51,18 @@ class RecordingAPI:
         return np.zeros((8, 8, 3), np.uint8)
 
 
+@pytest.fixture(autouse=True)
+def one_torch_thread():
+    """The planner's sentence encoder is tiny: one thread, as the ramp-lite commands use
+    (threads competing for shared cores make it many times slower)."""
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
 @pytest.fixture
 def api() -> RecordingAPI:
     return RecordingAPI()
@@ -75,3 +87,11 @@ def codebase():
 def queries() -> dict:
     """task -> {"plain": [...], "paraphrased": [...]} test instructions."""
     return yaml.safe_load(QUERIES.read_text())
+
+
+@pytest.fixture(scope="session")
+def suite_for_retrieval():
+    """The task suite (only its instructions are used: no environment)."""
+    from ramp_lite.tasks import load_suite
+
+    return load_suite()

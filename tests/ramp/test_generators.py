@@ -14,7 +14,7 @@ from ramp_lite.api import API_DOC
 from ramp_lite.generators import (GenerationError, HFGenerator, OpenAIGenerator, TemplateGenerator, extract_code,
                                   make_generator)
 from ramp_lite.planner import Planner, PlannerConfig
-from ramp_lite.prompt import Prompt
+from ramp_lite.prompt import Attempt, Prompt
 from ramp_lite.sandbox import run_program
 
 
@@ -57,6 +57,40 @@ def test_template_generator_fills_the_most_relevant_fitting_demo(codebase, api):
 def test_template_generator_without_a_fitting_demo(codebase):
     with pytest.raises(GenerationError, match="no demonstration fits 'open the fridge'.*rotate_by_degrees"):
         TemplateGenerator().generate(_prompt(codebase, "Open the fridge", ["rotate_by_degrees"]))
+
+
+def test_template_generator_refuses_with_each_demonstrations_reason(codebase):
+    """A list where a demonstration takes one object is refused, never put into one query."""
+    prompt = _prompt(codebase, "Put the red and green stripe cross and the magma triangle into the purple pallet.",
+                     ["visual_manipulation_point", "visual_manipulation_box"])
+    with pytest.raises(GenerationError, match=r"visual_manipulation_box: slot 'obj' .*'stripe' is not a word.*"
+                                              r"visual_manipulation_point: slot 'obj'"):
+        TemplateGenerator().generate(prompt)
+
+
+def test_template_generator_moves_to_the_next_demonstration_after_a_failed_attempt(codebase, api):
+    ids = ["visual_manipulation_point", "visual_manipulation_box"]
+    first = TemplateGenerator().generate(_prompt(codebase, "put the red block into the green bowl", ids))
+    assert 'detect("the red block")[0]' in first
+    prompt = _prompt(codebase, "put the red block into the green bowl", ids)
+    prompt.attempts = [Attempt(first, "line 1: IndexError: list index out of range")]
+    second = TemplateGenerator().generate(prompt)
+    assert second != first and 'locate("the red block")' in second
+    prompt.attempts.append(Attempt(second, "line 3: NoTarget: pick_place: pick is None"))
+    with pytest.raises(GenerationError, match="visual_manipulation_box: already tried"):
+        TemplateGenerator().generate(prompt)
+    text = prompt.text()  # an LLM sees the failed programs and their errors before the task
+    assert text.index("# Attempt 2 failed: line 3: NoTarget") < text.index("# Task")
+    assert '# obj = locate("the red block")' in text
+
+
+def test_replanning_prompt_holds_one_more_demonstration_per_attempt(encoder, codebase):
+    planner = Planner(PlannerConfig(), codebase=codebase, encoder=encoder)
+    first = planner.plan("put the red block into the green bowl")
+    again = planner.plan("put the red block into the green bowl", attempts=[Attempt(first.code, "it failed")],
+                         retrieval=first.retrieval)
+    assert len(again.prompt.demonstrations) == 3 and again.prompt.demonstrations[-1] == first.prompt.demonstrations[-1]
+    assert again.code != first.code
 
 
 def test_plan_end_to_end_for_every_query(encoder, codebase, queries, api):

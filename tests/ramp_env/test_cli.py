@@ -17,8 +17,8 @@ def test_exec_prints_success_and_error(tmp_path, capsys, suite):
     out = json.loads(capsys.readouterr().out)
     assert out["success"] is True and out["error"] is None and out["api_calls"] == 3
 
-    program.write_text("import os\n")
-    cli.main(["exec", "--program", str(program), "--task", "visual_manipulation", "--seed", "2"])
+    program.write_text("import os\n")  # a failed episode exits with 1
+    assert cli.main(["exec", "--program", str(program), "--task", "visual_manipulation", "--seed", "2"]) == 1
     out = json.loads(capsys.readouterr().out)
     assert out["success"] is False and "imports are not allowed" in out["error"]
 
@@ -33,14 +33,18 @@ def test_exec_errors_are_one_line(tmp_path, capsys):
 
 def test_run_writes_results(tmp_path):
     out = tmp_path / "run"
-    assert cli.main(["run", "--perceptor", "oracle", "--generator", "template", "--episodes", "1",
+    assert cli.main(["run", "--perceptor", "oracle", "--generator", "template", "--episodes", "1", "--replan", "1",
                      "--only", "visual_manipulation,knowledge", "--out", str(out)]) == 0
     data = json.loads((out / "results.json").read_text())
     assert set(data["summary"]) == {"plain", "enriched"}
-    assert set(data["summary"]["plain"]["tasks"]) == {"visual_manipulation", "knowledge"}
-    assert len(data["episodes"]) == 4 and data["config"]["perceptor"] == "oracle"
+    plain = data["summary"]["plain"]
+    assert set(plain["tasks"]) == {"visual_manipulation", "knowledge"}
+    assert plain["retrieval_top1"] == plain["retrieval_recall"] == 1.0 and plain["attempts"] >= 1
+    assert len(data["episodes"]) == 4 and data["config"]["perceptor"] == "oracle" and data["config"]["replan"] == 1
+    assert all(e["retrieval_top1"] is True and e["attempts"] >= 1 for e in data["episodes"])
     md = (out / "results.md").read_text()
     assert "| visual_manipulation |" in md and "average" in md and "Failure reasons" in md
+    assert "| retrieval top-1 task accuracy | 100.0 | 100.0 |" in md and "| retrieval recall@k |" in md
 
 
 def test_perceive_scores_the_perceptor_alone(tmp_path, capsys):

@@ -61,6 +61,25 @@ def test_failing_programs_are_failures_with_reasons(suite, env, code, reason):
     assert not result.success and result.reason.startswith(reason), result.error
 
 
+def test_failed_actions_are_reported(suite, env):
+    """The environment's report of an action that did nothing comes back with the result."""
+    episode = suite.episode("visual_manipulation", 0)
+    code = "spot = free_spot()\npick_place(spot, spot)\nrotate(spot, 30)\n"
+    result = execute(suite, env, OraclePerceptor(), episode, code)
+    assert not result.success and len(result.api_failures) == 2
+    assert result.api_failures[0].startswith("pick_place: nothing to pick at pixel (")
+    assert result.api_failures[1].startswith("rotate: nothing to turn at pixel (")
+
+
+def test_execute_without_reset_goes_on_from_the_scene(suite, env):
+    episode = suite.episode("visual_manipulation", 0)
+    obj, container = episode.slots["obj"], episode.slots["container"]
+    assert execute(suite, env, OraclePerceptor(), episode, f'pick_place(locate("the {obj}"), locate("the {container}"))\n').success
+    again = execute(suite, env, OraclePerceptor(), episode, "x = 1\n", reset=False)
+    assert again.success and env.steps > 0  # the target is still where the first program put it
+    assert not execute(suite, env, OraclePerceptor(), episode, "x = 1\n").success
+
+
 def test_detect_same_excludes_the_reference(suite, env):
     episode = suite.episode("same_shape", 0)
     env.reset(episode.scene)

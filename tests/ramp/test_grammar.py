@@ -1,0 +1,57 @@
+"""The noun-phrase grammar of slots: object descriptions of the data engine's expression grammar."""
+
+from __future__ import annotations
+
+import pytest
+
+from ramp_lite.grammar import SlotRefused, default_grammar
+
+
+@pytest.fixture(scope="module")
+def grammar():
+    return default_grammar()
+
+
+@pytest.mark.parametrize("value, expected", [
+    ("red block", "red block"), ("the red block", "red block"), ("a small polka-dot star", "small polka-dot star"),
+    ("block left of the cup", "block left of the cup"), ("letter a", "letter a"), ("orange", "orange"),
+    ("white plate", "white plate"), ("zigzag pan", "zigzag pan"),
+])
+def test_one_object(grammar, value, expected):
+    assert grammar.check("object", value) == expected
+
+
+@pytest.mark.parametrize("value, reason", [
+    ("red block and the green star", "names 2 objects"),
+    ("purple pallet then the tiger pan", "'pallet' is not a word"),
+    ("red blocks", "not a description of one object"),  # plural
+    ("two red blocks", "not a description of one object"),  # several objects
+    ("", "is empty"),
+])
+def test_not_one_object(grammar, value, reason):
+    with pytest.raises(SlotRefused, match=reason):
+        grammar.check("object", value)
+
+
+def test_lists_take_the_reading_with_fewest_objects(grammar):
+    assert grammar.check("objects", "red block, green star and the blue heart") == "['red block', 'green star', 'blue heart']"
+    assert grammar.check("objects", "block between the cup and the bowl") == "['block between the cup and the bowl']"
+    assert grammar.check("objects", "orange star and red block") == "['orange star', 'red block']"
+    with pytest.raises(SlotRefused):
+        grammar.check("objects", "red block and")
+
+
+def test_closed_word_kinds(grammar):
+    assert grammar.check("relation", "to the left of") == "to the left of"
+    assert grammar.check("fact_np", "i can eat") == "i can eat"
+    assert grammar.check("fact_vp", "tightens screws") == "tightens screws"
+    assert grammar.check("number", "-12.5") == "-12.5"
+    for kind, value in (("direction", "north"), ("number", "ten"), ("relation", "next to"), ("text", 'a"b')):
+        with pytest.raises(SlotRefused):
+            grammar.check(kind, value)
+
+
+def test_generic_wording_drops_object_names(grammar):
+    assert grammar.generic("put the pink pentagon into the bowl") == "put the object into the object"
+    assert grammar.generic("Put all the striped stars left of the red cup") == "put all the objects left of the object"
+    assert grammar.generic("put something edible into the bowl") == "put something edible into the object"
