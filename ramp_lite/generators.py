@@ -8,13 +8,10 @@ Every generator has `generate(prompt) -> code`. The chat-capable ones also have
 
 from __future__ import annotations
 
-import http.client
 import json
 import os
 import re
 import time
-import urllib.error
-import urllib.request
 from pathlib import Path
 from typing import Protocol
 
@@ -110,6 +107,10 @@ class OpenAIGenerator:
 
     def chat(self, messages: list[dict]) -> str:
         """The assistant's answer to `messages`; retries on timeouts, 429 and 5xx."""
+        import http.client  # here: the offline commands do not need the HTTP stack
+        import urllib.error
+        import urllib.request
+
         body = json.dumps({"model": self.model, "messages": messages, "temperature": self.temperature,
                            "max_tokens": self.max_tokens}).encode()
         headers = {"Content-Type": "application/json"}

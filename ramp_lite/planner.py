@@ -138,8 +138,10 @@ class Planner:
         self._starts = np.cumsum([0] + [len(t) for t in texts[:-1]])
         self.retriever = (build_retriever(self.config.retriever, [t for ts in texts for t in ts], self.encoder)
                           if self.config.ramp else None)
-        canonical = [[self.rewriter.rewrite(t) for t in p.generic_texts] for p in self.codebase]
-        self.reranker = Reranker(self.encoder, canonical) if self.encoder is not None else None
+        self.reranker = None
+        if self.encoder is not None:
+            self.reranker = Reranker(self.encoder, [[self.rewriter.rewrite(t) for t in p.generic_texts]
+                                                    for p in self.codebase])
 
     def _generic(self, query: str) -> str:
         return self.grammar.generic(query) if self.grammar is not None else query

@@ -47,6 +47,10 @@ class SentenceEncoder:
         self.model = SentenceTransformer(str(path), device=device)
         self._cache: dict[str, np.ndarray] = {}
 
+    def clear_cache(self) -> None:
+        """Forget the embeddings computed so far."""
+        self._cache.clear()
+
     def encode(self, texts: Sequence[str]) -> np.ndarray:
         """A `len(texts) x D` float32 array of unit-length embeddings."""
         missing = [t for t in dict.fromkeys(texts) if t not in self._cache]

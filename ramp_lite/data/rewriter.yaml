@@ -42,6 +42,7 @@ replace:
   "deg": degrees
   # containers: "in the bowl", "inside the bowl" -> "into the bowl"; relations kept
   "in the middle of": in the middle of
+  "in the middle": in the middle
   "in the center of": in the center of
   "in the": into the
   "inside the": into the
