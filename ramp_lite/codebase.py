@@ -119,24 +119,19 @@ class Program:
     def index_texts(self) -> list[str]:
         """What retrievers index: each template with each fill (with the example when there are no
         fills), then the annotation."""
-        out: list[str] = []
-        for values in self.fills or (self.example,):
-            for template in self.templates:
-                text = template.format(**values)
-                if text not in out:
-                    out.append(text)
-        if self.annotation and self.annotation not in out:
-            out.append(self.annotation)
-        return out
+        return self._texts(generic=False)
 
     @property
     def generic_texts(self) -> list[str]:
         """`index_texts` with the word "object" ("objects") in every object (list) slot: the wording
         alone, for SentenceBERT (see `ramp_lite.grammar.SlotGrammar.generic`)."""
-        generic = {"object": "object", "objects": "objects"}
+        return self._texts(generic=True)
+
+    def _texts(self, generic: bool) -> list[str]:
+        words = {"object": "object", "objects": "objects"} if generic else {}
         out: list[str] = []
         for values in self.fills or (self.example,):
-            values = {s: generic.get(self.kinds.get(s, DEFAULT_KIND), v) for s, v in values.items()}
+            values = {s: words.get(self.kinds.get(s, DEFAULT_KIND), v) for s, v in values.items()}
             for template in self.templates:
                 text = template.format(**values)
                 if text not in out:

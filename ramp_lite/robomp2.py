@@ -39,7 +39,7 @@ from pathlib import Path
 import yaml
 
 from gcmp.errors import GcmpError
-from gcmp.io import atomic_write_text
+from gcmp.io import atomic_write_text, read_json
 from ramp_lite.codebase import Codebase, parse_codebase, slot_names
 from ramp_lite.grammar import ARTICLES
 
@@ -95,14 +95,7 @@ _Dumper.add_representer(str, lambda d, s: d.represent_scalar("tag:yaml.org,2002:
 def import_codebase(path: str | Path) -> Imported:
     """Read and translate a RoboMP2 codebase JSON; a malformed file is a `GcmpError` naming where."""
     path = Path(path)
-    if not path.is_file():
-        raise GcmpError(f"codebase file not found: {path}")
-    try:
-        entries = json.loads(path.read_text(encoding="utf-8"))
-    except json.JSONDecodeError as exc:
-        raise GcmpError(f"{path}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
-    except UnicodeDecodeError:
-        raise GcmpError(f"{path}: not UTF-8 text") from None
+    entries = read_json(path, "RoboMP2 codebase")
     if not isinstance(entries, list) or not entries:
         raise GcmpError(f"{path}: expected a non-empty JSON list of {{instruction, template, annotation}}")
     out = Imported(str(path), len(entries))

@@ -16,7 +16,7 @@
 
 fills:
   object: [red block, green bowl, striped star, white plate]
-  objects: [red block and green star, blue heart and yellow cross, "striped star, red block and white ring", purple cylinder and green heart]
+  objects: [red block and green bowl, green bowl and striped star, "striped star, white plate and red block", white plate and red block]
   number: ["90", "45", "150", "30"]
   relation: [left of, right of, in front of, behind]
   direction: [left, right]

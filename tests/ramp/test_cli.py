@@ -114,7 +114,7 @@ def test_import_codebase_writes_programs_and_lists_unsupported(tmp_path, capsys)
 
 
 @pytest.mark.parametrize("text, message", [
-    ('[{"instruction": "x", "template": [], ', "not valid JSON (line 1"),
+    ('[{"instruction": "x", "template": [], ', "corrupt RoboMP2 codebase"),
     ('{"instruction": "x"}', "expected a non-empty JSON list"),
     ('[{"instruction": "Put the {a} away.", "annotation": ""}]', "entry 0: missing ['template']"),
     ('[{"instruction": "Put the {a} away.", "template": 3, "annotation": ""}]', "entry 0: 'template' must be"),
@@ -126,7 +126,7 @@ def test_malformed_robomp2_codebase_is_one_line_error(tmp_path, capsys, text, me
                  ["retrieve", "x", "--codebase", str(path), "--no-rerank"]):
         assert run_cli(main, argv) == 2
         err = capsys.readouterr().err.strip()
-        assert err.startswith(f"error: {path}") and message in err and "\n" not in err
+        assert err.startswith("error: ") and str(path) in err and message in err and "\n" not in err
 
 
 def test_tasks_json(capsys):
