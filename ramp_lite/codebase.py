@@ -148,7 +148,8 @@ class Program:
         return {s: grammar.check("objects", v) if grammar and self.kinds.get(s) == "objects" else v
                 for s, v in slots.items()}
 
-    def fill(self, instruction: str, grammar: SlotGrammar, canonicalize: Callable[[str], str] | None = None) -> dict[str, str]:
+    def fill(self, instruction: str, grammar: SlotGrammar,
+             canonicalize: Callable[[str], str] | None = None) -> dict[str, str]:
         """The code's slot values for `instruction`, read against each template with `grammar`.
 
         `canonicalize` (e.g. the rule rewriter) is applied to the instruction and to each

@@ -34,10 +34,10 @@ import random
 from dataclasses import dataclass, field
 from typing import Any, Iterable, Literal, Sequence
 
-from gcmp.config import config_error
-from gcmp.errors import GcmpError
 import numpy as np
 
+from gcmp.config import config_error
+from gcmp.errors import GcmpError
 from ramp_lite.codebase import Codebase, Program, load_codebase
 from ramp_lite.generators import Generator, TemplateGenerator
 from ramp_lite.grammar import default_grammar
@@ -193,7 +193,8 @@ class Planner:
         retrieval = retrieval or self.retrieve(instruction)
         demonstrations = retrieval.demonstrations
         if attempts and self.config.ramp:
-            demonstrations = self._demonstrations(retrieval.ranked, min(self.config.k + len(attempts), len(retrieval.ranked)))
+            more = min(self.config.k + len(attempts), len(retrieval.ranked))
+            demonstrations = self._demonstrations(retrieval.ranked, more)
         prompt = Prompt(instruction=instruction, demonstrations=demonstrations, rewritten=retrieval.rewritten,
                         image=image, attempts=list(attempts))
         return Plan(self.generator.generate(prompt), prompt, retrieval)

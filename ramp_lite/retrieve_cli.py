@@ -95,7 +95,7 @@ def run_retrieve(args: argparse.Namespace) -> int:
     planner = Planner(config, codebase=codebase)
     results = [_ranking(planner, q) for q in queries]
     if args.queries is None:
-        _print_one(results[0], args.json)
+        _print_one({**results[0], "unsupported": len(codebase.unsupported)}, args.json)
         return 0
     summary = _summary(results, config.k)
     if args.json:
@@ -142,6 +142,9 @@ def _print_one(result: dict, as_json: bool) -> None:
         return
     if result["rewritten"] is not None:
         emit(f"rewritten: {result['rewritten']}")
+    if result.get("unsupported"):
+        emit(f"({result['unsupported']} entries of the codebase use calls this API lacks and are not ranked; "
+             "ramp-lite import-codebase lists them)")
     for rank, row in enumerate(result["ranked"], 1):
         mark = "*" if row["chosen"] else " "
         emit(f"{mark}{rank:2d}  {row['score']:.3f}  {row['task']:<26s} {row['id']:<36s} {row['instruction']}")

@@ -89,7 +89,8 @@ class _Dumper(yaml.SafeDumper):
     """Multi-line strings (code) as `|` blocks."""
 
 
-_Dumper.add_representer(str, lambda d, s: d.represent_scalar("tag:yaml.org,2002:str", s, style="|" if "\n" in s else None))
+_Dumper.add_representer(
+    str, lambda d, s: d.represent_scalar("tag:yaml.org,2002:str", s, style="|" if "\n" in s else None))
 
 
 def import_codebase(path: str | Path) -> Imported:
@@ -167,7 +168,8 @@ def _translate(instruction: str, code: str, annotation: str) -> dict:
     body = tree.body
     if len(body) == 1 and isinstance(body[0], ast.FunctionDef):
         body = body[0].body
-    calls = sorted({_call_name(n.func) for n in ast.walk(ast.Module(body=body, type_ignores=[])) if isinstance(n, ast.Call)})
+    module = ast.Module(body=body, type_ignores=[])
+    calls = sorted({_call_name(n.func) for n in ast.walk(module) if isinstance(n, ast.Call)})
     unknown = [c for c in calls if c not in KNOWN_CALLS and not c.endswith(".extend")]
     if unknown:
         raise Unsupported(f"calls {', '.join(unknown)}, which this API does not have")
@@ -183,7 +185,8 @@ def _translate(instruction: str, code: str, annotation: str) -> dict:
     kinds = {n: "direction" for n in names if "direction" in n.lower()}
     if translator.angle is not None:
         kinds["angle"] = "number"
-    program = {"templates": [template], "annotation": annotation or template, "code": "\n".join(translator.lines) + "\n"}
+    program = {"templates": [template], "annotation": annotation or template,
+               "code": "\n".join(translator.lines) + "\n"}
     if kinds:
         program["slots"] = kinds
     return program

@@ -221,8 +221,10 @@ def results_markdown(summary: dict, title: str) -> str:
     if all(summary[v]["retrieval_recall"] is not None for v in variants):
         lines.append("| retrieval top-1 task accuracy | " + " | ".join(_pct(summary[v]["retrieval_top1"])
                                                                  for v in variants) + " |")
-        lines.append("| retrieval recall@k | " + " | ".join(_pct(summary[v]["retrieval_recall"]) for v in variants) + " |")
-    lines.append("| programs run per episode | " + " | ".join(f"{summary[v]['attempts']:.2f}" for v in variants) + " |")
+        lines.append("| retrieval recall@k | " + " | ".join(_pct(summary[v]["retrieval_recall"])
+                                                       for v in variants) + " |")
+    lines.append("| programs run per episode | " + " | ".join(f"{summary[v]['attempts']:.2f}"
+                                                             for v in variants) + " |")
     lines += ["", "## Failure reasons", "", "| reason | " + " | ".join(variants) + " |", "|---|" + "---:|" * len(variants)]
     reasons = list(dict.fromkeys(r for v in variants for r in summary[v]["failures"]))
     for r in reasons:
