@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Installs what gcmp needs on a Debian machine without a GPU: the system libraries for
-# offscreen MuJoCo rendering and a virtual environment .venv with gcmp and its test extras.
+# offscreen MuJoCo rendering, Chromium (the test suite renders the HTML reports in it, headless)
+# and a virtual environment .venv with gcmp and its test extras.
 set -euo pipefail
 cd "$(dirname "$0")"
 
@@ -10,7 +11,7 @@ if command -v apt-get >/dev/null 2>&1; then
   export DEBIAN_FRONTEND=noninteractive
   $SUDO apt-get update -qq
   $SUDO apt-get install -y -qq --no-install-recommends \
-    libegl1 libegl-mesa0 libgl1-mesa-dri libopengl0 libosmesa6 >/dev/null
+    libegl1 libegl-mesa0 libgl1-mesa-dri libopengl0 libosmesa6 chromium >/dev/null
 fi
 
 PYTHON="${PYTHON:-python3}"

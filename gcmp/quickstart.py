@@ -2,16 +2,24 @@
 
 Each stage runs the public CLI a user would run (`gcmp-data`, `gcmp-train`,
 `gcmp-eval`, `ramp-lite`) in a subprocess, and marks itself done in
-`OUT/.stages/<stage>.json` when it finishes, so a second run reuses finished stages
-and an interrupted stage resumes (`--resume` for data and training). The last stage
-writes `OUT/report.md` and `OUT/report.html`.
+`OUT/.stages/<stage>.json` when it finishes (summary, wall and CPU seconds, the exact
+commands), so a second run reuses finished stages and an interrupted stage resumes
+(`--resume` for data and training). The last stage writes `OUT/report.md` and
+`OUT/report.html`.
+
+The terminal shows `[k/n] stage: what it does, about T`, each command in short, the
+sub-commands' progress bars (their stderr) and a closing summary table; the
+sub-commands' standard output goes to `OUT/logs/<stage>.log`, and their library banners
+and download bars are switched off (`QUIET_ENV`).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
+import resource
 import shutil
 import subprocess
 import sys
@@ -21,14 +29,22 @@ from pathlib import Path
 from typing import Callable, Sequence
 
 from gcmp import __version__
-from gcmp.config import load_config, parse_args_with_overrides, save_config, to_dict
+from gcmp.config import config_error, deep_merge, load_config, parse_args_with_overrides, parse_overrides, read_yaml, save_config, to_dict
 from gcmp.errors import GcmpError, run_cli
 from gcmp.io import atomic_write_json, atomic_write_text
+from gcmp.report import duration, plural
 
 REPO = Path(__file__).resolve().parents[1]
 CONFIGS = REPO / "configs" / "quickstart"
 TEST_SPLITS = ("test", "test_l2_combos", "test_l3_objects", "test_l4_templates")
 STAGES = ("data", "train", "eval", "ramp", "report")
+SCRIPTS = {"gcmp.data_gen.cli": "gcmp-data", "gcmp.train": "gcmp-train", "gcmp.eval.cli": "gcmp-eval",
+           "ramp_lite.cli": "ramp-lite"}
+# Sub-commands run with these unless the user's environment sets them: no "Loading weights"
+# or download bars (transformers, datasets and the hub share this switch), no advisory
+# warnings, no wandb banner. The sub-commands' own progress bars stay.
+QUIET_ENV = {"HF_HUB_DISABLE_PROGRESS_BARS": "1", "TRANSFORMERS_VERBOSITY": "error",
+             "TRANSFORMERS_NO_ADVISORY_WARNINGS": "1", "WANDB_SILENT": "true", "TOKENIZERS_PARALLELISM": "false"}
 
 
 @dataclass
@@ -49,6 +65,10 @@ class QuickstartConfig:
         ramp_episodes: episodes per task and instruction variant for each perceptor.
         ablate_episodes: episodes per task and variant for each ablation row.
         ramp_tasks: task names to play (null = the whole suite).
+        threads: CPU threads of each sub-command (`OMP_NUM_THREADS`; null = the libraries'
+            default, every core). The smoke run's tiny batches gain nothing from a second thread
+            but its start-up and spin-waiting.
+        smoke: a pipeline check (`--smoke`): the report says its figures mean nothing.
     """
 
     seed: int = 0
@@ -64,6 +84,67 @@ class QuickstartConfig:
     ramp_episodes: int = 5
     ablate_episodes: int = 2
     ramp_tasks: list[str] | None = None
+    threads: int | None = None
+    smoke: bool = False
+
+    def validate(self) -> None:
+        """Called by the config loader."""
+        if self.threads is not None and self.threads < 1:
+            raise config_error("threads", f"must be >= 1 or null, got {self.threads}")
+
+
+@dataclass
+class Timing:
+    """Seconds of work on the 2-core development machine, for the stage estimates
+    (configs/quickstart/timing.yaml; how they were measured is written there).
+
+    Args:
+        command: start-up of one sub-command (interpreter and library imports).
+        scene: one scene with its expressions, per generator worker.
+        train_fixed: a training run's own start-up, validation and checkpoints.
+        train_step: one optimizer step of the training config.
+        expression: one expression predicted by the trained model, then scored.
+        episode: one ramp-lite episode (plan, simulate, check) of `run`.
+        perceive_episode: one episode of `ramp-lite perceive` (plan, one frame).
+        ablate_episode: one task-variant-episode of `ramp-lite ablate` (all its rows).
+        report: the report stage.
+    """
+
+    command: float
+    scene: float
+    train_fixed: float
+    train_step: float
+    expression: float
+    episode: float
+    perceive_episode: float
+    ablate_episode: float
+    report: float
+
+
+def train_steps(cfg: QuickstartConfig) -> int | None:
+    """Optimizer steps of the quick start's training run (its config's `max_steps`)."""
+    data = deep_merge(read_yaml(_path(cfg.train_config)), parse_overrides(cfg.train_overrides))
+    return data.get("max_steps")
+
+
+def suite_tasks(cfg: QuickstartConfig) -> list[str]:
+    """The ramp_lite tasks the quick start plays."""
+    return list(cfg.ramp_tasks or read_yaml(REPO / "configs" / "ramp" / "tasks.yaml")["tasks"])
+
+
+def approx(seconds: float) -> str:
+    """A rounded duration for estimates: `20 s`, `3 min`, `1 h 05 min`."""
+    if seconds < 90:
+        return f"{max(10, round(seconds, -1)):.0f} s"
+    if seconds < 3600:
+        return f"{round(seconds / 60)} min"
+    return f"{int(seconds // 3600)} h {round(seconds % 3600 / 60):02d} min"
+
+
+def _cpu_seconds() -> float:
+    """CPU time of this process and of its finished sub-processes."""
+    own, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
 
 
 def _path(p: str) -> Path:
@@ -74,34 +155,82 @@ def _path(p: str) -> Path:
 class Quickstart:
     """The stages of the quick start over one output folder."""
 
-    def __init__(self, cfg: QuickstartConfig, out: Path, log: Callable[[str], None] = print):
-        self.cfg, self.out, self.log = cfg, out, log
+    def __init__(self, cfg: QuickstartConfig, out: Path, log: Callable[[str], None] | None = None,
+                 timing: Timing | None = None):
+        self.cfg, self.out = cfg, out
+        self.log = log or (lambda line: print(line, flush=True))  # flushed: sub-commands write to the same terminal
+        self.timing = timing or load_config(Timing, CONFIGS / "timing.yaml")
         self.data, self.train, self.eval, self.ramp = out / "data", out / "train", out / "eval", out / "ramp"
         self.checkpoint = self.train / "final"
+        self._stage: str | None = None
+        self._commands: list[str] = []
 
     # -- plumbing --------------------------------------------------------------------
 
-    def _marker(self, stage: str) -> Path:
+    def _marker_path(self, stage: str) -> Path:
         return self.out / ".stages" / f"{stage}.json"
+
+    def marker(self, stage: str) -> dict | None:
+        """What a finished stage recorded (summary, seconds, cpu_seconds, commands), or None."""
+        path = self._marker_path(stage)
+        return json.loads(path.read_text()) if path.is_file() else None
+
+    def _short(self, text: str) -> str:
+        """A command argument with the output folder and the repository left out of its paths."""
+        for root in (self.out, REPO):
+            text = text.replace(f"{root}{os.sep}", "")
+        return text
 
     def _run(self, module: str, *args: str) -> None:
         cmd = [sys.executable, "-m", module, *args]
-        self.log("$ " + " ".join(["python -m " + module, *args]))
-        proc = subprocess.run(cmd)
+        full = " ".join(["python -m " + module, *args])
+        self._commands.append(full)
+        self.log("  $ " + " ".join([SCRIPTS.get(module, "python -m " + module), *map(self._short, args)]))
+        log = self.out / "logs" / f"{self._stage or 'commands'}.log"
+        log.parent.mkdir(parents=True, exist_ok=True)
+        env = {**QUIET_ENV, **os.environ}
+        if self.cfg.threads:
+            env["OMP_NUM_THREADS"] = str(self.cfg.threads)
+        with log.open("a") as fh:
+            fh.write(f"$ {full}\n")
+            fh.flush()
+            start, cpu = time.monotonic(), _cpu_seconds()
+            proc = subprocess.run(cmd, stdout=fh, env=env)
+            fh.write(f"# exit {proc.returncode}: {time.monotonic() - start:.1f} s, {_cpu_seconds() - cpu:.1f} CPU-s\n")
         if proc.returncode != 0:
-            raise GcmpError(f"stage command failed (exit {proc.returncode}): python -m {module} {' '.join(args)}")
+            raise GcmpError(f"stage command failed (exit {proc.returncode}): {full} (its output: {log})")
 
-    def stage(self, name: str, fn: Callable[[], str]) -> None:
-        """Run stage `name` unless its marker says it is done; log its one-line summary."""
-        marker = self._marker(name)
-        if marker.is_file():
-            self.log(f"[{name}] done before: {json.loads(marker.read_text())['summary']}")
-            return
-        start = time.monotonic()
+    def plan(self) -> dict[str, tuple[str, float | None]]:
+        """Per stage: what it does, and its estimated seconds on the 2-core development machine."""
+        cfg, t = self.cfg, self.timing
+        steps = train_steps(cfg)
+        splits, tasks = len(TEST_SPLITS), len(suite_tasks(cfg))
+        episodes = tasks * 2 * cfg.ramp_episodes  # both instruction variants
+        expressions = splits * (cfg.eval_limit or 1000)
+        return {
+            "data": (f"render {plural(cfg.num_scenes, 'scene')} and their referring expressions (gcmp-data)",
+                     t.command + t.scene * cfg.num_scenes / max(1, min(cfg.workers, os.cpu_count() or 1))),
+            "train": (f"train the tiny GCMP for {plural(steps, 'step')} on the CPU (gcmp-train)"
+                      if steps else "train the tiny GCMP on the CPU (gcmp-train)",
+                      t.command + t.train_fixed + t.train_step * steps if steps else None),
+            "eval": (f"GCMP and 2 baselines on {plural(splits, 'test split')}: predict, score, report (gcmp-eval)",
+                     (4 * splits + 4) * t.command + t.expression * expressions),
+            "ramp": (f"{plural(tasks, 'task')} × 2 instruction variants × {plural(cfg.ramp_episodes, 'episode')} "
+                     "with the oracle, name-only and GCMP perceptors; perception alone; ablations (ramp-lite)",
+                     6 * t.command + 3 * t.episode * episodes + 2 * t.perceive_episode * episodes
+                     + t.ablate_episode * tasks * 2 * cfg.ablate_episodes),
+            "report": ("write report.md and report.html", t.report),
+        }
+
+    def stage(self, name: str, fn: Callable[[], str]) -> dict:
+        """Run stage `name` and mark it done; returns its marker."""
+        self._stage, self._commands = name, []
+        start, cpu = time.monotonic(), _cpu_seconds()
         summary = fn()
-        seconds = time.monotonic() - start
-        atomic_write_json(marker, {"summary": summary, "seconds": round(seconds, 1)})
-        self.log(f"[{name}] {summary} ({seconds:.0f} s)")
+        marker = {"summary": summary, "seconds": round(time.monotonic() - start, 1),
+                  "cpu_seconds": round(_cpu_seconds() - cpu, 1), "commands": self._commands}
+        atomic_write_json(self._marker_path(name), marker)
+        return marker
 
     # -- stages ------------------------------------------------------------------------
 
@@ -115,7 +244,8 @@ class Quickstart:
         from gcmp.data_gen.reader import available_splits, load_coco
 
         counts = {s: len(load_coco(self.data, s)["refs"]) for s in available_splits(self.data)}
-        return f"{self.cfg.num_scenes} scenes, {sum(counts.values())} expressions in {len(counts)} splits"
+        return (f"{plural(self.cfg.num_scenes, 'scene')}, {plural(sum(counts.values()), 'expression')} "
+                f"in {len(counts)} splits")
 
     def run_train(self) -> str:
         args = ["--config", str(_path(self.cfg.train_config)), f"data_dir={self.data}",
@@ -185,14 +315,54 @@ class Quickstart:
         from gcmp.report import write_quickstart_report
 
         path = write_quickstart_report(self)
-        return f"wrote {path} and {path.with_suffix('.md')}"
+        return f"wrote {path.name} and {path.with_suffix('.md').name}"
 
     def run_all(self) -> None:
-        """Every stage in order, skipping finished ones."""
+        """Every stage in order, skipping finished ones, with a stage line, estimates and a summary."""
         self.out.mkdir(parents=True, exist_ok=True)
         save_config(self.cfg, self.out / "quickstart.yaml")
-        for name in STAGES:
-            self.stage(name, getattr(self, f"run_{name}"))
+        plan = self.plan()
+        todo = [n for n in STAGES if self.marker(n) is None]
+        left = sum(plan[n][1] or 0 for n in todo)
+        self.log(f"gcmp quickstart -> {self.out}: {plural(len(todo), 'stage')} to run"
+                 + (f", about {approx(left)} on 2 cores" if todo else ""))
+        spent = expected = 0.0  # of the stages run so far: how fast this machine is against the estimates
+        for k, name in enumerate(STAGES, 1):
+            what, estimate = plan[name]
+            head = f"[{k}/{len(STAGES)}] {name}:"
+            done = self.marker(name)
+            if done is not None:
+                self.log(f"{head} done before: {done['summary']}")
+                continue
+            pace = spent / expected if expected else 1.0
+            self.log(f"{head} {what}, about {approx(estimate * pace)}" if estimate else f"{head} {what}")
+            marker = self.stage(name, getattr(self, f"run_{name}"))
+            todo.remove(name)
+            if estimate:
+                spent, expected = spent + marker["seconds"], expected + estimate
+            left = sum(plan[n][1] or 0 for n in todo) * (spent / expected if expected else 1.0)
+            self.log(f"  done in {duration(marker['seconds'])}: {marker['summary']}"
+                     + (f"; about {approx(left)} left" if todo else ""))
+        self.log(self.summary_table())
+
+    def summary_table(self) -> str:
+        """The closing table: per stage its time, CPU-seconds and result, and the totals."""
+        rows = [("stage", "time", "CPU-s", "result")]
+        markers = {n: self.marker(n) for n in STAGES if self.marker(n) is not None}
+        cpu = [m["cpu_seconds"] for m in markers.values() if m.get("cpu_seconds") is not None]
+        for name, m in markers.items():
+            rows.append((name, duration(m["seconds"]), f"{m['cpu_seconds']:.0f}" if "cpu_seconds" in m else "-",
+                         m["summary"]))
+        rows.append(("total", duration(sum(m["seconds"] for m in markers.values())),
+                     f"{sum(cpu):.0f}" if len(cpu) == len(markers) else "-", ""))
+        widths = [max(len(r[c]) for r in rows) for c in range(4)]
+        lines = ["", "Summary"]
+        for i, r in enumerate(rows):
+            lines.append("  ".join([r[0].ljust(widths[0]), r[1].rjust(widths[1]), r[2].rjust(widths[2]), r[3]]).rstrip())
+            if i == 0 or i == len(rows) - 2:
+                lines.append("  ".join("-" * w for w in widths))
+        lines += ["", f"report: {self.out / 'report.html'} (Markdown: report.md; commands' output: logs/)"]
+        return "\n".join(lines)
 
 
 def _last_metrics(path: Path) -> dict:
@@ -225,7 +395,7 @@ def build_parser() -> argparse.ArgumentParser:
     qs = sub.add_parser("quickstart", help="dataset -> tiny GCMP -> evaluation -> ramp_lite -> report")
     qs.add_argument("--out", default="runs/quickstart", help="output folder (default runs/quickstart)")
     qs.add_argument("--config", default=None, help="quick start config YAML (default configs/quickstart/default.yaml)")
-    qs.add_argument("--smoke", action="store_true", help="a few dozen scenes and training steps (for tests)")
+    qs.add_argument("--smoke", action="store_true", help="a few dozen scenes and training steps: checks every stage")
     qs.add_argument("--fresh", action="store_true", help="delete OUT first instead of reusing finished stages")
     qs.add_argument("overrides", nargs="*", metavar="key=value", help="quick start config overrides")
     return parser
@@ -246,7 +416,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         if previous != to_dict(cfg):
             raise GcmpError(f"{out} was made with another quick start config; use --fresh or another --out")
     Quickstart(cfg, out).run_all()
-    print(f"report: {out / 'report.html'}")
     return 0
 
 

@@ -1,68 +1,123 @@
 """The quick start's report: dataset, training, perception, end-to-end success, provenance.
 
-Written as Markdown (`report.md`) from the stages' own outputs and rendered to
-`report.html` with markdown-it, styled like `gcmp-eval report`. Images are linked
-relative to the report, so the folder can be moved or served as it is.
+Each section is a small function of the finished `Quickstart` returning report blocks
+(Markdown text, `Table`s, `Html`; gcmp.report_page), written as `report.md` and rendered
+to `report.html`. Images are linked relative to the report, so the folder can be moved or
+served as it is. A new section is one more function in `SECTIONS`.
 """
 
 from __future__ import annotations
 
+import html
 import json
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Callable
 
 import yaml
 
 from gcmp.config import to_dict
 from gcmp.io import atomic_path, atomic_write_text
+from gcmp.report_page import Block, Html, Table, render_html, render_markdown
 
 if TYPE_CHECKING:
     from gcmp.quickstart import Quickstart
+
+PERCEPTORS = ("gcmp", "name-only", "random-object")  # the perception stage's, in report order
+GALLERY_PER_TYPE = 1  # right and wrong examples of each type on the main page
 
 
 def _pct(value) -> str:
     return "–" if value is None else f"{100 * value:.1f}"
 
 
-def _table(headers: list[str], rows: list[list[str]]) -> str:
-    lines = ["| " + " | ".join(headers) + " |", "|" + "|".join(["---"] + ["---:"] * (len(headers) - 1)) + "|"]
-    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
-    return "\n".join(lines) + "\n"
+def plural(n: int, word: str) -> str:
+    """`1 episode`, `5 episodes`."""
+    return f"{n:,} {word}" if n == 1 else f"{n:,} {word}s"
+
+
+def duration(seconds: float) -> str:
+    """`45 s`, `3 min 05 s`, `1 h 02 min`."""
+    seconds = round(seconds)
+    if seconds < 60:
+        return f"{seconds} s"
+    if seconds < 3600:
+        return f"{seconds // 60} min {seconds % 60:02d} s"
+    return f"{seconds // 3600} h {seconds % 3600 // 60:02d} min"
+
+
+def training_figure(records: list[dict]):
+    """Training loss, validation loss and validation accuracy of metrics.jsonl records, one axis
+    each (a loss near 7 and an accuracy in [0, 1] share no scale), every axis over the whole run."""
+    from matplotlib.figure import Figure
+
+    train = [(r["step"], r["loss"]) for r in records if "loss" in r]
+    val_keys = sorted({k for r in records for k in r if k.startswith("val_")})
+    loss_keys = [k for k in val_keys if "loss" in k]
+    score_keys = [k for k in val_keys if k not in loss_keys]
+    last_step = max([r["step"] for r in records if "step" in r], default=1)
+    fig = Figure(figsize=(11, 3.2))
+    axes = fig.subplots(1, 3)
+    if train:
+        axes[0].plot(*zip(*train), color="#1f77b4")
+    axes[0].set(title="training loss", ylabel="token cross-entropy")
+    panels = ((axes[1], loss_keys, "validation loss", "token cross-entropy"),
+              (axes[2], score_keys, "validation accuracy", "fraction right"))
+    for ax, keys, title, ylabel in panels:
+        for key in keys:
+            points = [(r["step"], r[key]) for r in records if key in r]
+            ax.plot(*zip(*points), marker="o", label=key, clip_on=False)
+        if keys:
+            ax.legend(fontsize=8, frameon=False)
+        else:
+            ax.text(0.5, 0.5, "no validation records", ha="center", va="center", transform=ax.transAxes, color="#888")
+        ax.set(title=title, ylabel=ylabel)
+    axes[2].set_ylim(0, 1)
+    for ax in axes:
+        ax.set_xlim(0, last_step * 1.05)  # a single point sits at its step, not in a range of its own
+        ax.set_xlabel("optimizer step")
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return fig
 
 
 def training_curves(metrics_path: Path, out: Path) -> dict:
-    """Plot training loss and validation figures from metrics.jsonl; returns the last of each."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    """Plot metrics.jsonl into `out` (`training_figure`); returns the last value of each figure."""
     records = [json.loads(line) for line in metrics_path.read_text().splitlines() if line.strip()]
-    train = [(r["step"], r["loss"]) for r in records if "loss" in r]
-    val_keys = sorted({k for r in records for k in r if k.startswith("val_")})
-    fig, axes = plt.subplots(1, 2, figsize=(10, 3.4))
-    if train:
-        axes[0].plot(*zip(*train), color="#1f77b4")
-    axes[0].set(title="training loss", xlabel="optimizer step", ylabel="token cross-entropy")
-    for key in val_keys:
-        points = [(r["step"], r[key]) for r in records if key in r]
-        axes[1].plot(*zip(*points), marker="o", label=key)
-    axes[1].set(title="validation", xlabel="optimizer step")
-    if val_keys:
-        axes[1].legend()
-    for ax in axes:
-        ax.grid(alpha=0.3)
-    fig.tight_layout()
     with atomic_path(out) as tmp:
-        fig.savefig(tmp, format="png", dpi=110)
-    plt.close(fig)
+        training_figure(records).savefig(tmp, format="png", dpi=110)
+    train = [(r["step"], r["loss"]) for r in records if "loss" in r]
     last = {"loss": train[-1][1] if train else None, "steps": train[-1][0] if train else 0}
-    for key in val_keys:
+    for key in sorted({k for r in records for k in r if k.startswith("val_")}):
         last[key] = next(r[key] for r in reversed(records) if key in r)
     return last
 
 
-def _dataset_section(qs: "Quickstart") -> list[str]:
+def _image(path: str, alt: str) -> Html:
+    return Html(f"![{alt}]({path})\n", f"<p><img class='plot' src='{html.escape(path)}' alt='{html.escape(alt)}'></p>")
+
+
+# --- sections -----------------------------------------------------------------------------
+
+
+def _header_section(qs: "Quickstart") -> list[Block]:
+    out: list[Block] = [
+        "# gcmp quick start report", "",
+        "Dataset generated, tiny GCMP trained on CPU, evaluated against baselines, and used as the "
+        "perceptor of ramp_lite's planner in simulation — all by `gcmp quickstart`; every table names "
+        "the command and the file it comes from (commands of each stage: Provenance).", ""]
+    if qs.cfg.smoke:
+        from gcmp.quickstart import train_steps
+
+        text = (f"Smoke run (`gcmp quickstart --smoke`): {plural(qs.cfg.num_scenes, 'scene')} and "
+                f"{plural(train_steps(qs.cfg), 'training step')} check that every stage runs. Its figures say "
+                "nothing about the model; `gcmp quickstart` makes the real report.")
+        from markdown_it import MarkdownIt
+
+        out.append(Html(f"> **{text}**\n", f"<div class='banner'><b>{MarkdownIt().renderInline(text)}</b></div>"))
+    return out
+
+
+def _dataset_section(qs: "Quickstart") -> list[Block]:
     from gcmp.data_gen.reader import available_splits, load_coco
 
     rows = []
@@ -70,71 +125,96 @@ def _dataset_section(qs: "Quickstart") -> list[str]:
         coco = load_coco(qs.data, split)
         refs = coco["refs"]
         types = {t: sum(1 for r in refs if r["type"] == t) for t in ("simple", "attribute", "spatial", "knowledge")}
-        rows.append([split, len(coco["images"]), len(refs), sum(1 for r in refs if not r["ann_ids"]),
-                     sum(1 for r in refs if len(r["ann_ids"]) > 1), *types.values()])
+        rows.append([split, str(len(coco["images"])), str(len(refs)), str(sum(1 for r in refs if not r["ann_ids"])),
+                     str(sum(1 for r in refs if len(r["ann_ids"]) > 1)), *map(str, types.values())])
     return ["## Dataset", "",
             f"`gcmp-data generate` with `{qs.cfg.data_config}`, seed {qs.cfg.seed}: folder `data/` "
             "(dataset card `data/README.md`, format in gcmp's `docs/dataset_format.md`).", "",
-            _table(["split", "scenes", "expressions", "no-target", "multi-target", "simple", "attribute",
-                    "spatial", "knowledge"], rows),
-            "![dataset preview](data/preview.png)", ""]
+            Table("", ["split", "scenes", "expressions", "no-target", "multi-target", "simple", "attribute",
+                       "spatial", "knowledge"], rows),
+            _image("data/preview.png", "dataset preview")]
 
 
-def _training_section(qs: "Quickstart") -> list[str]:
+def _training_section(qs: "Quickstart") -> list[Block]:
     last = training_curves(qs.train / "metrics.jsonl", qs.out / "training.png")
     figures = ", ".join(f"{k} {v:.3f}" for k, v in last.items() if k != "steps" and v is not None)
     return ["## Training", "",
             f"`gcmp-train --config {qs.cfg.train_config}` "
             + " ".join(f"`{o}`" for o in qs.cfg.train_overrides)
-            + f": {last['steps']} optimizer steps; last {figures}. Checkpoint: `train/final/`.", "",
-            "![training curves](training.png)", ""]
+            + f": {plural(last['steps'], 'optimizer step')}; last {figures} (`train/metrics.jsonl`). "
+            "Checkpoint: `train/final/`.", "",
+            _image("training.png", "training curves")]
 
 
-def _perception_section(qs: "Quickstart") -> list[str]:
-    from gcmp.eval.report import _md_table, breakdown_table, load_metrics, split_table, table6
+def _perception_section(qs: "Quickstart") -> list[Block]:
+    from gcmp.eval.report import breakdown_table, cards_block, gallery, load_metrics, split_table, table6
+    from gcmp.data_gen.templates import TYPES
 
-    names = ["gcmp", "name-only", "random-object"]
-    entries = load_metrics([qs.eval / f"{n}-metrics.json" for n in names], names)
+    entries = load_metrics([qs.eval / f"{n}-metrics.json" for n in PERCEPTORS], list(PERCEPTORS))
     limit = f" (the first {qs.cfg.eval_limit} expressions of each test split)" if qs.cfg.eval_limit else ""
-    out = ["## Perception", "",
-           f"COCO box AP (pycocotools, each expression its own image){limit}; `name-only` knows object, color "
-           "and category words and has perfect boxes, `random-object` picks a visible object. "
-           "Full perception report with examples: [eval/report/report.html](eval/report/report.html).", ""]
-    for table in (table6(entries), breakdown_table(entries, "by_type", "By reference type",
-                                                   ("simple", "attribute", "spatial", "knowledge")),
-                  split_table(entries)):
-        out += [_md_table(table).replace("## ", "### ", 1), ""]
-    out += ["![mAP by type](eval/report/bars.png)", ""]
+    out: list[Block] = [
+        "## Perception", "",
+        f"`gcmp-eval score`: COCO box AP (pycocotools, each expression its own image){limit}, % "
+        "(`eval/<perceptor>-metrics.json`); `name-only` knows object, color and category words and has "
+        "perfect boxes, `random-object` picks a visible object. Full perception report with every "
+        "breakdown and more examples: [eval/report/report.html](eval/report/report.html).", "",
+        table6(entries),
+        breakdown_table(entries, "by_type", "By reference type", TYPES),
+        split_table(entries),
+        _image("eval/report/bars.png", "mAP by type")]
+    examples = gallery(entries[:1], qs.data, "test", [qs.eval / "gcmp-test.jsonl"], qs.out, GALLERY_PER_TYPE,
+                       right_and_wrong=True)
+    if examples:
+        out += ["### GCMP examples, right and wrong", "",
+                "From `test`: per reference type one expression GCMP answers exactly right and one it gets "
+                "wrong, where it has one of each.", "",
+                cards_block(examples)]
     return out
 
 
-def _ramp_section(qs: "Quickstart") -> list[str]:
+def _ramp_section(qs: "Quickstart") -> list[Block]:
     summaries = {}
     for folder in sorted(p for p in qs.ramp.iterdir() if (p / "results.json").is_file()):
         summaries[folder.name] = json.loads((folder / "results.json").read_text())["summary"]
     order = [n for n in ("oracle", "name-only", "gcmp") if n in summaries]
     variants = [v for v in ("plain", "enriched") if all(v in summaries[n] for n in order)]
-    headers = ["task"] + [f"{n} {v}" for n in order for v in variants]
     tasks = list(dict.fromkeys(t for n in order for v in variants for t in summaries[n][v]["tasks"]))
-    rows = [[t] + [_pct(summaries[n][v]["tasks"].get(t, {}).get("success")) for n in order for v in variants]
-            for t in tasks]
-    rows.append(["**average**"] + [f"**{_pct(summaries[n][v]['average'])}**" for n in order for v in variants])
+
+    def cell(task: dict | None) -> str:
+        if task is None or task.get("success") is None:
+            return "–"
+        return f"{_pct(task['success'])} ({round(task['success'] * task['episodes'])}/{task['episodes']})"
+
+    rows = [[t] + [cell(summaries[n][v]["tasks"].get(t)) for n in order for v in variants] for t in tasks]
+    def total(summary: dict) -> str:
+        played = [t for t in summary["tasks"].values() if t.get("success") is not None]
+        wins = sum(round(t["success"] * t["episodes"]) for t in played)
+        return f"{wins}/{sum(t['episodes'] for t in played)}"
+
+    rows.append(["**average**"] + [f"**{_pct(summaries[n][v]['average'])} ({total(summaries[n][v])})**"
+                                   for n in order for v in variants])
     rows.append(["retrieval accuracy"] + [_pct(summaries[n][v]["retrieval"]) for n in order for v in variants])
-    out = ["## End-to-end task success (ramp_lite)", "",
-           f"`ramp-lite run` with the template generator, {qs.cfg.ramp_episodes} episodes per task and "
-           "instruction variant, success % per perceptor (oracle = simulator ground truth, name-only = "
-           "closed-vocabulary perception, gcmp = the model trained above).", "",
-           _table(headers, rows), *_perceive_section(qs)]
+    episodes = plural(qs.cfg.ramp_episodes, "episode")
+    out: list[Block] = [
+        "## End-to-end task success (ramp_lite)", "",
+        f"`ramp-lite run` with the template generator, {episodes} per task and instruction variant: success % "
+        "(successes/episodes) per perceptor (oracle = simulator ground truth, name-only = closed-vocabulary "
+        "perception, gcmp = the model trained above); `ramp/<perceptor>/results.json`.", "",
+        Table("", ["task"] + variants * len(order), rows, groups=[("", 1)] + [(n, len(variants)) for n in order]),
+        *_perceive_section(qs)]
     ablation = qs.ramp / "ablate" / "ablation.md"
     if ablation.is_file():
         body = ablation.read_text().split("\n", 1)[1]  # drop its top-level title
+        n_tasks = len(qs.cfg.ramp_tasks) if qs.cfg.ramp_tasks else len(tasks)
         out += ["## Planner ablations (paper Tables 4–5)", "",
-                f"`ramp-lite ablate`, oracle perceptor, {qs.cfg.ablate_episodes} episodes per task and variant.",
+                f"`ramp-lite ablate`, oracle perceptor, {plural(qs.cfg.ablate_episodes, 'episode')} per task and "
+                f"variant: each cell averages {plural(n_tasks, 'task')} × {plural(qs.cfg.ablate_episodes, 'episode')}"
+                " (`ramp/ablate/ablation.json`).",
                 body.replace("\n### ", "\n#### ").replace("\n## ", "\n### ")]
     return out
 
 
-def _perceive_section(qs: "Quickstart") -> list[str]:
+def _perceive_section(qs: "Quickstart") -> list[Block]:
     reports = {}
     for name in ("name-only", "gcmp"):
         path = qs.ramp / "perceive" / name / "perception.json"
@@ -143,51 +223,57 @@ def _perceive_section(qs: "Quickstart") -> list[str]:
     if not reports:
         return []
     tasks = list(dict.fromkeys(t for r in reports.values() for t in r["tasks"]))
-    cell = lambda r: "-" if r is None or r["hit_rate"] is None else f"{_pct(r['hit_rate'])} ({r['hits']}/{r['answerable']})"
+    cell = lambda r: "–" if r is None or r["hit_rate"] is None else f"{_pct(r['hit_rate'])} ({r['hits']}/{r['answerable']})"
     rows = [[t] + [cell(r["tasks"].get(t)) for r in reports.values()] for t in tasks]
     rows.append(["**all**"] + [f"**{cell(r['all'])}**" for r in reports.values()])
-    return ["", "### Perception on the task suite's own queries", "",
+    return ["### Perception on the task suite's own queries", "",
             "`ramp-lite perceive`: the object queries of the planned programs, each perceptor's top box on the "
-            "episode's first frame against the ground truth (hit: IoU >= 0.5), % (hits/queries). Task success "
-            "needs every query of an episode right.", "",
-            _table(["task"] + list(reports), rows)]
+            "episode's first frame against the ground truth (hit: IoU >= 0.5), % (hits/queries); "
+            "`ramp/perceive/<perceptor>/perception.json`. Task success needs every query of an episode right.", "",
+            Table("", ["task"] + list(reports), rows)]
 
 
-def _provenance_section(qs: "Quickstart") -> list[str]:
-    from gcmp.quickstart import versions
+def _provenance_section(qs: "Quickstart") -> list[Block]:
+    from gcmp.quickstart import STAGES, versions
 
-    stages = {}
-    for marker in sorted((qs.out / ".stages").glob("*.json")):
-        stages[marker.stem] = json.loads(marker.read_text())
-    rows = [[name, f"{s['seconds']:.0f}", s["summary"]] for name, s in stages.items()]
+    stages = {name: qs.marker(name) for name in STAGES if qs.marker(name) is not None}
+    cpu = lambda s: f"{s['cpu_seconds']:.0f}" if s.get("cpu_seconds") is not None else "–"
+    rows = [[name, duration(s["seconds"]), cpu(s), s["summary"]] for name, s in stages.items()]
+    total_cpu = [s["cpu_seconds"] for s in stages.values() if s.get("cpu_seconds") is not None]
+    rows.append(["**total**", f"**{duration(sum(s['seconds'] for s in stages.values()))}**",
+                 f"**{sum(total_cpu):.0f}**" if len(total_cpu) == len(stages) else "–", ""])
+    commands = []
+    for name, s in stages.items():
+        commands += [f"# {name}"] + list(s.get("commands", []))
     data_cfg = (qs.data / "config.yaml").read_text() if (qs.data / "config.yaml").is_file() else ""
     train_cfg = (qs.train / "config.yaml").read_text() if (qs.train / "config.yaml").is_file() else ""
-    return ["## Provenance", "", _table(["stage", "seconds", "summary"], rows),
-            "Versions:", "", "```yaml", yaml.safe_dump(versions(), sort_keys=False).rstrip(), "```", "",
-            "Quick start config:", "", "```yaml", yaml.safe_dump(to_dict(qs.cfg), sort_keys=False).rstrip(), "```", "",
-            "<details><summary>Data config</summary>", "", "```yaml", data_cfg.rstrip(), "```", "", "</details>", "",
-            "<details><summary>Training config</summary>", "", "```yaml", train_cfg.rstrip(), "```", "",
+    fence = lambda lang, text: ["", f"```{lang}", text.rstrip(), "```", ""]
+    return ["## Provenance", "",
+            "Stages in run order (`.stages/<stage>.json`; this report's own stage is written after it): wall "
+            "time, and CPU-seconds of the stage's commands.", "",
+            Table("", ["stage", "time", "CPU-s", "summary"], rows),
+            "Versions: " + ", ".join(f"{k} {v}" for k, v in versions().items()) + ".", "",
+            "<details><summary>Commands, in run order (their output: <code>logs/</code>)</summary>",
+            *fence("bash", "\n".join(commands)), "</details>", "",
+            "<details><summary>Quick start config (<code>quickstart.yaml</code>)</summary>",
+            *fence("yaml", yaml.safe_dump(to_dict(qs.cfg), sort_keys=False)), "</details>", "",
+            "<details><summary>Data config (<code>data/config.yaml</code>)</summary>", *fence("yaml", data_cfg),
+            "</details>", "",
+            "<details><summary>Training config (<code>train/config.yaml</code>)</summary>", *fence("yaml", train_cfg),
             "</details>", ""]
+
+
+SECTIONS: tuple[Callable[["Quickstart"], list[Block]], ...] = (
+    _header_section, _dataset_section, _training_section, _perception_section, _ramp_section, _provenance_section)
 
 
 def write_quickstart_report(qs: "Quickstart") -> Path:
     """Write OUT/report.md and OUT/report.html from the finished stages; returns the HTML path."""
-    from markdown_it import MarkdownIt
-
-    from gcmp.eval.report import CSS
-
-    sections = ["# gcmp quick start report", "",
-                "Dataset generated, tiny GCMP trained on CPU, evaluated against baselines, and used as the "
-                "perceptor of ramp_lite's planner in simulation — all by `gcmp quickstart`.", ""]
-    for part in (_dataset_section, _training_section, _perception_section, _ramp_section, _provenance_section):
-        sections += part(qs)
-    markdown = "\n".join(sections)
-    atomic_write_text(qs.out / "report.md", markdown)
-    body = MarkdownIt("commonmark", {"html": True}).enable("table").render(markdown)
-    page = ("<!doctype html><html><head><meta charset='utf-8'><title>gcmp quick start report</title>"
-            f"<style>{CSS}\nh3 {{ text-transform: none; }} img {{ max-width: 100%; }} pre {{ background: #f6f7f9; padding: 8px; overflow-x: auto; }}"
-            f"</style></head><body>\n{body}\n</body></html>\n")
+    blocks: list[Block] = []
+    for section in SECTIONS:
+        blocks += section(qs)
+        blocks.append("")
+    atomic_write_text(qs.out / "report.md", render_markdown(blocks, level=3))
     path = qs.out / "report.html"
-    atomic_write_text(path, page)
+    atomic_write_text(path, render_html(blocks, "gcmp quick start report", level=3))
     return path
-

@@ -12,3 +12,5 @@ eval_num_beams: 1
 ramp_episodes: 5
 ablate_episodes: 2
 ramp_tasks: null
+threads: null               # the libraries' default: every core
+smoke: false

@@ -12,3 +12,5 @@ eval_num_beams: 1
 ramp_episodes: 1
 ablate_episodes: 1
 ramp_tasks: [visual_manipulation, spatial, knowledge]
+threads: 1                  # tiny batches: a second thread costs more than it gives
+smoke: true                 # the report says its figures mean nothing

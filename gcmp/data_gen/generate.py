@@ -11,9 +11,11 @@ from __future__ import annotations
 import multiprocessing
 import os
 import shutil
+import threading
+from contextlib import contextmanager, nullcontext
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterable, Sequence
+from typing import Any, Callable, Iterable, Iterator, Sequence
 
 import numpy as np
 from tqdm import tqdm
@@ -122,12 +124,20 @@ class SceneGenerator:
             meta={**rendered.graph.meta, "attempt": attempt},
         )
 
-    def chunk(self, chunk: int) -> list[dict[str, Any]]:
-        """The rows of one chunk, in scene order (one balancer per chunk keeps rates and balance)."""
+    def chunk(self, chunk: int, on_scene: Callable[[int], None] | None = None) -> list[dict[str, Any]]:
+        """The rows of one chunk, in scene order (one balancer per chunk keeps rates and balance).
+
+        `on_scene(n_expressions)` is called after each scene (progress).
+        """
         from gcmp.data_gen.expressions import Balancer
 
         balancer = Balancer()
-        return [self.scene(i, balancer) for i in chunk_indices(self.cfg, chunk)]
+        rows = []
+        for i in chunk_indices(self.cfg, chunk):
+            rows.append(self.scene(i, balancer))
+            if on_scene is not None:
+                on_scene(len(rows[-1]["expressions"]))
+        return rows
 
 
 def split_rules(cfg: DataConfig, catalogue, template_ids: Sequence[str]) -> dict[str, _SplitRules]:
@@ -170,6 +180,7 @@ def split_rules(cfg: DataConfig, catalogue, template_ids: Sequence[str]) -> dict
 
 _WORKER: SceneGenerator | None = None
 _WORKER_OUT: Path | None = None
+_WORKER_TICKS: Callable[[int], None] | None = None  # per-scene progress of this process
 
 
 def _set_render_threads(threads: int | None) -> None:
@@ -179,34 +190,63 @@ def _set_render_threads(threads: int | None) -> None:
         os.environ["LP_NUM_THREADS"] = str(threads)
 
 
-def _init_worker(cfg_dict: dict[str, Any], out_dir: str, render_threads: int | None) -> None:
-    global _WORKER, _WORKER_OUT
+def _init_worker(cfg_dict: dict[str, Any], out_dir: str, render_threads: int | None,
+                 ticks: Callable[[int], None] | None = None) -> None:
+    global _WORKER, _WORKER_OUT, _WORKER_TICKS
     _set_render_threads(render_threads)
     _WORKER = SceneGenerator(from_dict(DataConfig, cfg_dict))
     _WORKER_OUT = Path(out_dir)
+    _WORKER_TICKS = ticks
 
 
 def _run_chunk(chunk: int) -> tuple[int, int, int]:
     assert _WORKER is not None and _WORKER_OUT is not None
-    rows = _WORKER.chunk(chunk)
+    rows = _WORKER.chunk(chunk, on_scene=_WORKER_TICKS)
     write_chunk(rows, _WORKER_OUT, chunk)
     return chunk, len(rows), sum(len(r["expressions"]) for r in rows)
 
 
+class _SceneBar:
+    """The progress bar, advanced once per scene (from this process or from worker processes)."""
+
+    def __init__(self, total: int, progress: bool):
+        self.bar = tqdm(total=total, unit="scene", desc="generate", disable=not progress, dynamic_ncols=True)
+        self.expressions = 0
+
+    def tick(self, n_expressions: int) -> None:
+        self.expressions += n_expressions
+        self.bar.update(1)
+        self.bar.set_postfix(expressions=self.expressions, refresh=False)
+
+    @contextmanager
+    def from_queue(self, queue) -> Iterator[None]:
+        """Tick for every count a worker puts on `queue` while the body runs.
+
+        A worker's put is in the pipe before its chunk's result, so every tick is read before
+        the closing `None` that follows the last result.
+        """
+        def drain() -> None:
+            for n in iter(queue.get, None):
+                self.tick(n)
+
+        thread = threading.Thread(target=drain, daemon=True)
+        thread.start()
+        try:
+            yield
+        finally:
+            queue.put(None)
+            thread.join()
+
+
 def _run_chunks(cfg: DataConfig, out_dir: Path, todo: Sequence[int], workers: int,
                 render_threads: int | None, progress: bool) -> None:
-    bar = tqdm(total=sum(len(chunk_indices(cfg, c)) for c in todo), unit="scene", desc="generate",
-               disable=not progress, dynamic_ncols=True)
-    exprs = 0
+    bar = _SceneBar(sum(len(chunk_indices(cfg, c)) for c in todo), progress)
     try:
         if workers <= 1:
-            _init_worker(to_dict(cfg), str(out_dir), render_threads)
+            _init_worker(to_dict(cfg), str(out_dir), render_threads, bar.tick if progress else None)
             try:
                 for chunk in todo:
-                    _, n, e = _run_chunk(chunk)
-                    exprs += e
-                    bar.update(n)
-                    bar.set_postfix(expressions=exprs)
+                    _run_chunk(chunk)
             finally:
                 global _WORKER
                 if _WORKER is not None:
@@ -215,14 +255,14 @@ def _run_chunks(cfg: DataConfig, out_dir: Path, todo: Sequence[int], workers: in
         else:
             # Fork would copy an EGL context into children and deadlock: always spawn.
             ctx = multiprocessing.get_context("spawn")
+            queue = ctx.SimpleQueue() if progress else None
             with ctx.Pool(workers, initializer=_init_worker,
-                          initargs=(to_dict(cfg), str(out_dir), render_threads)) as pool:
-                for _, n, e in pool.imap_unordered(_run_chunk, todo):
-                    exprs += e
-                    bar.update(n)
-                    bar.set_postfix(expressions=exprs)
+                          initargs=(to_dict(cfg), str(out_dir), render_threads, queue.put if queue else None)) as pool:
+                with bar.from_queue(queue) if queue else nullcontext():
+                    for _ in pool.imap_unordered(_run_chunk, todo):
+                        pass
     finally:
-        bar.close()
+        bar.bar.close()
 
 
 # --- the public entry points ------------------------------------------------------------

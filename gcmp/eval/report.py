@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import html
 import os
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
@@ -27,21 +26,12 @@ from gcmp.eval.metrics import MAP_KEYS, pair_predictions, per_expression
 from gcmp.eval.predictions import read_predictions
 from gcmp.eval.references import RefTruth, load_truth
 from gcmp.io import atomic_path, atomic_write_text
+from gcmp.report_page import Block, Html, Table, render_html, render_markdown
 
 SUMMARY_KEYS = ("mAP@0.3", "mAP@0.5", "mAP@0.75", "acc@0.5", "no_target_acc", "f1_1@0.5", "point_acc")
 GT_COLOR, PRED_COLOR = (40, 200, 70), (230, 40, 40)
 GALLERY_SIZE = 288  # pixels of the longer image side in the gallery
-
-
-@dataclass
-class Table:
-    """A report table: `groups` is an optional header row of (label, column span)."""
-
-    title: str
-    headers: list[str]
-    rows: list[list[str]]
-    groups: list[tuple[str, int]] | None = None
-    note: str = ""
+LARGEST_SUBSETS = 6  # by-relation: subsets shown before the rest is folded away
 
 
 def _pct(value: float | None) -> str:
@@ -100,18 +90,32 @@ def overall_table(entries: list[tuple[str, dict]]) -> Table:
                  note=f"Split(s): {', '.join(splits)}; score threshold {entries[0][1].get('score_threshold')}.")
 
 
-def breakdown_table(entries: list[tuple[str, dict]], section: str, title: str, order: Sequence[str] = ()) -> Table:
-    """Rows (subset, perceptor) of a breakdown section (`by_type`, `by_split`, `by_relation`)."""
+def breakdown_table(entries: list[tuple[str, dict]], section: str, title: str, order: Sequence[str] = (),
+                    largest: int | None = None) -> Table:
+    """Rows (subset, perceptor) of a breakdown section (`by_type`, `by_split`, `by_relation`).
+
+    Subsets follow `order`, then the alphabet; with `largest`, the subsets with the most
+    expressions come first and only the `largest` biggest are shown, the rest folded away.
+    """
     subsets = {k for _, m in entries for k in m.get(section, {})}
     names = sorted(subsets, key=lambda k: (order.index(k) if k in order else len(order), k))
+    size = {k: max(m.get(section, {}).get(k, {}).get("n_expressions", 0) for _, m in entries) for k in names}
+    if largest is not None:
+        names.sort(key=lambda k: -size[k])  # stable: ties keep the order above
     keys = ["mAP@0.3", "mAP@0.5", "mAP@0.75", "acc@0.5", "no_target_acc", "f1_1@0.5"]
-    rows = []
-    for subset in names:
+    rows, fold_after = [], None
+    for i, subset in enumerate(names):
+        if largest is not None and i == largest:
+            fold_after = len(rows)
         for name, m in entries:
             sub = m.get(section, {}).get(subset)
             if sub is not None:
                 rows.append([subset, name, str(sub["n_expressions"])] + [_pct(sub.get(k)) for k in keys])
-    return Table(title, ["Subset", "Perceptor", "n"] + keys, rows)
+    hidden = len(names) - largest if fold_after is not None else 0
+    noun = section.removeprefix("by_")
+    note = f"The {largest} {noun}s with the most expressions first." if hidden else ""
+    label = f"{hidden} more {noun}s ({sum(size[k] for k in names[largest:])} expressions)" if hidden else ""
+    return Table(title, ["Subset", "Perceptor", "n"] + keys, rows, note=note, fold_after=fold_after, fold_label=label)
 
 
 def split_table(entries: list[tuple[str, dict]]) -> Table:
@@ -156,13 +160,25 @@ def bar_plot(entries: list[tuple[str, dict]], path: Path) -> None:
         fig.savefig(tmp, format="png", dpi=110)
 
 
-def _pick_examples(truths: list[RefTruth], per_type: int, allowed: set[int]) -> list[int]:
-    """Indices (within `allowed`) of up to `per_type` expressions of each type, spread evenly."""
+def _spread(idx: list[int], k: int) -> list[int]:
+    """Up to `k` of `idx`, evenly spread."""
+    if not idx:
+        return []
+    return [idx[int(j)] for j in np.unique(np.linspace(0, len(idx) - 1, min(k, len(idx))).round())]
+
+
+def _pick_examples(truths: list[RefTruth], per_type: int, allowed: set[int],
+                   right: Sequence[bool | None] | None = None) -> list[int]:
+    """Indices (within `allowed`) of up to `per_type` expressions of each type, spread evenly;
+    given `right` (one verdict per expression), up to `per_type` right and `per_type` wrong ones."""
     chosen = []
     for t in TYPES:
         idx = [i for i, r in enumerate(truths) if r.type == t and i in allowed]
-        if idx:
-            chosen += [idx[int(j)] for j in np.unique(np.linspace(0, len(idx) - 1, min(per_type, len(idx))).round())]
+        if right is None:
+            chosen += _spread(idx, per_type)
+        else:
+            chosen += _spread([i for i in idx if right[i]], per_type)
+            chosen += _spread([i for i in idx if right[i] is False], per_type)
     return chosen
 
 
@@ -182,8 +198,13 @@ def _draw(image: Image.Image, gt: Sequence[Sequence[float]], pred: Sequence[Sequ
 def gallery(
     entries: list[tuple[str, dict]], data_dir: str | os.PathLike, split: str,
     prediction_paths: Sequence[str | os.PathLike] | None, out_dir: Path, per_type: int,
+    right_and_wrong: bool = False,
 ) -> list[dict]:
-    """Draw example images into `out_dir/gallery/`; returns one dict per example for the page."""
+    """Draw example images into `out_dir/gallery/`; returns one dict per example for the page.
+
+    With `right_and_wrong`, each type shows up to `per_type` expressions the first perceptor
+    answers exactly right and up to `per_type` it gets wrong.
+    """
     truths = load_truth(data_dir, split)
     if prediction_paths and len(prediction_paths) != len(entries):
         raise GcmpError(f"--predictions has {len(prediction_paths)} files for {len(entries)} metrics files")
@@ -200,7 +221,10 @@ def gallery(
     examples = []
     # Examples come from expressions that every perceptor answered (all of them without predictions).
     allowed = {i for i in range(len(truths)) if all(paired[i] is not None for _, _, paired, _ in perceptors)}
-    for n, i in enumerate(_pick_examples(truths, per_type, allowed)):
+    right = None
+    if right_and_wrong and perceptors:
+        right = [o["f1_exact"] for o in perceptors[0][3]]
+    for n, i in enumerate(_pick_examples(truths, per_type, allowed, right)):
         truth = truths[i]
         image = ds[row_of[truth.scene_id]]["image"]
         panels = []
@@ -220,118 +244,56 @@ def gallery(
     return examples
 
 
-def _is_number(cell: str) -> bool:
-    return cell.strip("*").replace(".", "", 1).isdigit() or cell == "–"
+LEGEND = ("<p class='legend'><span style='border:3px solid rgb(40,200,70)'></span>ground truth"
+          "<span style='border:3px solid rgb(230,40,40)'></span>prediction (boxes scored at or above the "
+          "threshold, else the top box) · ✓ exact: the predicted set equals the targets</p>")
 
 
-def _md_table(table: Table) -> str:
-    headers = table.headers
-    if table.groups:
-        expanded = [g for g, span in table.groups for _ in range(span)]
-        headers = [f"{g} {h}".strip() for g, h in zip(expanded, headers)]
-    lines = [f"## {table.title}", ""]
-    if table.note:
-        lines += [table.note, ""]
-    lines.append("| " + " | ".join(headers) + " |")
-    numeric = [all(_is_number(r[c]) for r in table.rows) for c in range(len(headers))]
-    lines.append("|" + "|".join("---:" if n else "---" for n in numeric) + "|")
-    lines += ["| " + " | ".join(r) + " |" for r in table.rows]
-    return "\n".join(lines) + "\n"
+def _verdict(correct: bool | None) -> str:
+    if correct is None:
+        return ""
+    return "<span class='ok'>✓ exact</span>" if correct else "<span class='bad'>✗</span>"
 
 
-def _html_cell(text: str) -> str:
-    if text.startswith("**"):
-        return f"<b>{html.escape(text.strip('*'))}</b>"
-    return html.escape(text)
-
-
-def _html_table(table: Table) -> str:
-    out = [f"<h2>{html.escape(table.title)}</h2>"]
-    if table.note:
-        out.append(f"<p class='note'>{html.escape(table.note)}</p>")
-    out.append("<table>")
-    if table.groups:
-        groups = "".join(f"<th colspan='{s}' class='group'>{html.escape(g)}</th>" for g, s in table.groups)
-        out.append(f"<tr>{groups}</tr>")
-    text = [not all(_is_number(r[c]) for r in table.rows) for c in range(len(table.headers))]
-    cls = [" class='txt'" if t else "" for t in text]
-    out.append("<tr>" + "".join(f"<th{cls[c]}>{html.escape(h)}</th>" for c, h in enumerate(table.headers)) + "</tr>")
-    for i, row in enumerate(table.rows):
-        # A line between blocks of rows that share their first cell (subset tables).
-        new_block = i > 0 and len(row) > 1 and text[0] and text[1] and row[0] != table.rows[i - 1][0]
-        block = " class='block'" if new_block else ""
-        out.append(f"<tr{block}>" + "".join(f"<td{cls[c]}>{_html_cell(v)}</td>" for c, v in enumerate(row)) + "</tr>")
-    out.append("</table>")
-    return "\n".join(out)
-
-
-CSS = """
-body { font-family: -apple-system, 'Segoe UI', Helvetica, Arial, sans-serif; color: #1d1d1f;
-       max-width: 1120px; margin: 2em auto; padding: 0 1.5em; line-height: 1.45; }
-h1 { font-size: 1.7em; margin-bottom: 0.2em; }
-h2 { font-size: 1.2em; margin-top: 2em; border-bottom: 1px solid #e5e5e5; padding-bottom: 0.3em; }
-h3 { font-size: 1.05em; margin: 1.4em 0 0.5em; text-transform: capitalize; }
-p.note, p.sub { color: #666; font-size: 0.9em; margin: 0.3em 0 0.8em; }
-table { border-collapse: collapse; font-size: 0.9em; margin: 0.5em 0 1em; }
-th, td { padding: 5px 12px; border-bottom: 1px solid #eee; text-align: right; white-space: nowrap; }
-th { white-space: normal; vertical-align: bottom; }  /* long grouped headers wrap instead of widening the table */
-th { background: #f6f7f9; font-weight: 600; }
-th.group { text-align: center; border-left: 2px solid #fff; }
-td.txt, th.txt { text-align: left; }
-tr.block td { border-top: 1px solid #c9ced6; }
-tr:hover td { background: #fafbff; }
-img.plot { max-width: 100%; border: 1px solid #eee; }
-.example { display: flex; gap: 14px; align-items: flex-start; margin: 0 0 14px; padding: 10px;
-           border: 1px solid #eee; border-radius: 8px; background: #fcfcfd; }
-.example .text { width: 240px; font-size: 0.9em; }
-.example .text q { font-weight: 600; }
-.panel { text-align: center; font-size: 0.8em; color: #444; }
-.panel img { display: block; width: 180px; border-radius: 4px; margin-bottom: 3px; }
-.ok { color: #1a8f3c; font-weight: 600; } .bad { color: #c62828; font-weight: 600; }
-.legend span { display: inline-block; width: 12px; height: 12px; vertical-align: middle; margin: 0 4px 0 10px; }
-"""
-
-
-def _html_gallery(examples: list[dict]) -> str:
-    out = ["<h2>Examples</h2>",
-           "<p class='legend'><span style='border:3px solid rgb(40,200,70)'></span>ground truth"
-           "<span style='border:3px solid rgb(230,40,40)'></span>prediction (boxes scored at or above the "
-           "threshold, else the top box) · ✓ exact: the predicted set equals the targets</p>"]
+def gallery_block(examples: list[dict]) -> Html:
+    """Every example with one panel per perceptor, grouped by type (the perception report's gallery)."""
+    out = ["<h2>Examples</h2>", LEGEND]
+    lines = ["## Examples", "", "Ground truth in green, predictions in red.", ""]
     for t in TYPES:
         chosen = [e for e in examples if e["type"] == t]
         if not chosen:
             continue
-        out.append(f"<h3>{html.escape(t)}</h3>")
+        out.append(f"<h3>{html.escape(t.capitalize())}</h3>")
+        lines += [f"### {t}", ""]
         for e in chosen:
-            panels = []
-            for p in e["panels"]:
-                verdict = "" if p["correct"] is None else (
-                    "<span class='ok'>✓ exact</span>" if p["correct"] else "<span class='bad'>✗</span>")
-                panels.append(f"<div class='panel'><img src='{html.escape(p['file'])}' alt=''>"
-                              f"{html.escape(p['name'])} {verdict}</div>")
+            panels = [f"<div class='panel'><img src='{html.escape(p['file'])}' alt=''>"
+                      f"{html.escape(p['name'])} {_verdict(p['correct'])}</div>" for p in e["panels"]]
             out.append(
                 f"<div class='example'><div class='text'><q>{html.escape(e['text'])}</q>"
                 f"<p class='sub'>{html.escape(e['relation'])} · {e['n_targets']} target(s) · "
                 f"{html.escape(e['scene'])}</p></div>"
                 + "".join(panels) + "</div>"
             )
-    return "\n".join(out)
-
-
-def _md_gallery(examples: list[dict]) -> str:
-    lines = ["## Examples", "", "Ground truth in green, predictions in red.", ""]
-    for t in TYPES:
-        chosen = [e for e in examples if e["type"] == t]
-        if chosen:
-            lines += [f"### {t}", ""]
-        for e in chosen:
             lines.append(f"- “{e['text']}” ({e['relation']}, {e['n_targets']} target(s), {e['scene']})")
             for p in e["panels"]:
                 verdict = "" if p["correct"] is None else (" — exact" if p["correct"] else " — wrong")
                 lines.append(f"  - {p['name']}{verdict}: ![]({p['file']})")
-        if chosen:
-            lines.append("")
-    return "\n".join(lines)
+        lines.append("")
+    return Html("\n".join(lines), "\n".join(out))
+
+
+def cards_block(examples: list[dict]) -> Html:
+    """The examples as a grid of small cards, one panel each (the quick start's main page)."""
+    cards, lines = [], []
+    for e in examples:
+        p = e["panels"][0]
+        cards.append(f"<div class='card'><img src='{html.escape(p['file'])}' alt=''>"
+                     f"<b>{html.escape(e['type'])}</b> {_verdict(p['correct'])}<br><q>{html.escape(e['text'])}</q>"
+                     f"<p class='sub'>{html.escape(e['relation'])} · {e['n_targets']} target(s)</p></div>")
+        verdict = "" if p["correct"] is None else (" — exact" if p["correct"] else " — wrong")
+        lines.append(f"- {e['type']}{verdict}: “{e['text']}” ({e['relation']}, {e['n_targets']} target(s)) "
+                     f"![]({p['file']})")
+    return Html("\n".join(lines) + "\n", LEGEND + "\n<div class='cards'>" + "".join(cards) + "</div>")
 
 
 def write_report(
@@ -346,29 +308,23 @@ def write_report(
     entries = load_metrics(metrics_paths, names)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    tables = [
-        table6(entries),
-        overall_table(entries),
-        breakdown_table(entries, "by_type", "By reference type", order=TYPES),
-        split_table(entries),
-        breakdown_table(entries, "by_relation", "By relation"),
-    ]
     bar_plot(entries, out_dir / "bars.png")
     examples = gallery(entries, data_dir, split, predictions, out_dir, examples_per_type) if data_dir else []
     title = "GCMP perception benchmark"
     subtitle = ("Percentages. mAP@T: COCO box AP at IoU T (pycocotools, each expression its own image). "
                 "acc@0.5: top-1 box on single-target expressions. no_target_acc: no box above the score threshold "
                 "where nothing is referred to. f1_1@0.5: predicted set equals the targets (gRefCOCO F1 = 1).")
-    md = [f"# {title}", "", subtitle, ""] + [_md_table(t) for t in tables[:1]]
-    md += ["![mAP bars](bars.png)", ""] + [_md_table(t) for t in tables[1:]]
+    blocks: list[Block] = [
+        f"# {title}", "", subtitle, "",
+        table6(entries),
+        Html("![mAP bars](bars.png)\n", "<img class='plot' src='bars.png' alt='mAP bar plot'>"),
+        overall_table(entries),
+        breakdown_table(entries, "by_type", "By reference type", order=TYPES),
+        split_table(entries),
+        breakdown_table(entries, "by_relation", "By relation", largest=LARGEST_SUBSETS),
+    ]
     if examples:
-        md.append(_md_gallery(examples))
-    atomic_write_text(out_dir / "report.md", "\n".join(md))
-    body = [f"<h1>{title}</h1>", f"<p class='sub'>{html.escape(subtitle)}</p>", _html_table(tables[0]),
-            "<img class='plot' src='bars.png' alt='mAP bar plot'>"] + [_html_table(t) for t in tables[1:]]
-    if examples:
-        body.append(_html_gallery(examples))
-    page = (f"<!DOCTYPE html>\n<html lang='en'><head><meta charset='utf-8'><title>{title}</title>"
-            f"<style>{CSS}</style></head><body>\n" + "\n".join(body) + "\n</body></html>\n")
-    atomic_write_text(out_dir / "report.html", page)
+        blocks.append(gallery_block(examples))
+    atomic_write_text(out_dir / "report.md", render_markdown(blocks))
+    atomic_write_text(out_dir / "report.html", render_html(blocks, title))
     return out_dir / "report.html"

@@ -14,6 +14,7 @@ import pytest
 import yaml
 from pycocotools.coco import COCO
 
+from gcmp.data_gen import generate
 from gcmp.data_gen.cli import main
 from gcmp.data_gen.writer import SPLITS
 from gcmp.errors import run_cli
@@ -57,10 +58,20 @@ def test_layout_loads_with_plain_libraries(reference):
     assert saved["seed"] == 5 and saved["render"]["width"] == 96
 
 
-def test_workers_give_identical_bytes(reference, tmp_path):
+def test_workers_give_identical_bytes(reference, tmp_path, monkeypatch):
+    updates = []
+
+    class Recorded(generate.tqdm):
+        def update(self, n=1):
+            updates.append(n)
+            return super().update(n)
+
+    monkeypatch.setattr(generate, "tqdm", Recorded)
     out = tmp_path / "w2"
-    assert _generate(out, "--workers", "2") == 0
+    args = ["generate", "--config", str(DEFAULT_CONFIG), "--out", str(out), "--seed", "5", "--workers", "2"]
+    assert run_cli(main, args + [a for a in SMALL if a != "--no-progress"]) == 0
     assert _files(out) == _files(reference)
+    assert updates == [1] * 12  # the bar moves once per scene, not per 2-scene chunk, with worker processes
 
 
 def test_shards_then_merge_equal_single_run(reference, tmp_path):

@@ -66,3 +66,36 @@ def test_gallery_draws_boxes_under_a_pixel():
     image = Image.new("RGB", (128, 128), (0, 0, 0))
     canvas = np.asarray(_draw(image, gt=[[10, 10, 40, 40]], pred=[[60, 20.0, 70, 20.3], [90, 90, 90, 95]]))
     assert (canvas == PRED_COLOR).all(axis=-1).any() and (canvas == GT_COLOR).all(axis=-1).any()
+
+
+def test_report_reads_in_a_narrow_window_and_every_image_loads(dataset_dir, tmp_path, browser):
+    """Headless Chromium at 800 and 1300 px: the page never scrolls sideways, every image loads."""
+    paths = make_inputs(dataset_dir, tmp_path)
+    page = write_report([m for m, _ in paths], tmp_path / "r", names=["name-only-baseline", "random-object-baseline"],
+                        data_dir=dataset_dir, split="test", predictions=[p for _, p in paths], examples_per_type=2)
+    for width in (800, 1300):
+        layout = browser(page, width)
+        assert layout["scroll_width"] <= layout["window_width"], (width, layout)
+        assert layout["images"] > 3 and layout["broken"] == [], (width, layout)
+        assert layout["tables"] >= 5
+    assert layout["scrolled_tables"] == []  # at 1300 px every table fits without its scroll box
+
+
+def test_by_relation_shows_the_largest_relations_and_folds_the_rest(dataset_dir, tmp_path, monkeypatch):
+    from gcmp.eval import report
+    from gcmp.eval.report import breakdown_table, load_metrics
+
+    paths = make_inputs(dataset_dir, tmp_path)
+    entries = load_metrics([m for m, _ in paths], ["NO", "RO"])
+    relations = entries[0][1]["by_relation"]
+    assert len(relations) == 4  # the synthetic data's; the report shows 2 of them here
+    monkeypatch.setattr(report, "LARGEST_SUBSETS", 2)
+    table = breakdown_table(entries, "by_relation", "By relation", largest=2)
+    shown = list(dict.fromkeys(r[0] for r in table.rows[:table.fold_after]))
+    sizes = sorted((s["n_expressions"] for s in relations.values()), reverse=True)
+    assert [relations[k]["n_expressions"] for k in shown] == sizes[:2]
+    assert len(table.rows) == 2 * len(relations)  # nothing is dropped, only folded
+    write_report([m for m, _ in paths], tmp_path / "r")
+    for text in ((tmp_path / "r" / "report.html").read_text(), (tmp_path / "r" / "report.md").read_text()):
+        folded = text.split("By relation")[1]
+        assert folded.count("<details>") == 1 and "2 more relations" in folded

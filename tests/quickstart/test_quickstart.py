@@ -1,32 +1,74 @@
-"""`gcmp quickstart --smoke` through the real CLI: every stage, every artefact of the report, resumability."""
+"""`gcmp quickstart --smoke` through the real CLI: every stage, every artefact of the report, the
+terminal output, the report in a browser, resumability."""
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
+import os
+import re
+from types import SimpleNamespace
 
 import pytest
 
 from gcmp.errors import run_cli
-from gcmp.quickstart import STAGES, main
+from gcmp.quickstart import STAGES, QuickstartConfig, main
+
+
+@contextlib.contextmanager
+def _terminal(path):
+    """Capture what a user's terminal shows: this process's prints and the sub-commands' stderr."""
+    out = io.StringIO()
+    saved = os.dup(2)
+    with open(path, "w") as err:
+        os.dup2(err.fileno(), 2)
+        try:
+            with contextlib.redirect_stdout(out):
+                yield out
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+
+
+@pytest.fixture(scope="module")
+def smoke(tmp_path_factory):
+    """One smoke quick start for the module: (output folder, stdout, the sub-commands' stderr)."""
+    root = tmp_path_factory.mktemp("qs")
+    out = root / "qs"
+    with _terminal(root / "stderr.txt") as stdout:
+        code = run_cli(main, ["quickstart", "--smoke", "--out", str(out)])
+    assert code == 0
+    return SimpleNamespace(out=out, stdout=stdout.getvalue(), stderr=(root / "stderr.txt").read_text())
 
 
 @pytest.mark.slow
-def test_smoke_quickstart_writes_the_whole_report(tmp_path, capsys):
-    out = tmp_path / "qs"
-    assert run_cli(main, ["quickstart", "--smoke", "--out", str(out)]) == 0
+def test_smoke_quickstart_writes_the_whole_report(smoke, capsys):
+    out = smoke.out
     for stage in STAGES:
         assert (out / ".stages" / f"{stage}.json").is_file(), stage
     for path in ["report.html", "report.md", "training.png", "data/preview.png", "data/README.md",
                  "train/final/config.json", "eval/gcmp-metrics.json", "eval/name-only-metrics.json",
                  "eval/report/report.html", "eval/report/bars.png", "ramp/oracle/results.json",
                  "ramp/gcmp/results.json", "ramp/name-only/results.json", "ramp/ablate/ablation.md",
-                 "ramp/perceive/gcmp/perception.json", "ramp/perceive/name-only/perception.json"]:
+                 "ramp/perceive/gcmp/perception.json", "ramp/perceive/name-only/perception.json",
+                 "logs/train.log"]:
         assert (out / path).is_file(), path
     page = (out / "report.html").read_text()
     for heading in ["Dataset", "Training", "Perception", "Simple perception", "End-to-end task success",
-                    "Perception on the task suite's own queries", "Planner ablations", "Provenance"]:
+                    "Perception on the task suite's own queries", "Planner ablations", "Provenance",
+                    "GCMP examples, right and wrong", "Smoke run"]:
         assert heading in page, heading
     assert page.count("<table>") >= 7
+    assert len(re.findall(r"<img src='gallery/[a-z]+_\d+_0\.png'", page)) >= 4  # the main page's own gallery
+    md = (out / "report.md").read_text()
+    # Success cells carry their episodes, the provenance lists the stages in run order with a total.
+    assert re.search(r"\| visual_manipulation \| \d+\.\d \(\d/1\) \|", md)
+    assert "1 episodes" not in md and "1 episode per task" in md
+    provenance = md.split("## Provenance")[1]
+    order = [re.search(rf"^\| {s} \|", provenance, re.M).start() for s in STAGES[:-1]]
+    assert order == sorted(order) and "| **total** |" in provenance
+    assert "python -m gcmp.train --config" in provenance  # the commands that made the figures
     metrics = json.loads((out / "eval" / "gcmp-metrics.json").read_text())
     assert metrics["overall"]["n_expressions"] > 0 and set(metrics["by_split"]) >= {"test"}
 
@@ -34,3 +76,50 @@ def test_smoke_quickstart_writes_the_whole_report(tmp_path, capsys):
     assert run_cli(main, ["quickstart", "--smoke", "--out", str(out)]) == 0  # finished stages are reused
     assert capsys.readouterr().out.count("done before") == len(STAGES)
     assert run_cli(main, ["quickstart", "--smoke", "--out", str(out), "ramp_episodes=2"]) == 2  # another config
+
+
+@pytest.mark.slow
+def test_smoke_quickstart_terminal_shows_stages_and_a_summary_without_banners(smoke):
+    n = len(STAGES)
+    for k, stage in enumerate(STAGES, 1):
+        assert re.search(rf"^\[{k}/{n}\] {stage}: .+, about \d+ (s|min)$", smoke.stdout, re.M), stage
+    assert "about" in smoke.stdout and "left" in smoke.stdout
+    summary = smoke.stdout.split("Summary")[1]
+    assert all(re.search(rf"^{s} ", summary, re.M) for s in STAGES) and re.search(r"^total ", summary, re.M)
+    # Library banners and bars are off; training's JSON line sits in its log, not on the terminal.
+    terminal = smoke.stdout + smoke.stderr
+    assert "Loading weights" not in terminal and "wandb" not in terminal.lower()
+    assert '"final_dir"' not in terminal and '"final_dir"' in (smoke.out / "logs" / "train.log").read_text()
+    # The generator's bar moves per scene (36 scenes in chunks of 25 gave only 0, 25 and 36).
+    counts = {int(c) for c in re.findall(r"generate:.*?\b(\d+)/36\b", smoke.stderr)}
+    assert len(counts) > 4, counts
+
+
+@pytest.mark.slow
+def test_smoke_report_reads_at_800_and_1300_px_and_every_image_loads(smoke, browser):
+    for page in (smoke.out / "report.html", smoke.out / "eval" / "report" / "report.html"):
+        for width in (800, 1300):
+            layout = browser(page, width)
+            assert layout["scroll_width"] <= layout["window_width"], (page, width, layout)
+            assert layout["images"] >= 4 and layout["broken"] == [], (page, width, layout)
+
+
+def test_only_smoke_runs_carry_the_smoke_banner():
+    from gcmp.report import _header_section
+
+    real = _header_section(SimpleNamespace(cfg=QuickstartConfig()))
+    smoke = _header_section(SimpleNamespace(cfg=QuickstartConfig(smoke=True, train_overrides=["max_steps=4"])))
+    assert "Smoke run" not in str(real) and "Smoke run" in str(smoke) and "4 training steps" in str(smoke)
+
+
+def test_training_plot_puts_loss_and_accuracy_on_their_own_axes():
+    from gcmp.report import training_figure
+
+    records = [{"step": s, "loss": 7.0 - s / 10} for s in range(1, 5)] + [{"step": 4, "val_loss": 6.9, "val_acc50": 0.1}]
+    fig = training_figure(records)
+    labels = [[line.get_label() for line in ax.get_lines()] for ax in fig.axes]
+    assert labels[1] == ["val_loss"] and labels[2] == ["val_acc50"]
+    assert fig.axes[2].get_ylim() == (0, 1)
+    for ax in fig.axes:
+        low, high = ax.get_xlim()
+        assert low == 0 and high >= 4  # a single validation point is shown against the whole run
