@@ -100,6 +100,7 @@ class Timing:
 
     Args:
         command: start-up of one sub-command (interpreter and library imports).
+        ramp_command: start-up of one `ramp-lite` command (also SentenceBERT and the simulator).
         scene: one scene with its expressions, per generator worker.
         train_fixed: a training run's own start-up, validation and checkpoints.
         train_step: one optimizer step of the training config.
@@ -111,6 +112,7 @@ class Timing:
     """
 
     command: float
+    ramp_command: float
     scene: float
     train_fixed: float
     train_step: float
@@ -217,7 +219,7 @@ class Quickstart:
                      (4 * splits + 4) * t.command + t.expression * expressions),
             "ramp": (f"{plural(tasks, 'task')} × 2 instruction variants × {plural(cfg.ramp_episodes, 'episode')} "
                      "with the oracle, name-only and GCMP perceptors; perception alone; ablations (ramp-lite)",
-                     6 * t.command + 3 * t.episode * episodes + 2 * t.perceive_episode * episodes
+                     6 * t.ramp_command + 3 * t.episode * episodes + 2 * t.perceive_episode * episodes
                      + t.ablate_episode * tasks * 2 * cfg.ablate_episodes),
             "report": ("write report.md and report.html", t.report),
         }

@@ -3,12 +3,13 @@
 # (`gcmp quickstart`: data 129 s, training 1,080 s, evaluation 43 s, ramp_lite 81 s; its
 # OUT/.stages/<stage>.json). While it runs, the quick start rescales what is left by how fast
 # the finished stages went against these, so a shared or faster machine corrects itself.
-command: 2.5            # start-up of one sub-command (interpreter and library imports)
+command: 1.8            # start-up of one sub-command (interpreter and library imports)
+ramp_command: 6.0       # start-up of one `ramp-lite` command (also SentenceBERT, the simulator)
 scene: 0.025            # one scene at 128x128 with its expressions, per generator worker
 train_fixed: 20.0       # a training run's start-up, validation and checkpoints
 train_step: 0.118       # one step of configs/train/tiny_cpu.yaml (batch 16, 2 threads)
 expression: 0.0125      # one expression predicted by the trained tiny GCMP (about 80/s)
-episode: 0.15           # one `ramp-lite run` episode (plan, simulate, check)
+episode: 0.1            # one `ramp-lite run` episode (plan, simulate, check)
 perceive_episode: 0.05  # one `ramp-lite perceive` episode (plan, one frame)
 ablate_episode: 0.3     # one task x variant x episode of `ramp-lite ablate` (all its rows)
 report: 5.0             # the report stage
