@@ -216,7 +216,7 @@ class Quickstart:
                       if steps else "train the tiny GCMP on the CPU (gcmp-train)",
                       t.command + t.train_fixed + t.train_step * steps if steps else None),
             "eval": (f"GCMP and 2 baselines on {plural(splits, 'test split')}: predict, score, report (gcmp-eval)",
-                     (4 * splits + 4) * t.command + t.expression * expressions),
+                     (3 * splits + 4) * t.command + t.expression * expressions),  # predict + 2 baselines per split
             "ramp": (f"{plural(tasks, 'task')} × 2 instruction variants × {plural(cfg.ramp_episodes, 'episode')} "
                      "with the oracle, name-only and GCMP perceptors; perception alone; ablations (ramp-lite)",
                      6 * t.ramp_command + 3 * t.episode * episodes + 2 * t.perceive_episode * episodes

@@ -205,7 +205,9 @@ def _ramp_section(qs: "Quickstart") -> list[Block]:
     ablation = qs.ramp / "ablate" / "ablation.md"
     if ablation.is_file():
         body = ablation.read_text().split("\n", 1)[1]  # drop its top-level title
-        n_tasks = len(qs.cfg.ramp_tasks) if qs.cfg.ramp_tasks else len(tasks)
+        from gcmp.quickstart import suite_tasks
+
+        n_tasks = len(suite_tasks(qs.cfg))
         out += ["## Planner ablations (paper Tables 4–5)", "",
                 f"`ramp-lite ablate`, oracle perceptor, {plural(qs.cfg.ablate_episodes, 'episode')} per task and "
                 f"variant: each cell averages {plural(n_tasks, 'task')} × {plural(qs.cfg.ablate_episodes, 'episode')}"
