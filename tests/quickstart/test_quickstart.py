@@ -31,6 +31,11 @@ def _terminal(path):
             os.close(saved)
 
 
+# The first test to ask for `smoke` runs the quick start (15-20 minutes when the 2-core
+# development machine is shared), so these tests get more than the suite's 900 s.
+SMOKE_TIMEOUT = pytest.mark.timeout(2400)
+
+
 @pytest.fixture(scope="module")
 def smoke(tmp_path_factory):
     """One smoke quick start for the module: (output folder, stdout, the sub-commands' stderr)."""
@@ -42,6 +47,7 @@ def smoke(tmp_path_factory):
     return SimpleNamespace(out=out, stdout=stdout.getvalue(), stderr=(root / "stderr.txt").read_text())
 
 
+@SMOKE_TIMEOUT
 @pytest.mark.slow
 def test_smoke_quickstart_writes_the_whole_report(smoke, capsys):
     out = smoke.out
@@ -78,6 +84,7 @@ def test_smoke_quickstart_writes_the_whole_report(smoke, capsys):
     assert run_cli(main, ["quickstart", "--smoke", "--out", str(out), "ramp_episodes=2"]) == 2  # another config
 
 
+@SMOKE_TIMEOUT
 @pytest.mark.slow
 def test_smoke_quickstart_terminal_shows_stages_and_a_summary_without_banners(smoke):
     n = len(STAGES)
@@ -95,6 +102,7 @@ def test_smoke_quickstart_terminal_shows_stages_and_a_summary_without_banners(sm
     assert len(counts) > 4, counts
 
 
+@SMOKE_TIMEOUT
 @pytest.mark.slow
 def test_smoke_report_reads_at_800_and_1300_px_and_every_image_loads(smoke, browser):
     for page in (smoke.out / "report.html", smoke.out / "eval" / "report" / "report.html"):
