@@ -259,7 +259,7 @@ def test_a_failed_run_leaves_nothing_that_blocks_the_rerun(tmp_path, capsys, mon
     from gcmp.data_gen.generate import SceneGenerator
     from gcmp.errors import GcmpError
 
-    def fail(self, chunk):
+    def fail(self, chunk, on_scene=None):
         raise GcmpError("scene 0: the renderer failed")
 
     out = tmp_path / "ds"
