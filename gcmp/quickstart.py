@@ -27,7 +27,7 @@ from gcmp.io import atomic_write_json, atomic_write_text
 
 REPO = Path(__file__).resolve().parents[1]
 CONFIGS = REPO / "configs" / "quickstart"
-TEST_SPLITS = ("test", "test_l2_combos", "test_l3_objects", "test_l4_templates")
+TEST_SPLITS = ("test", "test_l2_combos", "test_l3_objects", "test_l4_templates", "test_suite")
 STAGES = ("data", "train", "eval", "ramp", "report")
 
 

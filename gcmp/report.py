@@ -73,11 +73,28 @@ def _dataset_section(qs: "Quickstart") -> list[str]:
         rows.append([split, len(coco["images"]), len(refs), sum(1 for r in refs if not r["ann_ids"]),
                      sum(1 for r in refs if len(r["ann_ids"]) > 1), *types.values()])
     return ["## Dataset", "",
-            f"`gcmp-data generate` with `{qs.cfg.data_config}`, seed {qs.cfg.seed}: folder `data/` "
-            "(dataset card `data/README.md`, format in gcmp's `docs/dataset_format.md`).", "",
+            f"`gcmp-data generate` with `{qs.cfg.data_config}` "
+            + " ".join(f"`{o}`" for o in qs.cfg.data_overrides)
+            + f", seed {qs.cfg.seed}: folder `data/` (dataset card `data/README.md`, format in gcmp's "
+            "`docs/dataset_format.md`).", "", _mix_line(qs), "",
             _table(["split", "scenes", "expressions", "no-target", "multi-target", "simple", "attribute",
                     "spatial", "knowledge"], rows),
             "![dataset preview](data/preview.png)", ""]
+
+
+def _mix_line(qs: "Quickstart") -> str:
+    """The training mix: each scene source's share, from the dataset's saved config."""
+    saved = qs.data / "config.yaml"
+    cfg = yaml.safe_load(saved.read_text()) if saved.is_file() else {}
+    sources = cfg.get("sources") or {"random": 1.0}
+    total = sum(sources.values())
+    described = {"random": "random scenes of the scene randomizer ({w}x{h} px)".format(
+                     w=cfg.get("render", {}).get("width", "?"), h=cfg.get("render", {}).get("height", "?")),
+                 "ramp_suite": "scenes of the ramp_lite task suite as its environment renders them "
+                               f"({(cfg.get('ramp_suite') or {}).get('tasks_file') or 'configs/ramp/tasks.yaml'}; "
+                               "test split `test_suite`)"}
+    parts = [f"{100 * w / total:.0f}% {described.get(name, name)}" for name, w in sources.items() if w > 0]
+    return "Training mix: " + "; ".join(parts) + "."
 
 
 def _training_section(qs: "Quickstart") -> list[str]:
@@ -106,6 +123,29 @@ def _perception_section(qs: "Quickstart") -> list[str]:
         out += [_md_table(table).replace("## ", "### ", 1), ""]
     out += ["![mAP by type](eval/report/bars.png)", ""]
     return out
+
+
+def _loop_section(qs: "Quickstart") -> list[str]:
+    """Each perceptor on the dataset's splits, on the task suite's own queries, and in the planner."""
+    rows = []
+    for name in ("gcmp", "name-only"):
+        metrics = qs.eval / f"{name}-metrics.json"
+        by_split = json.loads(metrics.read_text()).get("by_split", {}) if metrics.is_file() else {}
+        perceive = qs.ramp / "perceive" / name / "perception.json"
+        hit = json.loads(perceive.read_text())["all"] if perceive.is_file() else None
+        results = qs.ramp / name / "results.json"
+        summary = json.loads(results.read_text())["summary"] if results.is_file() else {}
+        rows.append([name]
+                    + [_pct(by_split.get(s, {}).get(k)) for s in ("test", "test_suite") for k in ("acc@0.5", "mAP@0.5")]
+                    + ["–" if hit is None else f"{_pct(hit['hit_rate'])} ({hit['hits']}/{hit['answerable']})"]
+                    + [_pct(summary.get(v, {}).get("average")) for v in ("plain", "enriched")])
+    return ["## From the dataset to the planner", "",
+            "The same perceptors on the dataset's `test` split (random scenes), on `test_suite` (the task "
+            "suite's scenes, every kind of expression), on the object queries the planner's programs ask "
+            "(`ramp-lite perceive`, first frames, hit: IoU >= 0.5) and as the planner's perceptor (task "
+            "success, average over tasks).", "",
+            _table(["perceptor", "test acc@0.5", "test mAP@0.5", "test_suite acc@0.5", "test_suite mAP@0.5",
+                    "suite queries hit %", "success plain %", "success enriched %"], rows)]
 
 
 def _ramp_section(qs: "Quickstart") -> list[str]:
@@ -179,7 +219,8 @@ def write_quickstart_report(qs: "Quickstart") -> Path:
     sections = ["# gcmp quick start report", "",
                 "Dataset generated, tiny GCMP trained on CPU, evaluated against baselines, and used as the "
                 "perceptor of ramp_lite's planner in simulation — all by `gcmp quickstart`.", ""]
-    for part in (_dataset_section, _training_section, _perception_section, _ramp_section, _provenance_section):
+    for part in (_dataset_section, _training_section, _perception_section, _loop_section, _ramp_section,
+                 _provenance_section):
         sections += part(qs)
     markdown = "\n".join(sections)
     atomic_write_text(qs.out / "report.md", markdown)

@@ -15,8 +15,10 @@ only that scene's objects; the render context is made once per model.
   move, turn, lower), the weld is switched off and the scene settles.
 - Pixel targets become world points through the depth image and the camera
   (`gcmp.data_gen.camera.pixel_to_world`).
-- Images are rendered only when asked for (`observe`), and cached until the next
-  action changes the scene.
+- Images are drawn by the data engine's `SceneRenderer` (`show`: the objects at the
+  physics model's current poses), so the environment's images are made exactly like a
+  dataset's; the physics model itself is never rendered. They are drawn only when asked
+  for (`observe`), and cached until the next action changes the scene.
 
 The GL backend is chosen by `gcmp.data_gen.render`, imported before mujoco.
 """
@@ -25,28 +27,26 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from functools import lru_cache
 
 # render sets MUJOCO_GL before mujoco is imported
-from gcmp.data_gen.render import RenderConfig, draw_frame, free_contexts, mask_labels
+from gcmp.data_gen.render import RenderConfig, SceneRenderer
 
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from gcmp.config import config_error  # noqa: E402
 from gcmp.data_gen import camera as camlib  # noqa: E402
-from gcmp.data_gen.catalogue import PLAIN, Catalogue  # noqa: E402
+from gcmp.data_gen.catalogue import Catalogue  # noqa: E402
 from gcmp.data_gen.scene import AssetPool, ObjectSpec, SceneConfig, SceneSpec, sample_scene  # noqa: E402
-from gcmp.data_gen.scene_graph import Camera, SceneGraph, SceneObject  # noqa: E402
-from gcmp.data_gen.textures import object_texture, tinted_texture  # noqa: E402
+from gcmp.data_gen.scene_graph import Camera, SceneGraph  # noqa: E402
 from gcmp.errors import GcmpError  # noqa: E402
 from ramp_lite.api import Box, Point  # noqa: E402
 
-_HIDDEN_GROUP = 3  # collision-only geoms (container walls) and the gripper: not rendered
+_HIDDEN_GROUP = 3  # collision-only geoms (container walls)
 _DENSITY = 600.0  # kg/m^3 for objects
 _CONTAINER_DENSITY = 3000.0  # containers are heavy so that a dropped object does not push them
 _WALLS = 16  # wall boxes of a container
-_GRIPPER_GROUP = 5  # the gripper's own geom: neither rendered nor met by the suction ray
+_GRIPPER_GROUP = 5  # the gripper's own geom: not met by the suction ray
 _RAY_GROUPS = np.array([1, 1, 1, 1, 1, 0], np.uint8)
 
 
@@ -133,16 +133,6 @@ def sample_view(cfg: EnvConfig, catalogue: Catalogue, objects: list[ObjectSpec],
     return replace(spec, objects=tuple(objects))
 
 
-@lru_cache(maxsize=None)
-def _object_texture(name: str) -> bytes:
-    return object_texture(name, 256).tobytes()
-
-
-@lru_cache(maxsize=None)
-def _table_texture(pattern: str, dark: tuple, light: tuple) -> bytes:
-    return tinted_texture(pattern, dark, light, 512).tobytes()
-
-
 def _yaw_quat(yaw: float) -> np.ndarray:
     return np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
 
@@ -180,10 +170,8 @@ class TabletopEnv:
         for i, name in enumerate(self.cfg.containers):
             if name not in self.catalogue.assets:
                 raise config_error(f"env.containers[{i}]", f"unknown asset '{name}'")
-        r = self.cfg.render
-        self._gl = mujoco.GLContext(r.width, r.height)
-        self._gl.make_current()
-        self._con = None
+        self._renderer = SceneRenderer(self.cfg.render, self.catalogue)
+        self._meshes: dict[tuple[str, str], tuple] = {}
         self.model = self.data = None
         self.scene: EnvScene | None = None
         self.steps = 0
@@ -215,8 +203,6 @@ class TabletopEnv:
         self._is_container = np.array([o.asset in self.cfg.containers for o in spec.objects])
         self._camera = camlib.make_camera(self.cfg.render.width, self.cfg.render.height, spec.camera.fovy,
                                           spec.camera.eye, spec.camera.target)
-        m.cam_pos[0] = self._camera.position
-        m.cam_quat[0] = camlib.mujoco_quat(camlib.world_to_camera(self._camera))
         self._park()
         mujoco.mj_forward(m, self.data)
         self._settle()
@@ -231,59 +217,27 @@ class TabletopEnv:
         s.option.timestep = cfg.timestep
         s.stat.extent = 1.0
         s.stat.center = [0.0, 0.0, 0.0]
-        vis = s.visual
-        vis.global_.offwidth, vis.global_.offheight = cfg.render.width, cfg.render.height
-        vis.quality.shadowsize = cfg.render.shadow_size
-        vis.quality.offsamples = cfg.render.msaa_samples
-        vis.map.znear, vis.map.zfar = 0.01, 10.0
-        light = spec.light
-        vis.headlight.ambient = [light.ambient] * 3
-        vis.headlight.diffuse = [0.15] * 3
-        vis.headlight.specular = [0.0] * 3
-
-        materials = {}
-        for tex in sorted({o.texture for o in spec.objects}):
-            mat = s.add_material(name=f"obj_{tex}", specular=0.25, shininess=0.3)
-            if tex != PLAIN:
-                t = s.add_texture(name=f"tex_{tex}", type=mujoco.mjtTexture.mjTEXTURE_2D, width=256, height=256, nchannel=3)
-                t.data = _object_texture(tex)
-                mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = t.name
-            materials[tex] = mat.name
-        tt = cat.table_textures[spec.table_texture]
-        t = s.add_texture(name="table", type=mujoco.mjtTexture.mjTEXTURE_2D, width=512, height=512, nchannel=3)
-        t.data = _table_texture(tt["pattern"], tuple(tt["dark"]), tuple(tt["light"]))
-        mat = s.add_material(name="table", specular=0.1, shininess=0.1, texuniform=True, texrepeat=[3, 3])
-        mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "table"
-        s.worldbody.add_geom(name="table", type=mujoco.mjtGeom.mjGEOM_PLANE, material="table",
+        # physics only: the renderer draws the scene (`observe`), so no materials, light or camera
+        s.worldbody.add_geom(name="table", type=mujoco.mjtGeom.mjGEOM_PLANE,
                              size=[spec.table_size[0] / 2, spec.table_size[1] / 2, 0.05])
-        pos = np.asarray(light.position)
-        s.worldbody.add_light(name="sun", type=mujoco.mjtLightType.mjLIGHT_SPOT, pos=pos.tolist(),
-                              dir=(-pos / np.linalg.norm(pos)).tolist(), castshadow=cfg.render.shadow_size > 0,
-                              cutoff=45.0, exponent=1.0, diffuse=[light.diffuse] * 3, specular=[0.2] * 3)
-        s.worldbody.add_camera(name="view", pos=[0, -1, 1], fovy=spec.camera.fovy)
-
         gripper = s.worldbody.add_body(name="gripper", mocap=True, pos=[0, 0, 1.0])
         gripper.add_geom(type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[0.008, 0.01, 0], contype=0, conaffinity=0,
                          group=_GRIPPER_GROUP, rgba=[0.2, 0.2, 0.2, 1])
 
-        colors = {name: [*rgb, 1.0] for name, rgb in cat.colors.items()}
         meshes_added: set[str] = set()
         for i, (obj, height) in enumerate(zip(spec.objects, scene.heights)):
             scale = cat.sizes[obj.size]
             container = obj.asset in cfg.containers
             body = s.worldbody.add_body(name=f"obj{i}", pos=[obj.x, obj.y, height + 0.001], quat=_yaw_quat(obj.yaw).tolist())
             body.add_freejoint()
-            for k, (mesh, role) in enumerate(cat.meshes(obj.asset, scale)):
+            for k, (vertices, faces) in enumerate(self._mesh_lists(obj.asset, obj.size)):
                 name = f"{obj.asset}@{obj.size}#{k}"
                 if name not in meshes_added:
                     m = s.add_mesh(name=name)
-                    m.uservert = mesh.vertices.astype(np.float32).ravel().tolist()
-                    m.usernormal = mesh.normals.astype(np.float32).ravel().tolist()
-                    m.usertexcoord = mesh.uvs.astype(np.float32).ravel().tolist()
-                    m.userface = mesh.faces.astype(np.int32).ravel().tolist()
+                    m.uservert = vertices
+                    m.userface = faces
                     meshes_added.add(name)
-                body.add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname=name, rgba=colors[role or obj.color],
-                              material=materials[obj.texture if role is None else PLAIN],
+                body.add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname=name,
                               density=0.0 if container else _DENSITY,
                               contype=0 if container else 1, conaffinity=0 if container else 1)
             if container:
@@ -294,8 +248,17 @@ class TabletopEnv:
             model = s.compile()
         except Exception as exc:  # MuJoCo reports model problems as ValueError with its own text
             raise GcmpError(f"could not build the environment model: {str(exc).strip().splitlines()[0]}") from None
-        self._make_context(model)
         return model
+
+    def _mesh_lists(self, asset: str, size: str) -> tuple[tuple[list[float], list[int]], ...]:
+        """(vertices, faces) of each mesh part of (asset, size) as the flat lists MjSpec takes (cached)."""
+        key = (asset, size)
+        if key not in self._meshes:
+            cat = self.catalogue
+            self._meshes[key] = tuple(
+                (mesh.vertices.astype(np.float32).ravel().tolist(), mesh.faces.astype(np.int32).ravel().tolist())
+                for mesh, _ in cat.meshes(asset, cat.sizes[size]))
+        return self._meshes[key]
 
     @staticmethod
     def _add_walls(body, radius: float, height: float) -> None:
@@ -314,25 +277,6 @@ class TabletopEnv:
             body.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.002, half_w, length / 2],
                           pos=[mid * math.cos(a), mid * math.sin(a), height / 2], quat=quat.tolist(),
                           group=_HIDDEN_GROUP, density=_CONTAINER_DENSITY, rgba=[0, 0, 0, 0])
-
-    def _make_context(self, model: mujoco.MjModel) -> None:
-        self._gl.make_current()
-        if self._con is not None:
-            self._con.free()
-        self._con = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_50)
-        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._con)
-        r = self.cfg.render
-        self._scn = mujoco.MjvScene(model, maxgeom=model.ngeom + 16)
-        self._opt = mujoco.MjvOption()
-        self._opt.geomgroup[_HIDDEN_GROUP] = 0
-        self._opt.geomgroup[_GRIPPER_GROUP] = 0
-        self._cam = mujoco.MjvCamera()
-        self._cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
-        self._cam.fixedcamid = 0
-        self._rect = mujoco.MjrRect(0, 0, r.width, r.height)
-        self._rgb = np.empty((r.height, r.width, 3), np.uint8)
-        self._depth = np.empty((r.height, r.width), np.float32)
-        self._seg = np.empty((r.height, r.width, 3), np.uint8)
 
     # -- state -------------------------------------------------------------------
 
@@ -397,31 +341,10 @@ class TabletopEnv:
     def observe(self) -> Observation:
         """RGB, depth, camera and the labelled scene graph of the current state (cached)."""
         if self._obs is None:
-            image, depth, ids = self._draw()
-            self._obs = Observation(image, depth, self._camera, self._graph(ids))
+            d = self.data
+            shown = self._renderer.show(self.scene.spec, [(d.xpos[b], d.xquat[b]) for b in self._bodies])
+            self._obs = Observation(shown.image, shown.depth, self._camera, shown.graph)
         return self._obs
-
-    def _draw(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        self._gl.make_current()
-        return draw_frame(self.model, self.data, self._opt, self._cam, self._scn, self._con, self._rect,
-                          (self._rgb, self._depth, self._seg), self._geom_object)
-
-    def _graph(self, ids: np.ndarray) -> SceneGraph:
-        cat, spec = self.catalogue, self.scene.spec
-        objects = []
-        for i, obj in enumerate(spec.objects):
-            bbox, point, count = mask_labels(ids == i)
-            centre = self.centre(i)
-            asset = cat.assets[obj.asset]
-            objects.append(SceneObject(
-                id=i, name=asset.name, shape=asset.shape, color=obj.color, texture=obj.texture, size=obj.size,
-                category=asset.category, facts=asset.facts, position=tuple(float(v) for v in centre),
-                yaw=_yaw_of(self.data.xquat[self._bodies[i]]),
-                cam_position=tuple(float(v) for v in camlib.to_camera_frame(self._camera, centre[None])[0]),
-                bbox=bbox, point=point, visible_pixels=count,
-                referable=count >= self.cfg.render.min_visible_pixels,
-            ))
-        return SceneGraph(objects=tuple(objects), camera=self._camera, meta={"table_texture": spec.table_texture})
 
     def get_image(self) -> np.ndarray:
         """The current RGB image."""
@@ -574,9 +497,8 @@ class TabletopEnv:
                 break
 
     def close(self) -> None:
-        """Free the render and GL contexts (idempotent)."""
-        free_contexts(self._gl, self._con)
-        self._gl = self._con = None
+        """Free the renderer's GL context (idempotent)."""
+        self._renderer.close()
 
     def __enter__(self) -> TabletopEnv:
         return self

@@ -2,9 +2,9 @@
 
 - `oracle`: the simulator's ground truth. The query is read by the data engine's
   expression engine (`gcmp.data_gen.expressions.resolve`) on the environment's
-  scene graph; boxes come from the segmentation render. One phrase the engine's
-  language lacks is read here: "the X on top of the Y" (stacked objects), from the
-  objects' 3D positions.
+  scene graph; boxes come from the segmentation render. Every query the codebase's
+  programs ask is in the engine's language, so the data engine writes such
+  expressions (with computed answers) for training too.
 - `name-only`: the closed-vocabulary baseline of gcmp's evaluation
   (`gcmp.eval.baselines.name_only`): every object whose color, texture, shape or
   category words occur in the query; no relations, no knowledge.
@@ -16,8 +16,6 @@
 
 from __future__ import annotations
 
-import math
-import re
 from typing import Protocol
 
 from gcmp.data_gen.expressions import resolve
@@ -25,11 +23,6 @@ from gcmp.data_gen.scene_graph import SceneGraph
 from gcmp.errors import GcmpError
 from ramp_lite.api import Box, Point
 from ramp_lite.env import Observation
-
-_ON_TOP_RE = re.compile(r"^(?:the |an? )?(?P<what>.+?) (?:lying |that is |which is )?on top of (?P<anchor>.+)$")
-_GENERIC = {"object", "thing", "objects", "things"}
-_STACK_XY = 0.03  # m: a stacked object's centre lies this close (in x, y) to its support's
-_STACK_Z = 0.008  # m: ... and this much higher
 
 
 class PerceptionError(GcmpError):
@@ -60,8 +53,6 @@ class OraclePerceptor:
         """Object ids `query` refers to on `graph`."""
         ids = resolve(query, graph)
         if ids is None:
-            ids = self._on_top(query, graph)
-        if ids is None:
             raise PerceptionError(f"oracle perceptor: the query '{query}' is not understood")
         return [i for i in ids if graph.by_id(i).referable]
 
@@ -76,22 +67,6 @@ class OraclePerceptor:
             if point is not None:
                 return Point(*point)
         return None
-
-    def _on_top(self, query: str, graph: SceneGraph) -> list[int] | None:
-        found = _ON_TOP_RE.match(query.strip().lower().rstrip(".?!"))
-        if not found:
-            return None
-        anchors = resolve(found["anchor"], graph)
-        if not anchors or len(anchors) != 1:
-            return None if anchors is None else []
-        what = found["what"]
-        pool = [o.id for o in graph.objects] if what in _GENERIC else resolve(f"every {what}", graph)
-        if pool is None:
-            return None
-        a = graph.by_id(anchors[0])
-        return [i for i in pool if i != a.id
-                and math.dist(graph.by_id(i).position[:2], a.position[:2]) < _STACK_XY
-                and graph.by_id(i).position[2] > a.position[2] + _STACK_Z]
 
 
 class NameOnlyPerceptor:
@@ -120,7 +95,15 @@ class NameOnlyPerceptor:
 
 
 class GCMPPerceptor:
-    """A trained GCMP checkpoint predicting boxes from the RGB image and the query."""
+    """A trained GCMP checkpoint answering the programs' queries from the camera image.
+
+    The model gets what it was trained on: the environment's RGB image, resized and
+    normalised by the model's own `preprocess` (as in training), and the query as the data
+    engine writes expressions (`model_query`). `detect` asks for boxes and returns them best
+    score first; an answer without boxes (the model said "none") is `[]`, so a program's own
+    no-target path runs. `locate` asks for a point, the way the model was trained to point
+    at a graspable spot inside the object's mask.
+    """
 
     def __init__(self, checkpoint: str):
         from gcmp.model import GCMP
@@ -128,10 +111,32 @@ class GCMPPerceptor:
         self.name = f"gcmp:{checkpoint}"
         self.model = GCMP.from_pretrained(checkpoint)  # a missing or corrupt folder is a GcmpError naming it
 
+    def _predict(self, query: str, obs: Observation, mode: str):
+        (pred,) = self.model.predict([obs.image], [model_query(query)], mode=mode)
+        return pred
+
     def detect(self, query: str, obs: Observation) -> list[Box]:
-        (pred,) = self.model.predict([obs.image], [query], mode="box")
+        pred = self._predict(query, obs, "box")
         ranked = sorted(zip(pred.scores, pred.boxes), key=lambda sb: -float(sb[0]))
         return [Box(*(float(v) for v in box[:4]), score=float(score)) for score, box in ranked]
+
+    def locate(self, query: str, obs: Observation) -> Point | None:
+        pred = self._predict(query, obs, "point")
+        if not pred.points:
+            return None
+        best = max(range(len(pred.points)), key=lambda i: float(pred.scores[i]) if i < len(pred.scores) else 0.0)
+        return Point(*(float(v) for v in pred.points[best][:2]))
+
+
+def model_query(query: str) -> str:
+    """A program's query in the data engine's written form: single spaces, no surrounding quotes
+    or end punctuation, a leading capital of the first word lowered ("The red block." -> "the
+    red block"); other capitals stay, as the engine writes them ("something I can eat")."""
+    text = " ".join(query.split()).strip("\"'").rstrip(".!?;,").strip()
+    first, _, rest = text.partition(" ")
+    if first[:1].isupper() and first[1:].islower():
+        first = first.lower()
+    return f"{first} {rest}".strip()
 
 
 PERCEPTORS = ("oracle", "name-only", "gcmp:CKPT")

@@ -1,14 +1,21 @@
-"""The data config: scene sampling, rendering, expressions, splits (configs/data/*.yaml)."""
+"""The data config: scene sources, sampling, rendering, expressions, splits (configs/data/*.yaml)."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from gcmp.config import config_error
 from gcmp.data_gen.expressions import ExpressionConfig
 from gcmp.data_gen.render import RenderConfig
 from gcmp.data_gen.scene import SceneConfig
 from gcmp.data_gen.writer import SPLITS
+
+# Where scenes come from: the scene randomizer (`scene`, `render`) or the ramp_lite task suite.
+SOURCES = ("random", "ramp_suite")
+# Splits the task suite's scenes can go to: the held-out splits hold out combinations, objects
+# and templates of the randomizer's scenes, which a task's own scenes do not promise to avoid.
+SUITE_SPLITS = ("train", "val", "test_suite")
 
 
 def _default_fractions() -> dict[str, float]:
@@ -61,6 +68,43 @@ class SplitConfig:
 
 
 @dataclass
+class SuiteSourceConfig:
+    """The `ramp_suite` source: scenes of the ramp_lite task suite, as its environment shows them.
+
+    Each scene is the first frame of an episode of a suite task (`ramp_lite.tasks.Suite.episode`,
+    the same code path `ramp-lite run` uses), built, settled and rendered by ramp_lite's
+    environment with the tasks file's `env.render` settings: objects, containers, distractors,
+    table, camera, lighting and image size are the suite's own. Episode seeds start at 2**63,
+    far from `ramp-lite run`'s (`--seed` + episode), so the dataset never holds an evaluated
+    episode. Scenes with a held-out object or combination (`splits.heldout_*`) are drawn again.
+
+    Args:
+        tasks_file: the task suite YAML (null: ramp_lite's configs/ramp/tasks.yaml).
+        tasks: suite tasks to draw scenes from, each equally often (null: every task).
+        fractions: share of the suite's scenes per split (train, val, test_suite; sums to 1).
+    """
+
+    tasks_file: str | None = None
+    tasks: list[str] | None = None
+    fractions: dict[str, float] = field(default_factory=lambda: {"train": 0.9, "val": 0.05, "test_suite": 0.05})
+
+    def validate(self) -> None:
+        if self.tasks_file is not None and not Path(self.tasks_file).is_file():
+            raise config_error("ramp_suite.tasks_file", f"file not found: {self.tasks_file}")
+        if self.tasks is not None and not self.tasks:
+            raise config_error("ramp_suite.tasks", "is an empty list (leave it out for every task)")
+        for name, value in self.fractions.items():
+            if name not in SUITE_SPLITS:
+                raise config_error(f"ramp_suite.fractions.{name}",
+                                   f"the suite's scenes go to {', '.join(SUITE_SPLITS)} only")
+            if not value >= 0:
+                raise config_error(f"ramp_suite.fractions.{name}", f"must be >= 0, got {value}")
+        total = sum(self.fractions.values())
+        if abs(total - 1.0) > 1e-6:
+            raise config_error("ramp_suite.fractions", f"must sum to 1, got {total:.4f}")
+
+
+@dataclass
 class DataConfig:
     """Everything that determines a generated dataset (together with the code version).
 
@@ -72,6 +116,8 @@ class DataConfig:
         catalogue_extra: user catalogue YAML files added to the built-in catalogue.
         templates_file: a templates YAML replacing the built-in one (None: built-in).
         preview_scenes: scenes shown in preview.png.
+        sources: share of the scenes each source makes (weights, normalised): `random` (the
+            scene randomizer: `scene`, `render`) and `ramp_suite` (the task suite: `ramp_suite`).
     """
 
     seed: int = 0
@@ -81,6 +127,8 @@ class DataConfig:
     catalogue_extra: list[str] = field(default_factory=list)
     templates_file: str | None = None
     preview_scenes: int = 12
+    sources: dict[str, float] = field(default_factory=lambda: {"random": 1.0})
+    ramp_suite: SuiteSourceConfig = field(default_factory=SuiteSourceConfig)
     scene: SceneConfig = field(default_factory=SceneConfig)
     render: RenderConfig = field(default_factory=RenderConfig)
     expressions: ExpressionConfig = field(default_factory=ExpressionConfig)
@@ -93,3 +141,14 @@ class DataConfig:
             raise config_error("scenes_per_chunk", f"must be >= 1, got {self.scenes_per_chunk}")
         if self.rows_per_file < 1:
             raise config_error("rows_per_file", f"must be >= 1, got {self.rows_per_file}")
+        for name, weight in self.sources.items():
+            if name not in SOURCES:
+                raise config_error(f"sources.{name}", f"unknown scene source (known: {', '.join(SOURCES)})")
+            if not weight >= 0:
+                raise config_error(f"sources.{name}", f"a weight must be >= 0, got {weight}")
+        if not sum(self.sources.values()) > 0:
+            raise config_error("sources", "needs a source with a weight > 0")
+
+    def weight(self, source: str) -> float:
+        """The share of scenes `source` makes (0 for a source the config does not name)."""
+        return self.sources.get(source, 0.0) / sum(self.sources.values())

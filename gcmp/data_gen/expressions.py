@@ -472,6 +472,22 @@ class _RelateAll(_Relate):
         return self._relate(p)
 
 
+class _OnTop(_Builder):
+    """'the object on top of the red block': stacked objects (ramp_lite's scenes have them)."""
+
+    slot_sets = (_slots("target", "anchor"),)
+
+    def candidates(self, scene, mode, template):
+        return [{"desc": d, "anchor": scene.anchor_desc(i)} for i in scene.anchors for d in scene.classes
+                if scene.others(d, i) >= 1]
+
+    def program(self, p, between_width):
+        return _unique({"op": "on_top", "anchor": _the(p["anchor"]), "in": _filter(p["desc"])})
+
+    def relation(self, p):
+        return "on_top"
+
+
 class _Nearest(_Builder):
     """'the block nearest to the cup'."""
 
@@ -627,7 +643,8 @@ class _CategoryOne(_CategoryAll):
 BUILDERS: dict[str, _Builder] = {
     "unique_desc": _UniqueDesc(), "size_desc": _SizeDesc(), "all_desc": _AllDesc(),
     "count_desc": _CountDesc(), "same_all": _SameAll(), "same_one": _SameOne(),
-    "relate": _Relate(), "relate_all": _RelateAll(), "nearest": _Nearest(), "ordinal": _Ordinal(),
+    "relate": _Relate(), "relate_all": _RelateAll(), "on_top": _OnTop(), "nearest": _Nearest(),
+    "ordinal": _Ordinal(),
     "between": _Between(), "middle": _Middle(), "middle_of": _MiddleOf(), "fact_all": _FactAll(),
     "fact_one": _FactOne(), "category_fact_one": _CategoryFactOne(), "category_one": _CategoryOne(),
     "category_all": _CategoryAll(),

@@ -19,7 +19,7 @@ import numpy as np
 from tqdm import tqdm
 
 from gcmp.config import from_dict, to_dict
-from gcmp.data_gen.config import DataConfig
+from gcmp.data_gen.config import SOURCES, SUITE_SPLITS, DataConfig
 from gcmp.data_gen.writer import (
     SPLITS,
     WORK_DIR,
@@ -35,24 +35,48 @@ from gcmp.io import atomic_path, atomic_write_json, atomic_write_text
 MAX_SCENE_ATTEMPTS = 20
 
 
-def split_plan(cfg: DataConfig) -> list[str]:
-    """The split of every scene index: exact counts by largest remainder, order by a seeded permutation."""
-    names = [s for s in SPLITS if cfg.splits.fractions.get(s, 0) > 0]
-    raw = np.array([cfg.splits.fractions[s] * cfg.num_scenes for s in names])
+def _allocate(fractions: dict[str, float], names: Sequence[str], n: int, stream: Sequence[int]) -> list[str]:
+    """`n` labels with exact counts per name (largest remainder), in an order seeded by `stream`."""
+    names = [s for s in names if fractions.get(s, 0) > 0]
+    total = sum(fractions[s] for s in names)
+    raw = np.array([fractions[s] / total * n for s in names])
     counts = np.floor(raw).astype(int)
-    # Every split with a share gets at least one scene when there are enough scenes.
-    if cfg.num_scenes >= len(names):
+    # Every name with a share gets at least one item when there are enough items.
+    if n >= len(names):
         counts = np.maximum(counts, 1)
-    while counts.sum() > cfg.num_scenes:
+    while counts.sum() > n:
         counts[int(np.argmax(counts))] -= 1
     order = np.argsort(-(raw - np.floor(raw)), kind="stable")
     k = 0
-    while counts.sum() < cfg.num_scenes:
+    while counts.sum() < n:
         counts[order[k % len(order)]] += 1
         k += 1
     labels = np.repeat(np.arange(len(names)), counts)
-    perm = np.random.default_rng([cfg.seed, 0x5EED]).permutation(cfg.num_scenes)
+    perm = np.random.default_rng(list(stream)).permutation(n)
     return [names[labels[p]] for p in perm]
+
+
+def source_plan(cfg: DataConfig) -> list[str]:
+    """The scene source of every scene index (`cfg.sources`: exact shares, seeded order)."""
+    return _allocate(cfg.sources, SOURCES, cfg.num_scenes, [cfg.seed, 0x50C])
+
+
+def split_plan(cfg: DataConfig) -> list[str]:
+    """The split of every scene index: per source, exact counts by largest remainder and an
+    order by a seeded permutation (`splits.fractions` for random scenes, `ramp_suite.fractions`
+    for the suite's)."""
+    sources = source_plan(cfg)
+    out = [""] * cfg.num_scenes
+    for k, source in enumerate(SOURCES):
+        index = [i for i, s in enumerate(sources) if s == source]
+        if not index:
+            continue
+        # the random source keeps the stream it had before there were other sources
+        fractions, names, stream = ((cfg.splits.fractions, SPLITS, [cfg.seed, 0x5EED]) if source == "random"
+                                    else (cfg.ramp_suite.fractions, SUITE_SPLITS, [cfg.seed, 0x5EED, k]))
+        for i, split in zip(index, _allocate(fractions, names, len(index), stream)):
+            out[i] = split
+    return out
 
 
 def num_chunks(cfg: DataConfig) -> int:
@@ -74,34 +98,42 @@ class _SplitRules:
 
 
 class SceneGenerator:
-    """Renders scenes and writes their expressions; one per worker process (owns a renderer)."""
+    """Renders scenes and writes their expressions; one per worker process (owns the sources' renderers)."""
 
     def __init__(self, cfg: DataConfig):
         from gcmp.data_gen.catalogue import Catalogue
         from gcmp.data_gen.expressions import ExpressionEngine
-        from gcmp.data_gen.render import SceneRenderer
 
         self.cfg = cfg
         self.catalogue = Catalogue.load(extra=cfg.catalogue_extra)
         self.engine = ExpressionEngine(cfg.expressions, templates_path=cfg.templates_file)
         self.rules = split_rules(cfg, self.catalogue, self.engine.template_ids())
+        self.sources = source_plan(cfg)
         self.splits = split_plan(cfg)
-        self.renderer = SceneRenderer(cfg.render, self.catalogue)
+        self._sources: dict[str, Any] = {}
+
+    def source(self, name: str):
+        """The scene source `name` (made on first use: each owns a GL context)."""
+        if name not in self._sources:
+            from gcmp.data_gen.sources import make_source
+
+            self._sources[name] = make_source(name, self.cfg, self.catalogue)
+        return self._sources[name]
 
     def close(self) -> None:
-        """Release the renderer's GL context."""
-        self.renderer.close()
+        """Release the sources' GL contexts."""
+        for source in self._sources.values():
+            source.close()
+        self._sources.clear()
 
     def scene(self, index: int, balancer=None) -> dict[str, Any]:
         """The dataset row of scene `index`; `balancer` carries template/answer counts across a chunk."""
-        from gcmp.data_gen.scene import sample_scene
-
         split = self.splits[index]
         rules = self.rules[split]
+        source = self.source(self.sources[index])
         for attempt in range(MAX_SCENE_ATTEMPTS):
             rng = np.random.default_rng([self.cfg.seed, index, attempt])
-            spec = sample_scene(self.cfg.scene, self.catalogue, rules.pool, rng)
-            rendered = self.renderer.render(spec)
+            rendered = source.render(rng, rules)
             expressions = self.engine.generate(rendered.graph, rng, allowed_templates=rules.templates,
                                                balancer=balancer, unseen_combos=rules.unseen_combos)
             if expressions:
@@ -118,8 +150,8 @@ class SceneGenerator:
             image=rendered.image,
             graph=rendered.graph,
             expressions=expressions,
-            masks=rendered.masks if self.cfg.render.store_masks else None,
-            meta={**rendered.graph.meta, "attempt": attempt},
+            masks=rendered.masks if rendered.masks else None,
+            meta={**rendered.graph.meta, **rendered.meta, "attempt": attempt},
         )
 
     def chunk(self, chunk: int) -> list[dict[str, Any]]:
@@ -163,6 +195,7 @@ def split_rules(cfg: DataConfig, catalogue, template_ids: Sequence[str]) -> dict
             in_dist, unseen,
         ),
         "test_l4_templates": _SplitRules(base, list(held.heldout_templates), unseen),
+        "test_suite": _SplitRules(base, in_dist, unseen),  # the task suite's own scenes (ramp_suite)
     }
 
 
@@ -235,6 +268,14 @@ def _categories(cfg: DataConfig) -> list[tuple[str, str]]:
     return [(name, catalogue.assets[name].category) for name in sorted(catalogue.assets)]
 
 
+def check_suite_source(cfg: DataConfig, catalogue) -> None:
+    """Load the tasks file of the `ramp_suite` source and check the tasks the config names."""
+    from ramp_lite.scene_source import check_tasks
+    from ramp_lite.tasks import load_suite
+
+    check_tasks(cfg.ramp_suite.tasks, load_suite(cfg.ramp_suite.tasks_file, catalogue=catalogue))
+
+
 def _check_fresh_or_resumable(cfg: DataConfig, out_dir: Path, resume: bool) -> None:
     import yaml
 
@@ -280,8 +321,11 @@ def generate(
 
     catalogue = Catalogue.load(extra=cfg.catalogue_extra)
     engine = ExpressionEngine(cfg.expressions, templates_path=cfg.templates_file)
-    for rules in split_rules(cfg, catalogue, engine.template_ids()).values():
-        check_scene_setup(cfg.scene, catalogue, rules.pool)
+    if cfg.weight("random") > 0:
+        for rules in split_rules(cfg, catalogue, engine.template_ids()).values():
+            check_scene_setup(cfg.scene, catalogue, rules.pool)
+    if cfg.weight("ramp_suite") > 0:
+        check_suite_source(cfg, catalogue)
     _check_fresh_or_resumable(cfg, out_dir, resume)
     if resume and (out_dir / "README.md").is_file() and not (out_dir / WORK_DIR).exists():
         return None if num_shards > 1 else {"already_complete": True}

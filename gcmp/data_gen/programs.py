@@ -16,6 +16,7 @@ name exactly one object (`anchors` of `middle_of`: a set).
     {"op": "between", "anchors": [A, B], "width": 0.5, "in": N}
     {"op": "middle", "in": N}                               the median of an odd set (by x)
     {"op": "middle_of", "anchors": S, "in": N}              as many anchors left as right of it
+    {"op": "on_top", "anchor": A, "in": N}                  stacked on the anchor
 
 `run_program` gives the plain answer. The generator runs the same program with
 `Checks`: then every condition that would make the text ambiguous or degenerate
@@ -25,7 +26,9 @@ CLEVR's degeneracy check).
 
 Geometry: left/right compare the camera-frame x, front/behind the depth along the
 table (`SceneObject.ground_depth`, smaller = in front); nearest and between use
-world-frame table-plane distances (x, y).
+world-frame table-plane distances (x, y); on_top compares world positions: an object is
+on top of the anchor when its centre lies within `STACK_XY` of the anchor's centre on the
+table plane and more than `STACK_Z` higher.
 """
 
 from __future__ import annotations
@@ -45,6 +48,8 @@ Ids = tuple[int, ...]
 FILTER_ATTRS = ("size", "color", "texture", "shape", "name", "category")
 RELATIONS = ("left_of", "right_of", "in_front_of", "behind")
 SIDES = ("left", "right")
+STACK_XY = 0.03  # m: a stacked object's centre lies this close (x, y) to its support's ...
+STACK_Z = 0.008  # m: ... and this much higher
 
 
 class Rejected(Exception):
@@ -345,4 +350,21 @@ class _Executor:
             if 0.0 < along < length and across <= half_width:
                 out.append(i)
         self.degenerate_unless(candidates, tuple(out))
+        return tuple(out)
+
+    def op_on_top(self, node: Program) -> Ids:
+        a = self.anchor(node["anchor"])
+        if a is None:
+            return ()
+        (ax, ay), az = _xy(self.objects[a]), float(self.objects[a].position[2])
+        out = []
+        for i in self.eval(node["in"]):
+            if i == a:
+                continue
+            (x, y), z = _xy(self.objects[i]), float(self.objects[i].position[2])
+            near = math.hypot(x - ax, y - ay)
+            if self.strict and z > az + STACK_Z and abs(near - STACK_XY) < self.checks.margin / 2:
+                raise Rejected(f"object {i} is near the edge of the anchor's top")
+            if near < STACK_XY and z > az + STACK_Z:
+                out.append(i)
         return tuple(out)

@@ -30,6 +30,7 @@ import importlib.util
 import math
 import os
 from dataclasses import dataclass, field
+from typing import Sequence
 
 if "MUJOCO_GL" not in os.environ:
     os.environ["MUJOCO_GL"] = "egl" if ctypes.util.find_library("EGL") else "osmesa"
@@ -268,6 +269,7 @@ class SceneRenderer:
         self._gl = mujoco.GLContext(render_cfg.width, render_cfg.height)
         self._gl.make_current()
         self._con = None
+        self._shown = None  # (spec, prototypes, camera) that `show` last set up
         self._build(render_cfg.slots)
 
     def _build(self, slots: int) -> None:
@@ -341,6 +343,7 @@ class SceneRenderer:
     # -- scene setup -------------------------------------------------------------
 
     def _set_objects(self, spec: SceneSpec) -> list[_Prototype]:
+        self._shown = None
         m, d = self._model, self._data
         self._geom_object[:] = -1
         used, poses = [], []
@@ -407,8 +410,7 @@ class SceneRenderer:
 
     # -- rendering ---------------------------------------------------------------
 
-    def render(self, spec: SceneSpec) -> RenderedScene:
-        """Build, settle and render `spec`; labels come from a segmentation render."""
+    def _setup(self, spec: SceneSpec) -> tuple[list[_Prototype], Camera]:
         unknown = [o.asset for o in spec.objects if o.asset not in self.catalogue.assets]
         if unknown:
             raise GcmpError(f"scene uses asset '{unknown[0]}' that is not in the renderer's catalogue")
@@ -416,12 +418,35 @@ class SceneRenderer:
             raise GcmpError(f"scene uses table texture '{spec.table_texture}' that is not in the renderer's catalogue")
         if len(spec.objects) > self._slots:
             self._build(len(spec.objects))
+        return self._set_objects(spec), self._set_view(spec)
+
+    def render(self, spec: SceneSpec) -> RenderedScene:
+        """Build, settle and render `spec`; labels come from a segmentation render."""
+        protos, camera = self._setup(spec)
         m, d = self._model, self._data
-        protos = self._set_objects(spec)
-        camera = self._set_view(spec)
         for _ in range(spec.settle_steps):
             mujoco.mj_step(m, d)
         mujoco.mj_forward(m, d)
+        image, depth, ids = self._draw()
+        return self._label(spec, protos, camera, image, depth, ids)
+
+    def show(self, spec: SceneSpec, poses: Sequence[tuple[np.ndarray, np.ndarray]]) -> RenderedScene:
+        """Render `spec`'s objects at given body poses (position, quaternion), without physics.
+
+        This is how ramp_lite's environment draws its state: its own physics model moves the
+        objects, this renderer draws them, so its images are made exactly like a dataset's.
+        Consecutive calls for the same `spec` only move the objects.
+        """
+        if len(poses) != len(spec.objects):
+            raise GcmpError(f"show: {len(spec.objects)} objects but {len(poses)} poses")
+        if self._shown is None or self._shown[0] is not spec:
+            self._shown = (spec, *self._setup(spec))
+        _, protos, camera = self._shown
+        d = self._data
+        for s, (pos, quat) in enumerate(poses):
+            d.qpos[self._slot_qpos[s]:self._slot_qpos[s] + 3] = pos
+            d.qpos[self._slot_qpos[s] + 3:self._slot_qpos[s] + 7] = quat
+        mujoco.mj_forward(self._model, d)
         image, depth, ids = self._draw()
         return self._label(spec, protos, camera, image, depth, ids)
 

@@ -6,6 +6,8 @@ The synthetic camera looks along world +y from y = -1: camera-frame x is world x
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from gcmp.data_gen.scene_graph import Camera, SceneGraph, SceneObject
@@ -52,8 +54,12 @@ def random_graph(rng: np.random.Generator, max_objects: int = 10) -> SceneGraph:
     objects = []
     for i in range(n):
         texture = TEXTURES[0] if rng.random() < 0.5 else TEXTURES[int(rng.integers(1, len(TEXTURES)))]
-        objects.append(obj(
-            i, names[int(rng.integers(len(names)))], COLORS[int(rng.integers(len(COLORS)))],
-            float(rng.uniform(-0.3, 0.3)), float(rng.uniform(-0.2, 0.2)), texture=texture,
-            size="small" if rng.random() < 0.5 else "large", referable=bool(rng.random() < 0.9)))
+        o = obj(i, names[int(rng.integers(len(names)))], COLORS[int(rng.integers(len(COLORS)))],
+                float(rng.uniform(-0.3, 0.3)), float(rng.uniform(-0.2, 0.2)), texture=texture,
+                size="small" if rng.random() < 0.5 else "large", referable=bool(rng.random() < 0.9))
+        if objects and rng.random() < 0.1:  # now and then stacked on the previous object
+            below = objects[-1]
+            o = dataclasses.replace(o, position=(below.position[0], below.position[1], below.position[2] + 0.04),
+                                    cam_position=below.cam_position)
+        objects.append(o)
     return graph(*objects)

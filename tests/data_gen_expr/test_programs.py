@@ -203,3 +203,34 @@ def test_anchor_ids_read_the_anchors_from_the_stored_object_records():
     assert anchor_ids({"op": "unique", "in": same}, records) == [4]
     assert anchor_ids(the(color="red", shape="block"), records) == []  # no relation, no anchor
 
+
+
+def _stacked():
+    import dataclasses
+
+    top = dataclasses.replace(obj(2, "star", "pink", 0.101, 0.001), position=(0.101, 0.001, 0.05))
+    edge = dataclasses.replace(obj(3, "heart", "pink", -0.135, 0.0), position=(-0.135, 0.0, 0.05))
+    return graph(obj(0, "block", "red", 0.10, 0.00), obj(1, "block", "blue", -0.10, 0.00), top, edge)
+
+
+def test_on_top_finds_the_object_stacked_on_the_anchor():
+    red = {"op": "unique", "in": {"op": "filter", "where": {"color": "red", "shape": "block"}, "in": {"op": "scene"}}}
+    prog = {"op": "on_top", "anchor": red, "in": {"op": "scene"}}
+    g = _stacked()
+    assert run_program(prog, g) == [2]
+    assert execute_checked(prog, g, Checks(0.03, 1.3)) == [2]
+    # an object near the edge of the anchor's top is too close to call
+    blue = {"op": "unique", "in": {"op": "filter", "where": {"color": "blue", "shape": "block"}, "in": {"op": "scene"}}}
+    near_edge = {"op": "on_top", "anchor": blue, "in": {"op": "scene"}}
+    assert run_program(near_edge, g) == []
+    with pytest.raises(Rejected):
+        execute_checked(near_edge, g, Checks(0.03, 1.3))
+
+
+def test_on_top_is_read_from_the_planners_phrasing():
+    from gcmp.data_gen.expressions import resolve
+
+    g = _stacked()
+    assert resolve("the object on top of the red block", g) == [2]
+    assert resolve("the star lying on top of the red cube", g) == [2]
+    assert resolve("the heart stacked on the red block", g) == []

@@ -27,6 +27,7 @@ SCENE = graph(
     ("all objects with the same color as the blue cube", [2]),
     ("the block left of the cup", [0]),
     ("something I can eat", [4, 5]),
+    ("red block", [0]),  # VIMA-style, no article
     # synonyms, case, punctuation, optional parts
     ("The red cube.", [0]),
     ("the grey screwdriver", [6]),

@@ -63,7 +63,7 @@ def test_words_come_from_the_objects_fields():
     assert vocab.say_desc(desc_of(shape="letter_A"), True, rng) == "letter As"
     assert vocab.say_desc(desc_of(shape="pen"), True, rng) == "pens"
     assert {vocab.say_desc(desc_of(texture="polka_dot"), False, np.random.default_rng(s)) for s in range(20)} == {
-        "polka-dot object", "polka-dot thing", "dotted object", "dotted thing"}
+        "polka-dot object", "polka-dot thing", "polka dot object", "polka dot thing", "dotted object", "dotted thing"}
     assert templates.vocab.plural("knife") == "knives"
     assert templates.vocab.plural("cross") == "crosses"
     assert templates.vocab.plural("piece of fruit") == "pieces of fruit"

@@ -49,3 +49,31 @@ def test_gcmp_perceptor_answers_boxes_and_runs_programs(suite, env, checkpoint):
 def test_missing_checkpoint_is_a_clear_error(tmp_path):
     with pytest.raises(GcmpError, match="not found"):
         make_perceptor(f"gcmp:{tmp_path / 'nope'}")
+
+
+def test_gcmp_perceptor_gives_the_model_the_frame_and_uses_its_scores(suite, env, checkpoint):
+    from gcmp.model.gcmp import Prediction
+    from ramp_lite.api import Point
+
+    perceptor = make_perceptor(f"gcmp:{checkpoint}")
+    episode = suite.episode("visual_manipulation", 1)
+    env.reset(episode.scene)
+    obs = env.observe()
+    calls = []
+    answers = {"box": Prediction(boxes=[[1, 2, 3, 4], [5, 6, 7, 8]], scores=[0.2, 0.9], raw_text=""),
+               "point": Prediction(boxes=[], scores=[0.3, 0.8], raw_text="", points=[[1, 1], [9, 9]])}
+
+    def predict(images, texts, mode):
+        calls.append((images, texts, mode))
+        return [answers[mode]]
+
+    perceptor.model.predict = predict
+    boxes = perceptor.detect("The red block.", obs)
+    assert [(b.x1, b.score) for b in boxes] == [(5.0, 0.9), (1.0, 0.2)]  # best score first
+    assert perceptor.locate("the bowl", obs) == Point(9.0, 9.0)  # a point asked as a point
+    (images, texts, mode), _ = calls
+    assert images[0] is obs.image and texts == ["the red block"] and mode == "box"
+    # "none" (no boxes) is an empty answer, so the program's own no-target path runs
+    answers["box"] = Prediction(boxes=[], scores=[], raw_text="none")
+    answers["point"] = Prediction(boxes=[], scores=[], raw_text="none")
+    assert perceptor.detect("the purple star", obs) == [] and perceptor.locate("the purple star", obs) is None

@@ -58,3 +58,32 @@ def test_make_perceptor_names():
     assert make_perceptor("name-only").name == "name-only"
     with pytest.raises(Exception, match="unknown perceptor"):
         make_perceptor("sam-clip")
+
+
+def test_every_query_the_planner_asks_is_in_the_engines_language(suite, env):
+    """The object queries of the planned programs are templates with programs: the data engine
+    writes such expressions with computed answers, and the oracle reads them the same way."""
+    from gcmp.data_gen.expressions import resolve
+    from ramp_lite.perception_check import program_queries
+    from ramp_lite.planner import Planner, PlannerConfig
+
+    planner = Planner(PlannerConfig())
+    asked = 0
+    for name in suite.names:
+        episode = suite.episode(name, 0)
+        env.reset(episode.scene)
+        graph = env.observe().graph
+        for variant in ("plain", "enriched"):
+            for query in program_queries(planner.plan(episode.instruction(variant), None).code):
+                asked += 1
+                assert resolve(query, graph), (name, query)  # understood, and names an object here
+    assert asked >= 2 * len(suite.names)
+
+
+def test_model_query_is_the_engines_written_form():
+    from ramp_lite.perceptors import model_query
+
+    assert model_query("The red block.") == "the red block"
+    assert model_query("  the   bowl ") == "the bowl"
+    assert model_query('"something I can eat"') == "something I can eat"
+    assert model_query("the L-block") == "the L-block"

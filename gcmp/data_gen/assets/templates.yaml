@@ -17,6 +17,7 @@ templates:
   - {id: simple_table, type: simple, builder: unique_desc, text: "the {target} (on|lying on) the table"}
   - {id: simple_that, type: simple, builder: unique_desc, text: "that {target}"}
   - {id: simple_see, type: simple, builder: unique_desc, text: "the {target} [that ]you can see"}
+  - {id: simple_bare, type: simple, builder: unique_desc, text: "{target}"}   # VIMA-style, no article
 
   # attribute: size contrast, whole attribute classes, counts, shared attributes
   - {id: attr_size, type: attribute, builder: size_desc, text: "the {target}"}
@@ -34,6 +35,7 @@ templates:
   - {id: spatial_rel_that, type: spatial, builder: relate, text: "the {target} (that is|which is|located) {rel} the {anchor}"}
   - {id: spatial_rel_all, type: spatial, builder: relate_all, text: "all [of ]the {targets} {rel} the {anchor}"}
   - {id: spatial_rel_every, type: spatial, builder: relate_all, text: "(every|each) {target} [that is ]{rel} the {anchor}"}
+  - {id: spatial_on_top, type: spatial, builder: on_top, text: "the {target} (on top of|lying on top of|stacked on) the {anchor}"}
   - {id: spatial_nearest, type: spatial, builder: nearest, text: "the {target} (nearest|closest) to the {anchor}"}
   - {id: spatial_nearest_that, type: spatial, builder: nearest, text: "the {target} that is (nearest|closest) to the {anchor}"}
   - {id: spatial_ordinal, type: spatial, builder: ordinal, text: "the {ord} {target} from the {side}"}
@@ -69,7 +71,7 @@ words:
     gray: [gray, grey]
   texture:            # adjectives; "plain" is never said
     stripes: [striped]
-    polka_dot: [polka-dot, dotted]
+    polka_dot: [polka-dot, polka dot, dotted]
     checker: [checkered]
     swirl: [swirly]
     wood: [wooden]

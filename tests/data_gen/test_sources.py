@@ -1,0 +1,111 @@
+"""Scene sources: the ramp_lite task suite's scenes as a dataset source, mixed with random scenes."""
+
+from __future__ import annotations
+
+import io
+import json
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+from PIL import Image
+
+from gcmp.config import from_dict
+from gcmp.data_gen.cli import main
+from gcmp.data_gen.config import DataConfig
+from gcmp.data_gen.generate import source_plan, split_plan, split_rules
+from gcmp.errors import run_cli
+
+REPO = Path(__file__).resolve().parents[2]
+SUITE_CONFIG = REPO / "configs" / "data" / "ramp_suite.yaml"
+DEFAULT_CONFIG = REPO / "configs" / "data" / "default.yaml"
+
+
+def _rows(folder: Path) -> list[dict]:
+    return [r for f in sorted((folder / "data").glob("*.parquet")) for r in pq.read_table(f).to_pylist()]
+
+
+@pytest.fixture(scope="module")
+def mixed(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("mix") / "ds"
+    code = run_cli(main, ["generate", "--config", str(DEFAULT_CONFIG), "--out", str(out), "--num-scenes", "8",
+                          "--seed", "2", "--no-progress", "scenes_per_chunk=4", "render.width=64", "render.height=64",
+                          "expressions.per_scene=3", "sources={random: 0.5, ramp_suite: 0.5}"])
+    assert code == 0
+    return out
+
+
+def test_suite_scenes_are_the_environments_first_frames(mixed):
+    from ramp_lite.env import TabletopEnv
+    from ramp_lite.tasks import load_suite
+
+    rows = _rows(mixed)
+    suite_rows = [r for r in rows if json.loads(r["meta"]).get("source") == "ramp_suite"]
+    assert len(suite_rows) == 4 and len(rows) == 8
+    assert {r["split"] for r in suite_rows} <= {"train", "val", "test_suite"}
+    suite = load_suite()
+    with TabletopEnv(suite.config.env, suite.catalogue) as env:
+        for row in suite_rows[:2]:
+            meta = json.loads(row["meta"])
+            episode = suite.episode(meta["task"], meta["episode_seed"])
+            env.reset(episode.scene)
+            obs = env.observe()
+            stored = np.asarray(Image.open(io.BytesIO(row["image"]["bytes"])))
+            # the env's image size and pixels, not the data config's render settings (64 px)
+            assert stored.shape == obs.image.shape == (224, 224, 3)
+            assert (stored == obs.image).all()
+            assert [o["bbox"] for o in row["objects"]] == [list(o.bbox) if o.bbox else [0.0] * 4
+                                                            for o in obs.graph.objects]
+            assert meta["episode_seed"] >= 2**63  # never an episode `ramp-lite run` plays
+    random_rows = [r for r in rows if "source" not in json.loads(r["meta"])]
+    assert all(r["width"] == 64 for r in random_rows)
+
+
+def test_mix_shares_are_exact_and_random_plans_unchanged():
+    cfg = from_dict(DataConfig, {"num_scenes": 40, "seed": 3, "sources": {"random": 0.7, "ramp_suite": 0.3}})
+    assert Counter(source_plan(cfg)) == {"random": 28, "ramp_suite": 12}
+    plan = split_plan(cfg)
+    assert {s for s, src in zip(plan, source_plan(cfg)) if src == "ramp_suite"} <= {"train", "val", "test_suite"}
+    # A config with random scenes only keeps the split order it had before sources existed.
+    legacy = ["train", "train", "train", "train", "test_l3_objects", "val", "train", "train", "train", "train",
+              "test_l2_combos", "train", "train", "train", "train", "test", "test", "train", "train", "train",
+              "test_l4_templates", "train", "train", "train", "train", "train", "train", "val", "train", "train",
+              "test_l2_combos", "train", "train", "train", "train", "train", "train", "train", "train", "train"]
+    assert split_plan(from_dict(DataConfig, {"num_scenes": 40, "seed": 3})) == legacy
+
+
+def test_suite_scenes_avoid_held_out_objects_and_combos():
+    from gcmp.data_gen.catalogue import Catalogue
+    from gcmp.data_gen.expressions import ExpressionEngine
+    from ramp_lite.scene_source import SuiteScenes
+
+    cfg = from_dict(DataConfig, {"sources": {"ramp_suite": 1.0}, "ramp_suite": {"tasks": ["visual_manipulation"]},
+                                 "splits": {"heldout_objects": ["block", "star"], "heldout_combos": [["heart", "red"]]}})
+    catalogue = Catalogue.load()
+    rules = split_rules(cfg, catalogue, ExpressionEngine().template_ids())["train"]
+    source = SuiteScenes(cfg, catalogue)
+    try:
+        for k in range(4):
+            graph = source.render(np.random.default_rng(k), rules).graph
+            assert not {o.name for o in graph.objects} & {"block", "star"}
+            assert ("heart", "red") not in {(o.name, o.color) for o in graph.objects}
+    finally:
+        source.close()
+
+
+@pytest.mark.parametrize("override, key", [
+    ("ramp_suite.tasks_file=no/such/tasks.yaml", "ramp_suite.tasks_file"),
+    ("sources.ramp_suite=-0.5", "sources.ramp_suite"),
+    ("sources.fancy=1", "sources.fancy"),
+    ("ramp_suite.tasks=[spatial, juggling]", "ramp_suite.tasks[1]"),
+    ("ramp_suite.fractions={train: 0.5, test: 0.5}", "ramp_suite.fractions.test"),
+])
+def test_bad_source_config_is_one_line_error_and_writes_nothing(tmp_path, capsys, override, key):
+    out = tmp_path / "ds"
+    code = run_cli(main, ["generate", "--config", str(SUITE_CONFIG), "--out", str(out), "--num-scenes", "4",
+                          "--no-progress", override])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1 and f"'{key}'" in err, err
+    assert not out.exists()
