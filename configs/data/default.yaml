@@ -36,4 +36,4 @@ splits:
   # L3: objects never seen in train/val/test.
   heldout_objects: [pentagon, orange]
   # L4: templates used only in test_l4_templates (one per reference type).
-  heldout_templates: [simple_see, attr_same_every, spatial_ordinal_counting, spatial_between_that, know_all]
+  heldout_templates: [simple_see, simple_bare, attr_same_every, spatial_ordinal_counting, spatial_between_that, know_all]

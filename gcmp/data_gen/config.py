@@ -45,7 +45,7 @@ class SplitConfig:
         default_factory=lambda: [("heart", "red"), ("star", "blue"), ("block", "green"), ("cup", "yellow")])
     heldout_objects: list[str] = field(default_factory=lambda: ["pentagon", "orange"])
     heldout_templates: list[str] = field(default_factory=lambda: [
-        "simple_see", "attr_same_every", "spatial_ordinal_counting", "spatial_between_that", "know_all"])
+        "simple_see", "simple_bare", "attr_same_every", "spatial_ordinal_counting", "spatial_between_that", "know_all"])
 
     def validate(self) -> None:
         for name, value in self.fractions.items():
