@@ -21,6 +21,7 @@ from tqdm import tqdm
 from gcmp.config import from_dict, to_dict
 from gcmp.data_gen.config import SOURCES, SUITE_SPLITS, DataConfig
 from gcmp.data_gen.writer import (
+    DROP_COUNTS,
     SPLITS,
     WORK_DIR,
     chunk_path,
@@ -106,7 +107,7 @@ class SceneGenerator:
 
         self.cfg = cfg
         self.catalogue = Catalogue.load(extra=cfg.catalogue_extra)
-        self.engine = ExpressionEngine(cfg.expressions, templates_path=cfg.templates_file)
+        self.engine = ExpressionEngine(cfg.expressions, templates_path=cfg.templates_file, catalogue=self.catalogue)
         self.rules = split_rules(cfg, self.catalogue, self.engine.template_ids())
         self.sources = source_plan(cfg)
         self.splits = split_plan(cfg)
@@ -128,14 +129,17 @@ class SceneGenerator:
 
     def scene(self, index: int, balancer=None) -> dict[str, Any]:
         """The dataset row of scene `index`; `balancer` carries template/answer counts across a chunk."""
+        from collections import Counter
+
         split = self.splits[index]
         rules = self.rules[split]
         source = self.source(self.sources[index])
         for attempt in range(MAX_SCENE_ATTEMPTS):
             rng = np.random.default_rng([self.cfg.seed, index, attempt])
             rendered = source.render(rng, rules)
+            dropped: Counter = Counter()
             expressions = self.engine.generate(rendered.graph, rng, allowed_templates=rules.templates,
-                                               balancer=balancer, unseen_combos=rules.unseen_combos)
+                                               balancer=balancer, unseen_combos=rules.unseen_combos, report=dropped)
             if expressions:
                 break
         else:
@@ -151,7 +155,8 @@ class SceneGenerator:
             graph=rendered.graph,
             expressions=expressions,
             masks=rendered.masks if rendered.masks else None,
-            meta={**rendered.graph.meta, **rendered.meta, "attempt": attempt},
+            meta={**rendered.graph.meta, **rendered.meta, "attempt": attempt,
+                  **{key: dropped[key] for key in DROP_COUNTS}},
         )
 
     def chunk(self, chunk: int) -> list[dict[str, Any]]:
@@ -320,7 +325,7 @@ def generate(
     from gcmp.data_gen.scene import check_scene_setup
 
     catalogue = Catalogue.load(extra=cfg.catalogue_extra)
-    engine = ExpressionEngine(cfg.expressions, templates_path=cfg.templates_file)
+    engine = ExpressionEngine(cfg.expressions, templates_path=cfg.templates_file, catalogue=catalogue)
     if cfg.weight("random") > 0:
         for rules in split_rules(cfg, catalogue, engine.template_ids()).values():
             check_scene_setup(cfg.scene, catalogue, rules.pool)
