@@ -36,7 +36,7 @@ from gcmp.report import duration, plural
 
 REPO = Path(__file__).resolve().parents[1]
 CONFIGS = REPO / "configs" / "quickstart"
-TEST_SPLITS = ("test", "test_l2_combos", "test_l3_objects", "test_l4_templates")
+TEST_SPLITS = ("test", "test_l2_combos", "test_l3_objects", "test_l4_templates", "test_suite")
 STAGES = ("data", "train", "eval", "ramp", "report")
 SCRIPTS = {"gcmp.data_gen.cli": "gcmp-data", "gcmp.train": "gcmp-train", "gcmp.eval.cli": "gcmp-eval",
            "ramp_lite.cli": "ramp-lite"}

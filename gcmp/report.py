@@ -128,11 +128,28 @@ def _dataset_section(qs: "Quickstart") -> list[Block]:
         rows.append([split, str(len(coco["images"])), str(len(refs)), str(sum(1 for r in refs if not r["ann_ids"])),
                      str(sum(1 for r in refs if len(r["ann_ids"]) > 1)), *map(str, types.values())])
     return ["## Dataset", "",
-            f"`gcmp-data generate` with `{qs.cfg.data_config}`, seed {qs.cfg.seed}: folder `data/` "
-            "(dataset card `data/README.md`, format in gcmp's `docs/dataset_format.md`).", "",
+            f"`gcmp-data generate` with `{qs.cfg.data_config}` "
+            + " ".join(f"`{o}`" for o in qs.cfg.data_overrides)
+            + f", seed {qs.cfg.seed}: folder `data/` (dataset card `data/README.md`, format in gcmp's "
+            "`docs/dataset_format.md`).", "", _mix_line(qs), "",
             Table("", ["split", "scenes", "expressions", "no-target", "multi-target", "simple", "attribute",
                        "spatial", "knowledge"], rows),
             _image("data/preview.png", "dataset preview")]
+
+
+def _mix_line(qs: "Quickstart") -> str:
+    """The training mix: each scene source's share, from the dataset's saved config."""
+    saved = qs.data / "config.yaml"
+    cfg = yaml.safe_load(saved.read_text()) if saved.is_file() else {}
+    sources = cfg.get("sources") or {"random": 1.0}
+    total = sum(sources.values())
+    described = {"random": "random scenes of the scene randomizer ({w}x{h} px)".format(
+                     w=cfg.get("render", {}).get("width", "?"), h=cfg.get("render", {}).get("height", "?")),
+                 "ramp_suite": "scenes of the ramp_lite task suite as its environment renders them "
+                               f"({(cfg.get('ramp_suite') or {}).get('tasks_file') or 'configs/ramp/tasks.yaml'}; "
+                               "test split `test_suite`)"}
+    parts = [f"{100 * w / total:.0f}% {described.get(name, name)}" for name, w in sources.items() if w > 0]
+    return "Training mix: " + "; ".join(parts) + "."
 
 
 def _training_section(qs: "Quickstart") -> list[Block]:
@@ -170,6 +187,30 @@ def _perception_section(qs: "Quickstart") -> list[Block]:
                 "wrong, where it has one of each.", "",
                 cards_block(examples)]
     return out
+
+
+def _loop_section(qs: "Quickstart") -> list[Block]:
+    """Each perceptor on the dataset's splits, on the task suite's own queries, and in the planner."""
+    rows = []
+    for name in ("gcmp", "name-only"):
+        metrics = qs.eval / f"{name}-metrics.json"
+        by_split = json.loads(metrics.read_text()).get("by_split", {}) if metrics.is_file() else {}
+        perceive = qs.ramp / "perceive" / name / "perception.json"
+        hit = json.loads(perceive.read_text())["all"] if perceive.is_file() else None
+        results = qs.ramp / name / "results.json"
+        summary = json.loads(results.read_text())["summary"] if results.is_file() else {}
+        rows.append([name]
+                    + [_pct(by_split.get(s, {}).get(k)) for s in ("test", "test_suite") for k in ("acc@0.5", "mAP@0.5")]
+                    + ["–" if hit is None else f"{_pct(hit['hit_rate'])} ({hit['hits']}/{hit['answerable']})"]
+                    + [_pct(summary.get(v, {}).get("average")) for v in ("plain", "enriched")])
+    return ["## From the dataset to the planner", "",
+            "The same perceptors on the dataset's `test` split (random scenes), on `test_suite` (the task "
+            "suite's scenes, every kind of expression), on the object queries the planner's programs ask "
+            "(`ramp-lite perceive`, first frames, hit: IoU >= 0.5) and as the planner's perceptor (task "
+            "success, average over tasks); `eval/<perceptor>-metrics.json`, "
+            "`ramp/perceive/<perceptor>/perception.json`, `ramp/<perceptor>/results.json`.", "",
+            Table("", ["perceptor", "test acc@0.5", "test mAP@0.5", "test_suite acc@0.5", "test_suite mAP@0.5",
+                       "suite queries hit %", "success plain %", "success enriched %"], rows)]
 
 
 def _ramp_section(qs: "Quickstart") -> list[Block]:
@@ -269,7 +310,8 @@ def _provenance_section(qs: "Quickstart") -> list[Block]:
 
 
 SECTIONS: tuple[Callable[["Quickstart"], list[Block]], ...] = (
-    _header_section, _dataset_section, _training_section, _perception_section, _ramp_section, _provenance_section)
+    _header_section, _dataset_section, _training_section, _perception_section, _loop_section, _ramp_section,
+    _provenance_section)
 
 
 def write_quickstart_report(qs: "Quickstart") -> Path:

@@ -42,7 +42,7 @@ def test_every_type_and_relation_is_produced(generated):
     relations = {e.relation for e in exprs}
     for rel in ("name", "color_shape", "size", "same_color", "same_shape", "same_texture", "all_color",
                 "count", "left_of", "right_of", "in_front_of", "behind", "nearest", "between",
-                "middle_of", "ordinal_left", "ordinal_right", "affordance", "category"):
+                "middle_of", "ordinal_left", "ordinal_right", "affordance", "category", "on_top"):
         assert rel in relations, rel
     # spatial expressions are spatial relations, knowledge ones facts or categories
     for e in exprs:
@@ -50,7 +50,7 @@ def test_every_type_and_relation_is_produced(generated):
             assert e.relation in ("affordance", "category")
         if e.type == "spatial":
             assert e.relation in ("left_of", "right_of", "in_front_of", "behind", "nearest", "between",
-                                  "middle_of", "ordinal_left", "ordinal_right")
+                                  "middle_of", "ordinal_left", "ordinal_right", "on_top")
 
 
 def test_answers_are_the_programs_output_and_only_referable(generated):
