@@ -91,8 +91,8 @@ def test_impossible_configs_name_the_key(catalogue, cfg, pool, key):
 
 
 def test_crowded_config_fails_after_the_retry_budget(catalogue):
-    # Within the disc-packing bound, but random placement of 4 large pans almost never finds room.
-    cfg = SceneConfig(min_objects=4, max_objects=4, placement_area=(0.4, 0.3), sizes=["large"],
+    # Within the bound of the upfront check, but random placement of 3 large pans rarely finds room.
+    cfg = SceneConfig(min_objects=3, max_objects=3, placement_area=(0.45, 0.35), sizes=["large"],
                       placement_retries=5, scene_resamples=3)
     with pytest.raises(ConfigError, match="could not place"):
         sample_scene(cfg, catalogue, AssetPool(assets=["pan"]), np.random.default_rng(0))
