@@ -191,6 +191,8 @@ class Quickstart:
         log = self.out / "logs" / f"{self._stage or 'commands'}.log"
         log.parent.mkdir(parents=True, exist_ok=True)
         env = {**QUIET_ENV, **os.environ}
+        if module != "gcmp.train":  # only training logs to wandb; transformers prints a banner on import
+            env.pop("WANDB_MODE", None)  # when WANDB_MODE=offline
         if self.cfg.threads:
             env["OMP_NUM_THREADS"] = str(self.cfg.threads)
         with log.open("a") as fh:
