@@ -59,8 +59,8 @@ class RobotAPI(Protocol):
         """One pixel point on the object matching `query`, or None when there is none."""
 
     def detect_same(self, attribute: str, reference_query: str) -> list[Box]:
-        """Boxes of the objects sharing `attribute` ("shape", "color" or "texture") with the
-        object matching `reference_query`, the reference itself and containers excluded."""
+        """Boxes of the objects sharing `attribute` ("shape", "color", "texture" or "profile") with
+        the object matching `reference_query`, the reference itself and containers excluded."""
 
     def pick_place(self, pick: Target, place: Target, yaw: float | None = None) -> bool:
         """Pick the object at `pick` and place it at `place` (rotated to `yaw` degrees if given);
@@ -68,6 +68,14 @@ class RobotAPI(Protocol):
 
     def rotate(self, obj: Target, degrees: float) -> bool:
         """Rotate the object at `obj` in place by `degrees` (counter-clockwise seen from above)."""
+
+    def push(self, start: Target, end: Target) -> bool:
+        """Drag the spatula along the table from `start` to `end`, shoving what is in its way;
+        True when something moved."""
+
+    def sweep(self, obj: Target, place: Target, avoid: Box | None = None) -> bool:
+        """Push the object at `obj` with the spatula until it lies at `place`; with `avoid` (the box
+        of something not to touch, e.g. a line) the object goes around it. True when it moved."""
 
     def free_spot(self) -> Point:
         """A pixel point on the table with no object near it (to put something aside)."""
@@ -77,9 +85,12 @@ class RobotAPI(Protocol):
 
 
 API_NAMES: tuple[str, ...] = (
-    "detect", "locate", "detect_same", "pick_place", "rotate", "free_spot", "get_image",
+    "detect", "locate", "detect_same", "pick_place", "rotate", "push", "sweep", "free_spot", "get_image",
 )
 """The functions a program may call; each is the `RobotAPI` method of the same name."""
+
+ACTION_NAMES: tuple[str, ...] = ("pick_place", "rotate", "push", "sweep")
+"""The API functions that act (the primitives a task names)."""
 
 BOX_ATTRIBUTES: tuple[str, ...] = ("x1", "y1", "x2", "y2", "score", "center", "width", "height")
 POINT_ATTRIBUTES: tuple[str, ...] = ("x", "y")
@@ -99,14 +110,22 @@ def locate(query: str) -> Point | None:
     """One pixel point on the object matching the description, or None."""
 
 def detect_same(attribute: str, reference_query: str) -> list[Box]:
-    """Objects with the same "shape", "color" or "texture" as the reference object
-    (the reference itself and containers excluded)."""
+    """Objects with the same "shape", "color", "texture" or "profile" (square or round outline
+    seen from above) as the reference object (the reference itself and containers excluded)."""
 
 def pick_place(pick: Box | Point, place: Box | Point, yaw: float | None = None) -> bool:
     """Pick the object at `pick` and put it at `place`; True on success."""
 
 def rotate(obj: Box | Point, degrees: float) -> bool:
-    """Rotate the object in place by `degrees` (counter-clockwise seen from above)."""
+    """Rotate the object in place by `degrees` (counter-clockwise seen from above;
+    a negative angle turns clockwise)."""
+
+def push(start: Box | Point, end: Box | Point) -> bool:
+    """Drag a spatula along the table from `start` to `end`, shoving what is in its way."""
+
+def sweep(obj: Box | Point, place: Box | Point, avoid: Box | None = None) -> bool:
+    """Push the object at `obj` with the spatula until it lies at `place`; with `avoid`
+    (the box of something it must not touch, e.g. a line) it goes around that."""
 
 def free_spot() -> Point:
     """A point on the table with no object near it (to put something aside)."""

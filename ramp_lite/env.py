@@ -8,11 +8,19 @@ only that scene's objects; the render context is made once per model.
   (MuJoCo takes the convex hull); containers (`EnvConfig.containers`) keep their
   mesh for the image only and collide through a floor and a ring of wall boxes, so
   that objects really fall into them.
+- Fixtures (`EnvConfig.fixtures`, e.g. the three-sided rectangle objects are swept into) are
+  static bodies that collide through each of their parts; markings (`EnvConfig.markings`, the
+  boundary line) are static, seen and never felt (a task checks whether an object touched one).
 - The gripper is a mocap body with one weld constraint per object, all off.
   Suction: the gripper goes down at the pick point onto the first surface a
   vertical ray hits there, the weld to that object is switched on (`eq_active`)
   with the current relative pose, the object is carried along waypoints (lift,
   move, turn, lower), the weld is switched off and the scene settles.
+- The spatula is a second mocap body, a flat blade that collides with objects: `push` lowers it
+  at a start point and drags it in a straight line to an end point, so objects are shoved along
+  the table by contact forces; `sweep` pushes one object to a goal, around an area to avoid.
+- While anything moves, object positions are sampled into `trace` (a task checks constraints
+  on the whole motion, e.g. that no swept object ever touched the line).
 - Pixel targets become world points through the depth image and the camera
   (`gcmp.data_gen.camera.pixel_to_world`).
 - Images are rendered only when asked for (`observe`), and cached until the next
@@ -46,8 +54,10 @@ _HIDDEN_GROUP = 3  # collision-only geoms (container walls) and the gripper: not
 _DENSITY = 600.0  # kg/m^3 for objects
 _CONTAINER_DENSITY = 3000.0  # containers are heavy so that a dropped object does not push them
 _WALLS = 16  # wall boxes of a container
-_GRIPPER_GROUP = 5  # the gripper's own geom: neither rendered nor met by the suction ray
-_RAY_GROUPS = np.array([1, 1, 1, 1, 1, 0], np.uint8)
+_MARKING_GROUP = 4  # markings: rendered, but the suction ray passes through them
+_GRIPPER_GROUP = 5  # the gripper's and the spatula's geoms: neither rendered nor met by the suction ray
+_RAY_GROUPS = np.array([1, 1, 1, 1, 0, 0], np.uint8)
+_TRACE_EVERY = 10  # steps between samples of the motion trace
 
 
 @dataclass
@@ -59,6 +69,9 @@ class EnvConfig:
         scene: camera, light and table ranges (the data engine's scene settings; its
             object fields are not used, tasks place the objects).
         containers: assets that objects are put into (they get a floor and walls).
+        fixtures: assets that stay where they are put and collide through each of their parts
+            (hollow shapes such as the three-sided rectangle of the sweeping tasks).
+        markings: assets that stay where they are put and collide with nothing (lines on the table).
         timestep: physics timestep (s); coarse on purpose, the scenes are simple.
         lift_height: height of a carried object's bottom above the table (m).
         speed: gripper speed while carrying (m/s).
@@ -67,11 +80,15 @@ class EnvConfig:
         settle_steps: most steps to wait for the scene to come to rest after an action.
         settle_speed: the scene is at rest when no body moves faster (m/s).
         workspace: half extents (x, y) of the table region objects must stay in (m).
+        push_speed: spatula speed while pushing (m/s).
+        spatula: half extents of the spatula blade (m): along the blade, thickness, height.
     """
 
     render: RenderConfig = field(default_factory=lambda: RenderConfig(shadow_size=1024, store_masks=False))
     scene: SceneConfig = field(default_factory=SceneConfig)
     containers: list[str] = field(default_factory=lambda: ["bowl", "plate"])
+    fixtures: list[str] = field(default_factory=list)
+    markings: list[str] = field(default_factory=list)
     timestep: float = 0.004
     lift_height: float = 0.12
     speed: float = 0.8
@@ -80,17 +97,27 @@ class EnvConfig:
     settle_steps: int = 250
     settle_speed: float = 0.01
     workspace: tuple[float, float] = (0.32, 0.26)
+    push_speed: float = 0.25
+    spatula: tuple[float, float, float] = (0.03, 0.004, 0.02)
 
     def validate(self) -> None:
         self.render.validate()
         self.scene.validate()
-        for key in ("timestep", "lift_height", "speed", "turn_speed"):
+        for key in ("timestep", "lift_height", "speed", "turn_speed", "push_speed"):
             if getattr(self, key) <= 0:
                 raise config_error(f"env.{key}", "must be positive")
         if self.release_gap < 0 or self.settle_steps < 1:
             raise config_error("env.settle_steps", "release_gap must be >= 0 and settle_steps >= 1")
         if min(self.workspace) <= 0:
             raise config_error("env.workspace", "half extents must be positive")
+        if min(self.spatula) <= 0:
+            raise config_error("env.spatula", "half extents must be positive")
+        groups = {"containers": self.containers, "fixtures": self.fixtures, "markings": self.markings}
+        for key, names in groups.items():
+            for other, others in groups.items():
+                both = sorted(set(names) & set(others))
+                if other > key and both:
+                    raise config_error(f"env.{other}", f"'{both[0]}' is also one of env.{key}")
 
 
 @dataclass(frozen=True)
@@ -117,12 +144,13 @@ class Observation:
 
 @dataclass(frozen=True)
 class ActionEvent:
-    """One primitive the gripper ran: which object it held (None: nothing) and where it ended."""
+    """One primitive the robot ran: which object it held or swept (None: nothing) and where it ended."""
 
-    kind: str  # "pick_place" or "rotate"
+    kind: str  # "pick_place", "rotate", "push" or "sweep"
     object_id: int | None
-    container_id: int | None  # container the held object ended in, None if none
+    container_id: int | None  # container the object ended in, None if none
     moved: bool
+    position: tuple[float, float] | None = None  # where the object ended (world x, y)
 
 
 def sample_view(cfg: EnvConfig, catalogue: Catalogue, objects: list[ObjectSpec], rng: np.random.Generator) -> SceneSpec:
@@ -177,9 +205,10 @@ class TabletopEnv:
         self.cfg = cfg or EnvConfig()
         self.cfg.validate()
         self.catalogue = catalogue or Catalogue.load()
-        for i, name in enumerate(self.cfg.containers):
-            if name not in self.catalogue.assets:
-                raise config_error(f"env.containers[{i}]", f"unknown asset '{name}'")
+        for key in ("containers", "fixtures", "markings"):
+            for i, name in enumerate(getattr(self.cfg, key)):
+                if name not in self.catalogue.assets:
+                    raise config_error(f"env.{key}[{i}]", f"unknown asset '{name}'")
         r = self.cfg.render
         self._gl = mujoco.GLContext(r.width, r.height)
         self._gl.make_current()
@@ -188,6 +217,7 @@ class TabletopEnv:
         self.scene: EnvScene | None = None
         self.steps = 0
         self.events: list[ActionEvent] = []
+        self.trace: list[np.ndarray] = []
 
     # -- building ----------------------------------------------------------------
 
@@ -207,12 +237,14 @@ class TabletopEnv:
         self._welds = np.array([m.equality(f"suction{i}").id for i in range(len(spec.objects))])
         self._gripper = m.body("gripper").id
         self._mocap = int(m.body_mocapid[self._gripper])
+        self._spatula = int(m.body_mocapid[m.body("spatula").id])
         self._geom_object = np.full(m.ngeom, -1, np.int32)
         for i, b in enumerate(self._bodies):
             self._geom_object[m.geom_bodyid == b] = i
         self._heights = np.array([self.catalogue.assets[o.asset].height * self.catalogue.sizes[o.size] for o in spec.objects])
         self._radii = np.array([self.catalogue.size_of(o.asset, o.size) for o in spec.objects])
         self._is_container = np.array([o.asset in self.cfg.containers for o in spec.objects])
+        self._is_static = np.array([o.asset in self.cfg.fixtures or o.asset in self.cfg.markings for o in spec.objects])
         self._camera = camlib.make_camera(self.cfg.render.width, self.cfg.render.height, spec.camera.fovy,
                                           spec.camera.eye, spec.camera.target)
         m.cam_pos[0] = self._camera.position
@@ -222,6 +254,7 @@ class TabletopEnv:
         self._settle()
         self.steps = 0
         self.events = []
+        self.trace = []
         self._obs: Observation | None = None
         self._start = self.poses()
 
@@ -265,14 +298,19 @@ class TabletopEnv:
         gripper = s.worldbody.add_body(name="gripper", mocap=True, pos=[0, 0, 1.0])
         gripper.add_geom(type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[0.008, 0.01, 0], contype=0, conaffinity=0,
                          group=_GRIPPER_GROUP, rgba=[0.2, 0.2, 0.2, 1])
+        spatula = s.worldbody.add_body(name="spatula", mocap=True, pos=[0, 0, 1.0])
+        spatula.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=list(cfg.spatula), group=_GRIPPER_GROUP,
+                         friction=[0.3, 0.005, 0.0001], rgba=[0.3, 0.3, 0.3, 1])
 
         colors = {name: [*rgb, 1.0] for name, rgb in cat.colors.items()}
         meshes_added: set[str] = set()
         for i, (obj, height) in enumerate(zip(spec.objects, scene.heights)):
             scale = cat.sizes[obj.size]
             container = obj.asset in cfg.containers
+            fixture, marking = obj.asset in cfg.fixtures, obj.asset in cfg.markings
             body = s.worldbody.add_body(name=f"obj{i}", pos=[obj.x, obj.y, height + 0.001], quat=_yaw_quat(obj.yaw).tolist())
-            body.add_freejoint()
+            if not (fixture or marking):
+                body.add_freejoint()
             for k, (mesh, role) in enumerate(cat.meshes(obj.asset, scale)):
                 name = f"{obj.asset}@{obj.size}#{k}"
                 if name not in meshes_added:
@@ -282,10 +320,13 @@ class TabletopEnv:
                     m.usertexcoord = mesh.uvs.astype(np.float32).ravel().tolist()
                     m.userface = mesh.faces.astype(np.int32).ravel().tolist()
                     meshes_added.add(name)
+                solid = not (container or fixture or marking)
                 body.add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname=name, rgba=colors[role or obj.color],
                               material=materials[obj.texture if role is None else PLAIN],
-                              density=0.0 if container else _DENSITY,
-                              contype=0 if container else 1, conaffinity=0 if container else 1)
+                              density=_DENSITY if solid else 0.0, contype=int(solid), conaffinity=int(solid),
+                              group=_MARKING_GROUP if marking else 0)
+            if fixture:
+                self._add_part_collision(s, body, obj.asset, scale, meshes_added)
             if container:
                 self._add_walls(body, cat.assets[obj.asset].footprint * scale, cat.assets[obj.asset].height * scale)
             s.add_equality(type=mujoco.mjtEq.mjEQ_WELD, objtype=mujoco.mjtObj.mjOBJ_BODY, name=f"suction{i}",
@@ -296,6 +337,17 @@ class TabletopEnv:
             raise GcmpError(f"could not build the environment model: {str(exc).strip().splitlines()[0]}") from None
         self._make_context(model)
         return model
+
+    def _add_part_collision(self, s: mujoco.MjSpec, body, asset: str, scale: float, added: set[str]) -> None:
+        """One collision-only mesh geom per part: the convex hull of each part, not of the whole."""
+        for k, mesh in enumerate(self.catalogue.part_meshes(asset, scale)):
+            name = f"{asset}@{scale:g}.part{k}"
+            if name not in added:
+                m = s.add_mesh(name=name)
+                m.uservert = mesh.vertices.astype(np.float32).ravel().tolist()
+                m.userface = mesh.faces.astype(np.int32).ravel().tolist()
+                added.add(name)
+            body.add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname=name, group=_HIDDEN_GROUP, rgba=[0, 0, 0, 0])
 
     @staticmethod
     def _add_walls(body, radius: float, height: float) -> None:
@@ -325,6 +377,7 @@ class TabletopEnv:
         self._scn = mujoco.MjvScene(model, maxgeom=model.ngeom + 16)
         self._opt = mujoco.MjvOption()
         self._opt.geomgroup[_HIDDEN_GROUP] = 0
+        self._opt.geomgroup[_MARKING_GROUP] = 1
         self._opt.geomgroup[_GRIPPER_GROUP] = 0
         self._cam = mujoco.MjvCamera()
         self._cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
@@ -348,6 +401,10 @@ class TabletopEnv:
     def is_container(self, i: int) -> bool:
         """Whether object i is one of the containers."""
         return bool(self._is_container[i])
+
+    def is_static(self, i: int) -> bool:
+        """Whether object i is a fixture or a marking (it never moves)."""
+        return bool(self._is_static[i])
 
     def poses(self) -> list[tuple[np.ndarray, float]]:
         """(position of the body origin = bottom centre, yaw in radians) of every object."""
@@ -477,7 +534,7 @@ class TabletopEnv:
             return False
         turn = 0.0 if yaw is None else _wrap(yaw - _yaw_of(self.data.xquat[self._bodies[held]]))
         self._carry(held, np.asarray(place_xy, float), turn)
-        self.events.append(ActionEvent("pick_place", held, self.container_of(held), True))
+        self.events.append(ActionEvent("pick_place", held, self.container_of(held), True, self._xy(held)))
         return True
 
     def rotate_world(self, xy, angle: float) -> bool:
@@ -488,8 +545,91 @@ class TabletopEnv:
             return False
         centre = self.data.xpos[self._bodies[held]][:2].copy()
         self._carry(held, centre, _wrap(float(angle)), lift=0.03)  # a turn by 370 degrees ends as one by 10
-        self.events.append(ActionEvent("rotate", held, self.container_of(held), True))
+        self.events.append(ActionEvent("rotate", held, self.container_of(held), True, self._xy(held)))
         return True
+
+    def _xy(self, i: int) -> tuple[float, float]:
+        p = self.data.xpos[self._bodies[i]]
+        return float(p[0]), float(p[1])
+
+    def push(self, start: Box | Point, end: Box | Point) -> bool:
+        """Drag the spatula along the table from pixel `start` to pixel `end`; True when something moved."""
+        return self.push_world(self.pixel_to_world(start)[:2], self.pixel_to_world(end)[:2])
+
+    def sweep(self, obj: Box | Point, place: Box | Point, avoid: Box | None = None) -> bool:
+        """Push the object at pixel `obj` with the spatula so that it ends at pixel `place`, around the
+        table area under box `avoid` if given; True when the object moved."""
+        rect = None if avoid is None else self.box_rect(avoid)
+        return self.sweep_world(self.pixel_to_world(obj)[:2], self.pixel_to_world(place)[:2], rect)
+
+    def box_rect(self, box: Box) -> tuple[float, float, float, float]:
+        """The world rectangle (centre x, y, half extents x, y) of the table seen inside a pixel box."""
+        corners = [Point(x, y) for x in (box.x1, box.x2) for y in (box.y1, box.y2)]
+        xy = np.array([camlib.pixel_to_world(self._camera, self.observe().depth, (p.x, p.y))[:2] for p in corners])
+        lo, hi = xy.min(axis=0), xy.max(axis=0)
+        return float((lo[0] + hi[0]) / 2), float((lo[1] + hi[1]) / 2), float((hi[0] - lo[0]) / 2), float((hi[1] - lo[1]) / 2)
+
+    def push_world(self, start_xy, end_xy) -> bool:
+        """World-frame push: the spatula blade, across the direction of motion, goes down at `start_xy`,
+        slides to `end_xy` and comes up again. True when any object moved more than 2 mm."""
+        before = self._positions()
+        self._push(np.asarray(start_xy, float), np.asarray(end_xy, float))
+        moved = bool(np.any(np.linalg.norm(self._positions()[:, :2] - before[:, :2], axis=1) > 0.002))
+        self.events.append(ActionEvent("push", None, None, moved))
+        return moved
+
+    def sweep_world(self, obj_xy, goal_xy, avoid: tuple[float, float, float, float] | None = None) -> bool:
+        """Push the object at `obj_xy` until it lies at `goal_xy`. With `avoid` (centre x, y and half
+        extents of a rectangle), the object's footprint keeps out of it: when the straight way would
+        pass through, the object goes by the nearer corner first."""
+        _, held = self.surface(obj_xy)
+        if held is None or self.is_static(held):
+            self.events.append(ActionEvent("sweep", None, None, False))
+            return False
+        start = self._xy(held)
+        r = float(self._radii[held])
+        goal = np.asarray(goal_xy, float)
+        for waypoint in _detour(np.array(start), goal, avoid, r + 0.012):
+            for _ in range(3):  # a push ends short when the object turns against the blade: push again
+                here = np.array(self._xy(held))
+                step = waypoint - here
+                length = float(np.linalg.norm(step))
+                if length < 0.005:
+                    break
+                direction = step / length
+                behind = 0.7 * r + self.cfg.spatula[1]
+                self._push(here - direction * (r + self.cfg.spatula[1] + 0.012), waypoint - direction * behind)
+        end = self._xy(held)
+        moved = math.dist(start, end) > 0.002
+        self.events.append(ActionEvent("sweep", held, self.container_of(held), moved, end))
+        return moved
+
+    def _push(self, start: np.ndarray, end: np.ndarray) -> None:
+        d, cfg = self.data, self.cfg
+        length = float(np.linalg.norm(end - start))
+        if length < 1e-4:
+            return
+        dx, dy = (end - start) / length
+        quat = _yaw_quat(math.atan2(-dx, dy))  # the blade's local y axis along the motion
+        low, high = cfg.spatula[2] + 0.001, cfg.spatula[2] + 0.07
+        d.mocap_quat[self._spatula] = quat
+        d.mocap_pos[self._spatula] = [start[0], start[1], high]
+        for _ in range(3):
+            self._step()
+        path = [np.array([start[0], start[1], low]), np.array([end[0], end[1], low]), np.array([end[0], end[1], high])]
+        pos = np.array([start[0], start[1], high])
+        for goal, speed in zip(path, (cfg.speed, cfg.push_speed, cfg.speed)):
+            n = max(3, int(math.ceil(np.linalg.norm(goal - pos) / speed / cfg.timestep)))
+            for k in range(1, n + 1):
+                d.mocap_pos[self._spatula] = pos + k / n * (goal - pos)
+                self._step()
+            pos = goal
+        d.mocap_pos[self._spatula] = [0.0, 0.0, 1.0]
+        self._settle()
+        self._obs = None
+
+    def _positions(self) -> np.ndarray:
+        return self.data.xpos[self._bodies].copy()
 
     def surface(self, xy, exclude: int | None = None) -> tuple[float, int | None]:
         """Height of the first surface a vertical ray meets at `xy` (passing through object `exclude`),
@@ -504,9 +644,10 @@ class TabletopEnv:
         return 1.0 - dist, (obj if obj >= 0 else None)
 
     def _grasp(self, xy) -> int | None:
-        """Suction at `xy`: the object whose surface the gripper meets, welded on; None if only table."""
+        """Suction at `xy`: the object whose surface the gripper meets, welded on; None if only table
+        (or a fixture, which does not come off the table)."""
         z, obj = self.surface(xy)
-        if obj is None:
+        if obj is None or self.is_static(obj):
             return None
         d, m = self.data, self.model
         d.mocap_pos[self._mocap] = [float(xy[0]), float(xy[1]), z]
@@ -563,6 +704,8 @@ class TabletopEnv:
     def _step(self) -> None:
         mujoco.mj_step(self.model, self.data)
         self.steps += 1
+        if self.steps % _TRACE_EVERY == 0:
+            self.trace.append(self._positions())
 
     def _settle(self) -> None:
         # free joints: 3 linear then 3 angular velocities; contacts of flat meshes keep a tiny
@@ -588,3 +731,34 @@ class TabletopEnv:
 def _wrap(angle: float) -> float:
     """`angle` in (-pi, pi]."""
     return math.atan2(math.sin(angle), math.cos(angle))
+
+
+def _detour(start: np.ndarray, goal: np.ndarray, avoid: tuple[float, float, float, float] | None,
+            margin: float) -> list[np.ndarray]:
+    """Waypoints from `start` to `goal` (goal last) whose straight segments keep `margin` away from
+    the rectangle `avoid`: the goal alone, or by one or two corners of the grown rectangle, the
+    shortest such way (the straight one when there is none)."""
+    if avoid is None or not _crosses(start, goal, avoid, margin):
+        return [goal]
+    cx, cy, hx, hy = avoid
+    corners = [np.array([cx + sx * (hx + 1.5 * margin), cy + sy * (hy + 1.5 * margin)]) for sx in (-1, 1) for sy in (-1, 1)]
+    ways = [[c] for c in corners] + [[c, d] for c in corners for d in corners if c is not d]
+    best = None
+    for way in ways:
+        points = [start, *way, goal]
+        if any(_crosses(a, b, avoid, margin) for a, b in zip(points, points[1:])):
+            continue
+        length = sum(float(np.linalg.norm(b - a)) for a, b in zip(points, points[1:]))
+        if best is None or length < best[0]:
+            best = (length, [*way, goal])
+    return [goal] if best is None else best[1]
+
+
+def _crosses(a: np.ndarray, b: np.ndarray, rect: tuple[float, float, float, float], margin: float) -> bool:
+    """Whether the segment a-b comes within `margin` of the rectangle (sampled every 2 mm)."""
+    cx, cy, hx, hy = rect
+    n = max(2, int(np.linalg.norm(b - a) / 0.002))
+    pts = a + np.linspace(0.0, 1.0, n)[:, None] * (b - a)
+    gx = np.maximum(np.abs(pts[:, 0] - cx) - hx, 0.0)
+    gy = np.maximum(np.abs(pts[:, 1] - cy) - hy, 0.0)
+    return bool(np.any(np.hypot(gx, gy) < margin))

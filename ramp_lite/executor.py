@@ -21,7 +21,8 @@ from ramp_lite.perceptors import Perceptor
 from ramp_lite.sandbox import ProgramFailed, SandboxLimit, SandboxLimits, SandboxViolation, run_program
 from ramp_lite.tasks import Episode, Suite
 
-SAME_ATTRIBUTES = {"shape": "shape", "color": "color", "colour": "color", "texture": "texture", "pattern": "texture"}
+SAME_ATTRIBUTES = {"shape": "shape", "color": "color", "colour": "color", "texture": "texture", "pattern": "texture",
+                   "profile": "profile"}
 _SAME_IOU = 0.7  # a box this close to the reference's box is the reference itself
 
 
@@ -57,7 +58,7 @@ class EnvAPI:
     def detect_same(self, attribute: str, reference_query: str) -> list[Box]:
         attr = SAME_ATTRIBUTES.get(str(attribute).lower())
         if attr is None:
-            raise GcmpError(f"detect_same: attribute must be shape, color or texture, got {attribute!r}")
+            raise GcmpError(f"detect_same: attribute must be shape, color, texture or profile, got {attribute!r}")
         ref = _text(reference_query, "detect_same").strip()
         if not ref.lower().startswith("the "):
             ref = "the " + ref
@@ -74,6 +75,14 @@ class EnvAPI:
 
     def rotate(self, obj: Box | Point, degrees: float) -> bool:
         return self.env.rotate(_target(obj, "rotate: obj"), float(degrees))
+
+    def push(self, start: Box | Point, end: Box | Point) -> bool:
+        return self.env.push(_target(start, "push: start"), _target(end, "push: end"))
+
+    def sweep(self, obj: Box | Point, place: Box | Point, avoid: Box | None = None) -> bool:
+        if avoid is not None and not isinstance(avoid, Box):
+            raise GcmpError(f"sweep: avoid must be a Box, got {type(avoid).__name__}")
+        return self.env.sweep(_target(obj, "sweep: obj"), _target(place, "sweep: place"), avoid)
 
     def free_spot(self) -> Point:
         return self.env.free_spot()

@@ -3,8 +3,9 @@
 - `oracle`: the simulator's ground truth. The query is read by the data engine's
   expression engine (`gcmp.data_gen.expressions.resolve`) on the environment's
   scene graph; boxes come from the segmentation render. One phrase the engine's
-  language lacks is read here: "the X on top of the Y" (stacked objects), from the
-  objects' 3D positions.
+  language lacks are read here: "the X on top of the Y" (stacked objects), from the
+  objects' 3D positions, and "all objects with the same profile as the Y" (square or round
+  outline seen from above, after `ramp_lite/data/profiles.yaml`).
 - `name-only`: the closed-vocabulary baseline of gcmp's evaluation
   (`gcmp.eval.baselines.name_only`): every object whose color, texture, shape or
   category words occur in the query; no relations, no knowledge.
@@ -18,7 +19,11 @@ from __future__ import annotations
 
 import math
 import re
+from functools import lru_cache
+from importlib import resources
 from typing import Protocol
+
+import yaml
 
 from gcmp.data_gen.expressions import resolve
 from gcmp.data_gen.scene_graph import SceneGraph
@@ -27,9 +32,18 @@ from ramp_lite.api import Box, Point
 from ramp_lite.env import Observation
 
 _ON_TOP_RE = re.compile(r"^(?:the |an? )?(?P<what>.+?) (?:lying |that is |which is )?on top of (?P<anchor>.+)$")
+_PROFILE_RE = re.compile(r"^(?:all |every )?(?:the )?(?:objects?|things?) (?:with|that (?:has|have|share)) the same "
+                         r"profile as (?P<anchor>.+)$")
 _GENERIC = {"object", "thing", "objects", "things"}
 _STACK_XY = 0.03  # m: a stacked object's centre lies this close (in x, y) to its support's
 _STACK_Z = 0.008  # m: ... and this much higher
+
+
+@lru_cache(maxsize=1)
+def square_profile_shapes() -> frozenset[str]:
+    """Shapes whose outline seen from above is square (`ramp_lite/data/profiles.yaml`); the rest are round."""
+    data = yaml.safe_load(resources.files("ramp_lite.data").joinpath("profiles.yaml").read_text())
+    return frozenset(str(s) for s in data["square"])
 
 
 class PerceptionError(GcmpError):
@@ -62,6 +76,8 @@ class OraclePerceptor:
         if ids is None:
             ids = self._on_top(query, graph)
         if ids is None:
+            ids = self._same_profile(query, graph)
+        if ids is None:
             raise PerceptionError(f"oracle perceptor: the query '{query}' is not understood")
         return [i for i in ids if graph.by_id(i).referable]
 
@@ -76,6 +92,17 @@ class OraclePerceptor:
             if point is not None:
                 return Point(*point)
         return None
+
+    def _same_profile(self, query: str, graph: SceneGraph) -> list[int] | None:
+        found = _PROFILE_RE.match(query.strip().lower().rstrip(".?!"))
+        if not found:
+            return None
+        anchors = resolve(found["anchor"], graph)
+        if not anchors or len(anchors) != 1:
+            return None if anchors is None else []
+        square = square_profile_shapes()
+        kind = graph.by_id(anchors[0]).shape in square
+        return [o.id for o in graph.objects if o.id != anchors[0] and (o.shape in square) == kind]
 
     def _on_top(self, query: str, graph: SceneGraph) -> list[int] | None:
         found = _ON_TOP_RE.match(query.strip().lower().rstrip(".?!"))

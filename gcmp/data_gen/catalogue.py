@@ -119,6 +119,12 @@ class Catalogue:
             self._meshes[name] = _build_meshes(self.assets[name])
         return tuple((m.scaled(scale), color) for m, color in self._meshes[name])
 
+    def part_meshes(self, name: str, scale: float = 1.0) -> tuple[MeshData, ...]:
+        """Each part of the asset as its own mesh, placed as in `meshes` (for per-part collision,
+        e.g. the walls of a hollow shape whose convex hull would be solid)."""
+        parts, shift = _placed_parts(self.assets[name])
+        return tuple(m.transformed(shift).scaled(scale) for m in parts)
+
     def size_of(self, name: str, size: str) -> float:
         """Footprint radius (m) of asset `name` at size `size`."""
         return self.assets[name].footprint * self.sizes[size]
@@ -298,24 +304,31 @@ def _part_mesh(part: Part) -> MeshData:
     return meshes.tube(p["path"], p["radius"])
 
 
-def _build_meshes(asset: Asset) -> tuple[tuple[MeshData, str | None], ...]:
-    """Part meshes placed, merged per color role, then re-centred (footprint centre, bottom at z = 0)."""
-    placed: dict[str | None, list[MeshData]] = {}
+def _placed_parts(asset: Asset) -> tuple[list[MeshData], tuple[float, float, float]]:
+    """Each part's mesh at its pose, and the shift that re-centres the asset (footprint centre,
+    bottom at z = 0)."""
+    placed = []
     for i, part in enumerate(asset.parts):
         try:
-            mesh = _part_mesh(part).scaled(part.scale).transformed(part.pos, part.euler)
+            placed.append(_part_mesh(part).scaled(part.scale).transformed(part.pos, part.euler))
         except GcmpError as exc:
             raise GcmpError(f"{asset.source}: asset '{asset.name}' part {i}: {exc}") from None
         except (KeyError, TypeError, ValueError, IndexError) as exc:
             raise ConfigError(f"{asset.source}: asset '{asset.name}' part {i} ({part.geometry}): bad parameters ({exc!r})") from None
+    verts = np.concatenate([m.vertices for m in placed])
+    lo, hi = verts.min(axis=0), verts.max(axis=0)
+    return placed, (-(lo[0] + hi[0]) / 2, -(lo[1] + hi[1]) / 2, -lo[2])
+
+
+def _build_meshes(asset: Asset) -> tuple[tuple[MeshData, str | None], ...]:
+    """Part meshes placed, merged per color role, then re-centred (footprint centre, bottom at z = 0)."""
+    parts, shift = _placed_parts(asset)
+    placed: dict[str | None, list[MeshData]] = {}
+    for part, mesh in zip(asset.parts, parts):
         placed.setdefault(part.color, []).append(mesh)
     # Sampled color first, then fixed colors by name: a stable order of geoms.
     roles = sorted(placed, key=lambda c: (c is not None, c or ""))
-    merged = [(meshes.merge(placed[r]), r) for r in roles]
-    verts = np.concatenate([m.vertices for m, _ in merged])
-    lo, hi = verts.min(axis=0), verts.max(axis=0)
-    shift = (-(lo[0] + hi[0]) / 2, -(lo[1] + hi[1]) / 2, -lo[2])
-    return tuple((m.transformed(shift), r) for m, r in merged)
+    return tuple((meshes.merge(placed[r]).transformed(shift), r) for r in roles)
 
 
 def _with_extent(asset: Asset, verts: np.ndarray) -> Asset:
