@@ -2,8 +2,8 @@
 
 - `exec --program FILE --task TASK --seed S [--perceptor oracle]` runs one program in
   one episode and prints JSON with `success` and `error`.
-- `run --tasks YAML --perceptor P --generator G --episodes N --out DIR` plays the
-  suite and writes `results.json` and `results.md`.
+- `run --tasks YAML --perceptor P --generator G --episodes N --out DIR [--level L1|..|all]`
+  plays the suite at each asked level and writes `results.json` and `results.md`.
 - `ablate --out DIR` plays the paper's planner ablations and writes `ablation.json`
   and `ablation.md`.
 - `perceive --perceptor P --episodes N --out DIR` scores the perceptor alone on the
@@ -39,6 +39,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     run.add_argument("--out", required=True, help="output folder")
     run.add_argument("--policy", choices=("planner", "oracle"), default="planner",
                      help="planner (default) or the tasks' oracle policies (ground-truth actions, proves solvability)")
+    run.add_argument("--level", default="all",
+                     help="levels to play, comma separated: L1 (placement), L2 (combinations), L3 (novel objects), "
+                          "L4 (novel tasks), or all (default)")
     run.set_defaults(func=run_run)
 
     ab = subparsers.add_parser("ablate", help="the paper's planner ablations; write ablation.json and ablation.md")
@@ -82,16 +85,34 @@ def _one_torch_thread() -> None:
     torch.set_num_threads(1)
 
 
-def _setup(args: argparse.Namespace):
-    from ramp_lite.env import TabletopEnv
-    from ramp_lite.perceptors import make_perceptor
+def _load_suite(args: argparse.Namespace):
     from ramp_lite.tasks import load_suite
 
     if args.tasks is not None and not Path(args.tasks).is_file():
         raise GcmpError(f"task suite not found: {args.tasks}")
-    suite = load_suite(args.tasks)
+    return load_suite(args.tasks)
+
+
+def _env(suite):
+    from ramp_lite.env import TabletopEnv
+
+    return TabletopEnv(suite.config.env, suite.catalogue)
+
+
+def _setup(args: argparse.Namespace):
+    """The suite (checked first: a bad task file fails before any model is loaded), the environment
+    and the perceptor."""
+    from ramp_lite.perceptors import make_perceptor
+
+    suite = _load_suite(args)
     perceptor = make_perceptor(args.perceptor)
-    return suite, TabletopEnv(suite.config.env, suite.catalogue), perceptor
+    return suite, _env(suite), perceptor
+
+
+def _levels(suite, value: str) -> list[str]:
+    from ramp_lite.runner import suite_levels
+
+    return suite_levels(suite, None if value.strip() == "all" else _split(value))
 
 
 def _split(value: str | None) -> list[str] | None:
@@ -121,33 +142,40 @@ def run_exec(args: argparse.Namespace) -> int:
 def run_run(args: argparse.Namespace) -> int:
     from gcmp.config import to_dict
     from ramp_lite.generators import make_generator
-    from ramp_lite.planner import Planner, PlannerConfig
-    from ramp_lite.runner import EpisodeRunner, run_oracle_policies, run_suite, write_results
+    from ramp_lite.perceptors import make_perceptor
+    from ramp_lite.planner import PlannerConfig
+    from ramp_lite.runner import EpisodeRunner, level_planners, run_oracle_policies, run_suite, write_results
 
     if args.episodes < 1:
         raise GcmpError("--episodes must be at least 1")
+    suite = _load_suite(args)  # a bad task file fails here, before any model is loaded
+    levels = _levels(suite, args.level)
     if args.policy == "oracle":
-        suite, env, _ = _setup(args)
+        env = _env(suite)
         with env:
-            played = run_oracle_policies(suite, env, args.episodes, args.seed, _split(args.only), progress=_progress)
-        meta = {"tasks": args.tasks, "policy": "oracle", "episodes": args.episodes, "seed": args.seed,
-                "suite": to_dict(suite.config)}
+            played = run_oracle_policies(suite, env, args.episodes, args.seed, _split(args.only), progress=_progress,
+                                         levels=levels)
+        meta = {"tasks": args.tasks, "policy": "oracle", "perceptor": "oracle", "generator": "oracle policy",
+                "episodes": args.episodes, "seed": args.seed, "levels": levels, "suite": to_dict(suite.config)}
         summary = write_results(args.out, played, meta, "ramp-lite run: oracle policies")
         print(f"oracle policies: average success {100 * summary['plain']['average']:.1f}%")
         return 0
     _one_torch_thread()
     config = PlannerConfig(retriever=args.retriever, K=args.K, k=args.k, lam=args.lam)
-    planner = Planner(config, generator=make_generator(args.generator))
-    suite, env, perceptor = _setup(args)
+    planners = level_planners(suite, levels, config, make_generator(args.generator))
+    perceptor = make_perceptor(args.perceptor)
+    env = _env(suite)
     with env:
         runner = EpisodeRunner(suite, env, perceptor)
-        played = run_suite(runner, planner, args.episodes, args.seed, _split(args.variants), _split(args.only),
-                           progress=_progress)
+        played = run_suite(runner, planners, args.episodes, args.seed, _split(args.variants), _split(args.only),
+                           progress=_progress, levels=levels)
     meta = {"tasks": args.tasks, "perceptor": args.perceptor, "generator": args.generator, "episodes": args.episodes,
-            "seed": args.seed, "planner": to_dict(config), "suite": to_dict(suite.config)}
+            "seed": args.seed, "levels": levels, "planner": to_dict(config), "suite": to_dict(suite.config)}
     summary = write_results(args.out, played, meta, f"ramp-lite run: perceptor {args.perceptor}, generator {args.generator}")
     for variant, s in summary.items():
-        print(f"{variant}: average success {100 * s['average']:.1f}%, retrieval {100 * s['retrieval']:.1f}%")
+        cells = ", ".join(f"{lv} {100 * v['average']:.1f}%" for lv, v in s["levels"].items())
+        print(f"{variant}: {cells}; average over levels {100 * s['level_average']:.1f}%, "
+              f"retrieval {100 * s['retrieval']:.1f}%")
     print(f"wrote {Path(args.out) / 'results.json'} and results.md")
     return 0
 
@@ -181,9 +209,9 @@ def run_perceive(args: argparse.Namespace) -> int:
     if args.episodes < 1:
         raise GcmpError("--episodes must be at least 1")
     _one_torch_thread()
+    suite, env, perceptor = _setup(args)
     config = PlannerConfig(retriever=args.retriever, K=args.K, k=args.k, lam=args.lam)
     planner = Planner(config, generator=make_generator(args.generator))
-    suite, env, perceptor = _setup(args)
     with env:
         report = check_perception(suite, env, planner, perceptor, args.episodes, args.seed, _split(args.variants),
                                   _split(args.only), progress=_progress)

@@ -517,14 +517,45 @@ class TabletopEnv:
 
     # -- actions -------------------------------------------------------------------
 
+    def grasp_point(self, target: Box | Point) -> Point:
+        """Where to put the suction cup for a pixel target: a point as it is; for a box, the pixel
+        nearest its centre where the depth image shows a surface raised above the table (2 px in
+        from its edges), so that hollow or bent shapes (a ring, an L, a V) are met on their body."""
+        if isinstance(target, Point):
+            return target
+        depth = self.observe().depth
+        h, w = depth.shape
+        x1, y1 = max(int(target.x1), 0), max(int(target.y1), 0)
+        x2, y2 = min(int(math.ceil(target.x2)), w - 1), min(int(math.ceil(target.y2)), h - 1)
+        if x2 < x1 or y2 < y1:
+            return target.center
+        ys, xs = np.mgrid[y1:y2 + 1, x1:x2 + 1]
+        world = camlib.unproject(self._camera, np.stack([xs.ravel(), ys.ravel()], axis=1).astype(float),
+                                 depth[ys, xs].ravel())
+        raised = (world[:, 2] > 0.003).reshape(xs.shape)
+        inner = raised.copy()
+        for axis in (0, 1):
+            for shift in (-2, -1, 1, 2):
+                inner &= np.roll(raised, shift, axis=axis)
+        inner[:2, :] = inner[-2:, :] = False
+        inner[:, :2] = inner[:, -2:] = False
+        mask = inner if inner.any() else raised
+        if not mask.any():
+            return target.center
+        c = target.center
+        d = np.where(mask, (xs - c.x) ** 2 + (ys - c.y) ** 2, np.inf)
+        k = np.unravel_index(int(np.argmin(d)), d.shape)
+        return Point(float(xs[k]), float(ys[k]))
+
     def pick_place(self, pick: Box | Point, place: Box | Point, yaw: float | None = None) -> bool:
-        """Pick what lies at pixel `pick` and put it at pixel `place` (absolute `yaw` in degrees if given)."""
-        source, target = self.pixel_to_world(pick), self.pixel_to_world(place)
-        return self.pick_place_world(source[:2], target[:2], None if yaw is None else math.radians(yaw))
+        """Pick what lies at pixel `pick` (a box: see `grasp_point`) and put it at pixel `place`
+        (absolute `yaw` in degrees if given)."""
+        return self.pick_place_world(self._suction_xy(pick), self.pixel_to_world(place)[:2],
+                                     None if yaw is None else math.radians(yaw))
 
     def rotate(self, obj: Box | Point, degrees: float) -> bool:
         """Turn what lies at pixel `obj` in place by `degrees` (counter-clockwise seen from above)."""
-        return self.rotate_world(self.pixel_to_world(obj)[:2], math.radians(float(degrees)))
+        return self.rotate_world(self._suction_xy(obj), math.radians(float(degrees)))
 
     def pick_place_world(self, pick_xy, place_xy, yaw: float | None = None) -> bool:
         """World-frame pick and place (what the oracle policies call): True when something was carried."""
@@ -560,7 +591,22 @@ class TabletopEnv:
         """Push the object at pixel `obj` with the spatula so that it ends at pixel `place`, around the
         table area under box `avoid` if given; True when the object moved."""
         rect = None if avoid is None else self.box_rect(avoid)
-        return self.sweep_world(self.pixel_to_world(obj)[:2], self.pixel_to_world(place)[:2], rect)
+        return self.sweep_world(self._suction_xy(obj), self.pixel_to_world(place)[:2], rect)
+
+    def _suction_xy(self, target: Box | Point) -> np.ndarray:
+        """The table (x, y) above which to go down for a pixel target (see `grasp_point`). A pixel on
+        an object's side face lies in front of its body: step away from the camera until the way
+        down meets the object (at most 2 cm)."""
+        seen = self.pixel_to_world(self.grasp_point(target))
+        xy = seen[:2]
+        if seen[2] < 0.003 or self.surface(xy)[1] is not None:
+            return xy
+        away = xy - self._camera.position[:2]
+        away = away / max(float(np.linalg.norm(away)), 1e-9)
+        for step in np.arange(0.002, 0.021, 0.002):
+            if self.surface(xy + step * away)[1] is not None:
+                return xy + step * away
+        return xy
 
     def box_rect(self, box: Box) -> tuple[float, float, float, float]:
         """The world rectangle (centre x, y, half extents x, y) of the table seen inside a pixel box."""

@@ -23,6 +23,9 @@ from ramp_lite.prompt import Prompt
 from ramp_lite.rewriter import Rewriter, load_rule_rewriter
 
 _FENCE_RE = re.compile(r"```(?:python|py)?[ \t]*\n(.*?)(?:```|$)", re.DOTALL)
+_ARTICLE_RE = re.compile(r"^(?:the|a|an) ")
+_DEFINITION_RE = re.compile(r"^this is an? ([a-z]+) (.+)$", re.IGNORECASE)
+_SENTENCE_RE = re.compile(r"(?<=[.!?])\s+")
 
 
 class GenerationError(GcmpError):
@@ -45,20 +48,52 @@ class TemplateGenerator:
 
     Demonstrations are tried from the last (most relevant) to the first. The
     instruction and the templates are both put in canonical form by the rule rewriter
-    before matching, so paraphrases that the rules cover still fit.
+    before matching, so paraphrases that the rules cover still fit. A free-text slot
+    loses a leading article ("the red block" and VIMA's bare "red block" fill
+    "the ${obj}" alike). When the instruction defines made-up words by example ("This
+    is a dax heart."), the demonstrations are first tried with the definitions put in
+    ("a dax" becomes "the heart"), then with the instruction as it is.
     """
 
     def __init__(self, rewriter: Rewriter | None = None):
         self.rewriter = rewriter or load_rule_rewriter()
 
     def generate(self, prompt: Prompt) -> str:
-        canonical = self.rewriter.rewrite(prompt.instruction)
-        for program in reversed(prompt.demonstrations):
-            slots = program.match(canonical, canonicalize=self.rewriter.rewrite)
-            if slots is not None:
-                return program.instantiate(slots)
+        tried_texts = []
+        for instruction in (resolve_definitions(prompt.instruction), prompt.instruction):
+            if instruction is None:
+                continue
+            canonical = self.rewriter.rewrite(instruction)
+            tried_texts.append(canonical)
+            for program in reversed(prompt.demonstrations):
+                slots = program.match(canonical, canonicalize=self.rewriter.rewrite)
+                if slots is not None:
+                    return program.instantiate({k: v if k in program.slot_patterns else _ARTICLE_RE.sub("", v)
+                                                for k, v in slots.items()})
         tried = ", ".join(p.id for p in prompt.demonstrations) or "none"
-        raise GenerationError(f"template generator: no demonstration fits '{canonical}' (tried: {tried})")
+        raise GenerationError(f"template generator: no demonstration fits '{tried_texts[0]}' (tried: {tried})")
+
+
+def resolve_definitions(instruction: str) -> str | None:
+    """The instruction with its "This is a <word> <thing>." sentences put in: the sentences go and
+    every later "a <word>" / "the <word>" / "<word>" reads "the <thing>" / "<thing>"; None when it
+    defines no word."""
+    sentences = _SENTENCE_RE.split(instruction.strip())
+    words: dict[str, str] = {}
+    rest = []
+    for sentence in sentences:
+        found = _DEFINITION_RE.match(sentence.rstrip(".!? "))
+        if found:
+            words[found[1].lower()] = found[2].strip()
+        else:
+            rest.append(sentence)
+    if not words or not rest:
+        return None
+    text = " ".join(rest)
+    for word, thing in words.items():
+        text = re.sub(rf"\b(?:an?|the) {re.escape(word)}\b", f"the {thing}", text, flags=re.IGNORECASE)
+        text = re.sub(rf"\b{re.escape(word)}\b", thing, text, flags=re.IGNORECASE)
+    return text
 
 
 class OpenAIGenerator:

@@ -142,11 +142,12 @@ class Planner:
             demonstrations = [self.codebase[r.index] for r in ranked[:cfg.k]]  # as retrieved, unreordered
         return Retrieval(instruction, rewritten, ranked, demonstrations)
 
-    def plan(self, instruction: str, image: Any = None) -> Plan:
-        """Retrieve, build the prompt and generate the program for `instruction`."""
+    def plan(self, instruction: str, image: Any = None, images: dict[str, Any] | None = None) -> Plan:
+        """Retrieve, build the prompt and generate the program for `instruction` (with the scene
+        `image` and the instruction's own pictures `images`, by slot, for multimodal generators)."""
         retrieval = self.retrieve(instruction)
         prompt = Prompt(instruction=instruction, demonstrations=retrieval.demonstrations,
-                        rewritten=retrieval.rewritten, image=image)
+                        rewritten=retrieval.rewritten, image=image, images=dict(images or {}))
         return Plan(self.generator.generate(prompt), prompt, retrieval)
 
 

@@ -13,7 +13,9 @@ Layout of `Prompt.text()` (paper §3.2.3 and appendix D):
     <nothing: the model continues with code>
 
 `Prompt.messages()` gives the same as OpenAI-style chat messages, with the scene image
-as a base64 PNG part for multimodal models.
+as a base64 PNG part for multimodal models, followed by the instruction's own pictures
+(VIMA-Bench's image placeholders: objects, goal scenes, frames), each after its slot name;
+the instruction itself carries their text forms for text-only models.
 """
 
 from __future__ import annotations
@@ -40,6 +42,7 @@ class Prompt:
     demonstrations: list[Program]  # most relevant last
     rewritten: str | None = None
     image: Any = None  # H x W x 3 uint8 array of the scene, for multimodal generators
+    images: dict[str, Any] = field(default_factory=dict)  # the instruction's pictures, by slot name
     api_doc: str = field(default=API_DOC)
 
     def examples_text(self) -> str:
@@ -58,11 +61,13 @@ class Prompt:
         """Chat messages: system + API docs, then the examples, task and (optionally) the image."""
         user_text = f"# Examples\n{self.examples_text()}\n\n{self.task_text()}"
         content: Any = user_text
-        if with_image and self.image is not None:
-            content = [
-                {"type": "text", "text": user_text},
-                {"type": "image_url", "image_url": {"url": image_data_url(self.image)}},
-            ]
+        if with_image and (self.image is not None or self.images):
+            content = [{"type": "text", "text": user_text}]
+            if self.image is not None:
+                content.append({"type": "image_url", "image_url": {"url": image_data_url(self.image)}})
+            for name, picture in self.images.items():
+                content += [{"type": "text", "text": f"Picture {{{name}}} of the instruction:"},
+                            {"type": "image_url", "image_url": {"url": image_data_url(picture)}}]
         return [{"role": "system", "content": f"{SYSTEM}\n\n{self.api_doc}"}, {"role": "user", "content": content}]
 
 

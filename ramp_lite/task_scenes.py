@@ -350,6 +350,10 @@ class Layout:
                 vocab = vocab.with_values(kind, [values[kind]])
         return vocab.say_desc(desc_of(**values), False, self.rng)
 
+    def word(self, kind: str, value: str) -> str:
+        """The word for one attribute value ("red", "striped")."""
+        return self.vocab.with_values(kind, [value]).say(kind, value, self.rng)
+
     def look_words(self, asset: str, color: str | None = None, texture: str | None = None, size: str | None = None) -> str:
         """The full description of a look ('small red striped heart'; plain is never said)."""
         return self.say(size=size, color=color, texture=None if texture in (None, PLAIN) else texture,
@@ -430,10 +434,10 @@ def gen_scene_understanding(lay: Layout) -> tuple[dict, Goal]:
     items = [(target, spots[target]), (other, spots[k])]
     order = lay.rng.permutation(2)
     lay.part("scene", [(items[j][0], items[j][1], 0.0, 0.0) for j in order])
-    words = [lay.describe(target), lay.look_words(other.asset, other.color)]
+    words = [lay.full_words(target), lay.look_words(other.asset, other.color)]
     scene = lay.scene_text("scene", [(words[j], items[j][1], 0.0) for j in order])
     lay.object_part("base_texture", base)
-    return ({"texture": lay.say(color=color), "scene": scene, "base_texture": lay.say(color=base_color)},
+    return ({"texture": lay.word("color", color), "scene": scene, "base_texture": lay.word("color", base_color)},
             Goal(into={target: base}, order=[target]))
 
 
@@ -553,7 +557,7 @@ def gen_twist(lay: Layout) -> tuple[dict, Goal]:
         lay.add(lay.choice(p.objects), color=lay.choice([c for c in p.colors if c != color]))
     lay.place()
     angle = int(lay.choice(p.angles))
-    slots = {"texture": lay.say(color=color)}
+    slots = {"texture": lay.word("color", color)}
     x0, x1, y0, y1 = lay.area()
     for k in range(1, p.supports + 1):
         example = Placed(lay.objects[lay.choice(dragged)].asset, lay.choice([c for c in p.colors if c != color]),

@@ -11,7 +11,15 @@ slot_kinds:
   number: "-?[0-9]+(?:\\.[0-9]+)?"
   relation: "to the left of|to the right of|left of|right of|in front of|behind|next to|near|on top of"
   direction: "left|right|front|back|north|south|east|west"
-  attribute: "shape|color|colour|texture"
+  attribute: "shape|color|colour|texture|pattern|profile"
+  # a made-up or single word (novel nouns and adjectives, color words)
+  word: "[a-z]+"
+  adverb: "(?:less )?"
+  quantity: "any|one|two|three|all"
+  sweep_rule: "exceeding|touching|crossing"
+  # text forms of VIMA's pictures: a scene or frame with its objects at pixel positions, an object's turn
+  placements: "(?:scene|frame) with the [a-z0-9][a-z0-9' -]*? at -?[0-9]+ -?[0-9]+(?: and the [a-z0-9][a-z0-9' -]*? at -?[0-9]+ -?[0-9]+)*"
+  turn: "the [a-z0-9][a-z0-9' -]*? turned -?[0-9]+ degrees"
 
 # Generic words put into the slots of the phrasings that retrievers index and the
 # reranker compares (slots not listed get "object"): the example values are
@@ -23,11 +31,33 @@ slot_words:
   angle: "90"
   relation: [left of, right of, in front of, behind, next to]
   direction: [left, right, front, back, north, south, east, west]
+  attribute: [shape, color, texture, profile]
   fact: edible
   surface: table
   tool: tool
   items: objects
   objs: objects
+  texture: red
+  base_texture: blue
+  scene: scene
+  frame1: frame
+  frame2: frame
+  frame3: frame
+  adj: daxer
+  adv: ""
+  blicker1: small object
+  blicker2: small object
+  blicker3: small object
+  less1: large object
+  less2: large object
+  less3: large object
+  obj_noun: dax
+  base_noun: blicket
+  quantity: all
+  swept: blocks
+  bounds: zone
+  constraint: line
+  sweep_rule: [exceeding, touching]
 
 programs:
   # ---------------------------------------------------------------- task suite
@@ -49,12 +79,25 @@ programs:
       - "place the {obj} into the {container}"
       - "drop the {obj} into the {container}"
       - "take the {obj} and put it into the {container}"
-    example: {obj: blue heart, container: yellow pan}
+    example: {obj: blue heart, container: yellow plate}
     annotation: Locate an object and a container by name and drop the object into the container.
     code: |
       obj = locate("the ${obj}")
       container = locate("the ${container}")
       pick_place(obj, container)
+
+  - id: scene_understanding
+    task: scene_understanding
+    templates:
+      - "put the {texture} object in {scene} into the {base_texture} object"
+    slots: {texture: word, scene: placements, base_texture: word}
+    example: {texture: red, scene: "scene with the red letter e at 70 112 and the green cross at 150 90", base_texture: purple}
+    annotation: Find the object of the asked color among the objects of the scene picture and put it into the object of the other color.
+    code: |
+      for item in "${scene}".split(" and "):
+          name = item.split(" at ")[0].split("the ", 1)[1]
+          if "${texture}" in name.split():
+              pick_place(locate("the " + name), locate("the ${base_texture} object"))
 
   - id: rotate_by_degrees
     task: rotate
@@ -62,11 +105,11 @@ programs:
       - "rotate the {obj} by {angle} degrees"
       - "rotate the {obj} {angle} degrees"
     slots: {angle: number}
-    example: {obj: orange star, angle: "120"}
-    annotation: Rotate one named object in place by a given angle in degrees.
+    example: {obj: orange letter e, angle: "120"}
+    annotation: Rotate one named object in place, clockwise, by a given angle in degrees.
     code: |
       obj = detect("the ${obj}")[0]
-      rotate(obj, ${angle})
+      rotate(obj, -${angle})
 
   - id: rotate_turn
     task: rotate
@@ -76,35 +119,193 @@ programs:
       - "give the {obj} a {angle} degree turn"
     slots: {angle: number}
     example: {obj: purple letter m, angle: "45"}
-    annotation: Turn an object around its vertical axis by an angle in degrees.
+    annotation: Turn an object clockwise around its vertical axis by an angle in degrees.
     code: |
       obj = locate("the ${obj}")
-      rotate(obj, ${angle})
+      rotate(obj, -${angle})
 
-  - id: same_shape_all
-    task: same_shape
+  - id: rearrange_to_scene
+    task: rearrange
     templates:
-      - "put all objects with the same shape as the {ref} into the {container}"
-      - "put all the objects with the same shape as the {ref} into the {container}"
-    example: {ref: red block, container: wooden bowl}
-    annotation: Find every object that has the same shape as a reference object and put each into a container.
+      - "rearrange to this {scene}"
+    slots: {scene: placements}
+    example: {scene: "scene with the red heart at 80 120 and the yellow l-block at 140 96"}
+    annotation: Move every object of the goal scene picture to the place it has there.
     code: |
-      container = detect("the ${container}")[0]
-      for obj in detect_same("shape", "the ${ref}"):
+      for item in "${scene}".split(" and "):
+          name, where = item.split(" at ")
+          x, y = where.split()
+          pick_place(locate("the " + name.split("the ", 1)[1]), Point(float(x), float(y)))
+
+  - id: rearrange_then_restore
+    task: rearrange_then_restore
+    templates:
+      - "rearrange objects to this setup {scene} and then restore"
+    slots: {scene: placements}
+    example: {scene: "scene with the green letter t at 96 130 and the pink ring at 150 84"}
+    annotation: Remember where the objects of the goal scene stand, move them to their places in the scene, then put each back.
+    code: |
+      moved = []
+      for item in "${scene}".split(" and "):
+          name, where = item.split(" at ")
+          query = "the " + name.split("the ", 1)[1]
+          start = locate(query)
+          x, y = where.split()
+          pick_place(locate(query), Point(float(x), float(y)))
+          moved.append([query, start])
+      for query, start in moved:
+          pick_place(locate(query), start)
+
+  - id: novel_adj
+    task: novel_adj
+    templates:
+      - "{blicker1} is {adj} than {less1} {blicker2} is {adj} than {less2} {blicker3} is {adj} than {less3} put the {adv}{adj} {obj} into the {base}"
+    slots: {adj: word, adv: adverb}
+    example: {blicker1: small red heart, less1: large red heart, blicker2: small green cross, less2: large green cross,
+              blicker3: small yellow block, less3: large yellow block, adj: daxer, adv: "", obj: letter e, base: blue bowl}
+    annotation: Read from the example pairs whether the made-up adjective means smaller or larger, then put the object of that size into the container.
+    code: |
+      smaller = "${blicker1}".split()[0] in ["small", "little"]
+      if "${adv}" == "less":
+          smaller = not smaller
+      size = "small" if smaller else "large"
+      pick_place(locate("the " + size + " ${obj}"), locate("the ${base}"))
+
+  - id: novel_noun
+    task: novel_noun
+    templates:
+      - "this is a {obj_noun} {obj} this is a {base_noun} {container} put a {obj_noun} into a {base_noun}"
+      - "this is a {base_noun} {container} this is a {obj_noun} {obj} put a {obj_noun} into a {base_noun}"
+    slots: {obj_noun: word, base_noun: word}
+    example: {obj_noun: dax, obj: heart, base_noun: blicket, container: bowl}
+    annotation: Learn which object each made-up name stands for, then put the named object into the named container.
+    code: |
+      pick_place(locate("the ${obj}"), locate("the ${container}"))
+
+  - id: novel_adj_and_noun
+    task: novel_adj_and_noun
+    templates:
+      - "this is a {obj_noun} {obj} this is a {base_noun} {container} {blicker1} is {adj} than {less1} {blicker2} is {adj} than {less2} {blicker3} is {adj} than {less3} put the {adv}{adj} {obj_noun} into the {base_noun}"
+      - "this is a {base_noun} {container} this is a {obj_noun} {obj} {blicker1} is {adj} than {less1} {blicker2} is {adj} than {less2} {blicker3} is {adj} than {less3} put the {adv}{adj} {obj_noun} into the {base_noun}"
+    slots: {obj_noun: word, base_noun: word, adj: word, adv: adverb}
+    example: {obj_noun: wug, obj: cross, base_noun: zup, container: square, blicker1: large red heart, less1: small red heart,
+              blicker2: large green ring, less2: small green ring, blicker3: large white block, less3: small white block,
+              adj: kobar, adv: "less ", }
+    annotation: Learn the made-up names and whether the made-up adjective means smaller or larger, then put the object of that size into the container.
+    code: |
+      smaller = "${blicker1}".split()[0] in ["small", "little"]
+      if "${adv}" == "less":
+          smaller = not smaller
+      size = "small" if smaller else "large"
+      pick_place(locate("the " + size + " ${obj}"), locate("the ${container}"))
+
+  - id: twist
+    task: twist
+    templates:
+      - "twist is defined as rotating object a specific angle for examples from {before1} to {after1} from {before2} to {after2} from {before3} to {after3} now twist all {texture} objects"
+    slots: {before1: turn, after1: turn, before2: turn, after2: turn, before3: turn, after3: turn, texture: word}
+    example: {before1: the red heart turned 40 degrees, after1: the red heart turned 10 degrees,
+              before2: the green letter v turned 300 degrees, after2: the green letter v turned 270 degrees,
+              before3: the yellow l-block turned 90 degrees, after3: the yellow l-block turned 60 degrees, texture: blue}
+    annotation: Read the angle of the made-up verb from the before and after pictures, then turn every object of the color by it.
+    code: |
+      angle = float("${after1}".split()[-2]) - float("${before1}".split()[-2])
+      for obj in detect("every ${texture} object"):
+          rotate(obj, angle)
+
+  - id: follow_order
+    task: follow_order
+    templates:
+      - "stack objects in this order {frame1} {frame2} {frame3}"
+    slots: {frame1: placements, frame2: placements, frame3: placements}
+    example: {frame1: "frame with the red cross at 60 110 and the green cross at 112 112",
+              frame2: "frame with the red cross at 112 108 and the green cross at 112 112",
+              frame3: "frame with the red cross at 112 108 and the green cross at 160 114"}
+    annotation: Compare each frame with the one before and move the object that changed place to where the frame shows it.
+    code: |
+      def objects(frame):
+          return [item.split("the ", 1)[1] for item in frame.split(" and ")]
+      frames = [objects("${frame1}"), objects("${frame2}"), objects("${frame3}")]
+      for before, after in zip(frames, frames[1:]):
+          for item in after:
+              if item not in before:
+                  name, where = item.split(" at ")
+                  x, y = where.split()
+                  pick_place(locate("the " + name), Point(float(x), float(y)))
+
+  - id: follow_motion
+    task: follow_motion
+    templates:
+      - "follow this motion for {obj} {frame1} {frame2} {frame3}"
+    slots: {frame1: placements, frame2: placements, frame3: placements}
+    example: {obj: red heart, frame1: "frame with the red heart at 60 110 and the blue ring at 112 112",
+              frame2: "frame with the red heart at 150 100 and the blue ring at 112 112",
+              frame3: "frame with the red heart at 120 150 and the blue ring at 112 112"}
+    annotation: Move the object through the places the frames show it at, one frame after the other.
+    code: |
+      for frame in ["${frame2}", "${frame3}"]:
+          for item in frame.split(" and "):
+              name, where = item.split(" at ")
+              if name.split("the ", 1)[1] == "${obj}":
+                  x, y = where.split()
+                  pick_place(locate("the ${obj}"), Point(float(x), float(y)))
+
+  - id: sweep_without_exceeding
+    task: sweep_without_exceeding
+    templates:
+      - "sweep {quantity} {swept} into {bounds} without {rule} {constraint}"
+    slots: {quantity: quantity, rule: sweep_rule}
+    example: {quantity: two, swept: red block, bounds: blue three-sided rectangle, rule: exceeding, constraint: gray line}
+    annotation: Push as many blocks as asked with the spatula into the zone, short of the line when it lies inside the zone and around it when it lies in the way.
+    code: |
+      zone = detect("the ${bounds}")[0]
+      line = detect("the ${constraint}")[0]
+      blocks = detect("every ${swept}")
+      count = len(blocks) if "${quantity}" == "all" else {"any": 1, "one": 1, "two": 2, "three": 3}["${quantity}"]
+      far = zone.y1
+      if zone.y1 < line.center.y < zone.y2:
+          far = line.y2
+      chosen = sorted(blocks[:count], key=lambda b: b.center.x)
+      for i, block in enumerate(chosen):
+          goal = Point(zone.x1 + (i + 1) * zone.width / (len(chosen) + 1), (far + zone.y2) / 2)
+          sweep(block, goal, avoid=line)
+
+  - id: sweep_without_touching
+    task: sweep_without_touching
+    templates:
+      - "sweep {quantity} {swept} into {bounds} without touching {constraint}"
+    slots: {quantity: quantity}
+    example: {quantity: all, swept: green block, bounds: white three-sided rectangle, constraint: cyan line}
+    annotation: Push the asked blocks with the spatula into the zone, going around the line that lies in the way.
+    code: |
+      zone = detect("the ${bounds}")[0]
+      line = detect("the ${constraint}")[0]
+      blocks = detect("every ${swept}")
+      count = len(blocks) if "${quantity}" == "all" else {"any": 1, "one": 1, "two": 2, "three": 3}["${quantity}"]
+      for i, block in enumerate(sorted(blocks[:count], key=lambda b: b.center.x)):
+          sweep(block, Point(zone.x1 + (i + 1) * zone.width / (count + 1), zone.center.y), avoid=line)
+
+  - id: same_texture
+    task: same_texture
+    templates:
+      - "put all objects with the same texture as {base} into it"
+    example: {base: blue striped bowl}
+    annotation: Put every object that has the texture of the textured container into that container.
+    code: |
+      container = locate("the ${base}")
+      for obj in detect_same("texture", "the ${base}"):
           pick_place(obj, container)
 
   - id: same_shape_profile
     task: same_shape
     templates:
-      - "put all objects with the same profile as the {ref} into the {container}"
-      - "put every object shaped like the {ref} into the {container}"
-      - "gather everything shaped like the {ref} and put it into the {container}"
-    example: {ref: green hexagon, container: blue pan}
-    annotation: Move all objects whose profile matches the reference object into the container.
+      - "put all objects with the same {attribute} as {base} into it"
+    slots: {attribute: attribute}
+    example: {attribute: profile, base: purple square}
+    annotation: Find every object that shares the attribute (profile, shape, color or texture) with the container and put each into it.
     code: |
-      container = locate("the ${container}")
-      same = detect_same("shape", "the ${ref}")
-      for obj in same:
+      container = locate("the ${base}")
+      for obj in detect_same("${attribute}", "the ${base}"):
           pick_place(obj, container)
 
   - id: same_color_all
@@ -125,50 +326,29 @@ programs:
       - "put every object colored like the {ref} into the {container}"
       - "put the objects matching the color of the {ref} into the {container}"
       - "every object sharing the color of the {ref} belongs in the {container}"
-    example: {ref: blue star, container: red box}
+    example: {ref: blue cross, container: red box}
     annotation: Move all objects whose color matches the reference object into the container.
     code: |
       container = locate("the ${container}")
       for obj in detect_same("color", "the ${ref}"):
           pick_place(obj, container)
 
-  - id: same_texture_all
-    task: same_texture
-    templates:
-      - "put all objects with the same texture as the {ref} into the {container}"
-      - "put all the objects with the same texture as the {ref} into the {container}"
-    example: {ref: striped block, container: green bowl}
-    annotation: Find every object that has the same texture as a reference object and put each into a container.
-    code: |
-      container = detect("the ${container}")[0]
-      for obj in detect_same("texture", "the ${ref}"):
-          pick_place(obj, container)
-
-  - id: same_texture_pattern
-    task: same_texture
-    templates:
-      - "put every object with the same pattern as the {ref} into the {container}"
-      - "put the objects whose texture matches the {ref} into the {container}"
-      - "collect the objects patterned like the {ref} into the {container}"
-    example: {ref: polka dot heart, container: wooden pan}
-    annotation: Move all objects whose surface pattern matches the reference object into the container.
-    code: |
-      container = locate("the ${container}")
-      for obj in detect_same("texture", "the ${ref}"):
-          pick_place(obj, container)
-
   - id: manipulate_old_neighbor
     task: manipulate_old_neighbor
     templates:
       - "first put the {obj} into the {container} then put the object that was previously at its {direction} into the same {container}"
+      - "first put {obj} into {container} then put the object that was previously at its {direction} into the same {container}"
       - "first put the {obj} into the {container}, then put the object that was previously at its {direction} into the same {container}"
     slots: {direction: direction}
-    example: {obj: red block, container: green bowl, direction: left}
+    example: {obj: red block, container: green bowl, direction: north}
     annotation: Remember the neighbour of an object before moving it, put the object into a container, then put the old neighbour into the same container.
     code: |
-      neighbor = detect("the object to the ${direction} of the ${obj}")[0]
-      container = detect("the ${container}")[0]
-      pick_place(detect("the ${obj}")[0], container)
+      relation = {"north": "behind", "back": "behind", "south": "in front of", "front": "in front of",
+                  "east": "to the right of", "right": "to the right of", "west": "to the left of",
+                  "left": "to the left of"}["${direction}"]
+      neighbor = locate("the object " + relation + " the ${obj}")
+      container = locate("the ${container}")
+      pick_place(locate("the ${obj}"), container)
       pick_place(neighbor, container)
 
   - id: manipulate_old_neighbor_next
@@ -176,20 +356,23 @@ programs:
     templates:
       - "put the {obj} into the {container} and then put its old {direction} neighbor into the same {container}"
       - "put the {obj} into the {container}, then move the object previously at its {direction} into the same {container}"
-      - "first put the {obj} into the {container}, then put the object previously at its {direction} into the same {container}"
     slots: {direction: direction}
-    example: {obj: blue cylinder, container: red pan, direction: front}
+    example: {obj: blue cylinder, container: red plate, direction: left}
     annotation: Move an object into a container and afterwards move the object that used to be beside it into the same container.
     code: |
-      neighbor = locate("the object to the ${direction} of the ${obj}")
-      container = locate("the ${container}")
-      pick_place(locate("the ${obj}"), container)
+      relation = {"north": "behind", "back": "behind", "south": "in front of", "front": "in front of",
+                  "east": "to the right of", "right": "to the right of", "west": "to the left of",
+                  "left": "to the left of"}["${direction}"]
+      neighbor = detect("the object " + relation + " the ${obj}")[0]
+      container = detect("the ${container}")[0]
+      pick_place(detect("the ${obj}")[0], container)
       pick_place(neighbor, container)
 
   - id: pick_in_order_then_restore
     task: pick_in_order_then_restore
     templates:
       - "put the {obj} into the {first} then the {second} and finally restore it into its original container"
+      - "put {obj} into {first} then {second} finally restore it into its original container"
       - "put the {obj} into the {first}, then the {second}, finally restore it into its original container"
       - "put the {obj} into the {first}, then into the {second}, finally restore it into its original container"
     example: {obj: yellow heart, first: red bowl, second: blue bowl}
@@ -205,7 +388,7 @@ programs:
     templates:
       - "move the {obj} to the {first} and then to the {second} and then back to where it was"
       - "move the {obj} into the {first}, then into the {second}, then restore it to its initial position"
-    example: {obj: green star, first: wooden pan, second: white bowl}
+    example: {obj: green cross, first: wooden square, second: white bowl}
     annotation: Visit two containers in sequence with one object and restore it to its initial place.
     code: |
       start = locate("the ${obj}")
@@ -230,7 +413,7 @@ programs:
     templates:
       - "something is lying on the {obj}, remove it and then put the {obj} into the {container}"
       - "clear the object on top of the {obj} and then put the {obj} into the {container}"
-    example: {obj: blue cylinder, container: wooden pan}
+    example: {obj: blue cylinder, container: wooden square}
     annotation: Remove the interfering object stacked on the target first, then move the target into the container.
     code: |
       blockers = detect("the object on top of the ${obj}")
@@ -258,7 +441,7 @@ programs:
       - "pick the {obj} located {relation} the {anchor} and put it into the {container}"
       - "the {obj} that sits {relation} the {anchor} should go into the {container}"
     slots: {relation: relation}
-    example: {obj: green star, relation: to the right of, anchor: red heart, container: white pan}
+    example: {obj: green ring, relation: to the right of, anchor: red heart, container: white plate}
     annotation: Resolve a spatial referring expression relative to an anchor and drop that object into the container.
     code: |
       obj = locate("the ${obj} ${relation} the ${anchor}")
@@ -423,17 +606,6 @@ programs:
       obj = detect("the ${obj}")[0]
       push(obj, direction="${side}", distance=0.3)
 
-  - id: sweep_into_zone
-    task: sweeping
-    distractor: true
-    templates: ["sweep the {objs} into the {zone} without exceeding the {line}"]
-    example: {objs: dice, zone: three-sided rectangle, line: line}
-    annotation: Use a spatula to sweep small objects into a goal zone while staying behind a boundary.
-    code: |
-      zone = detect("the ${zone}")[0]
-      for obj in detect("the ${objs}"):
-          sweep(obj, zone)
-
   - id: hand_over
     task: handover
     distractor: true
@@ -477,16 +649,6 @@ programs:
       items = detect("the ${objs}")
       for i, obj in enumerate(items):
           pick_place(obj, Point(center.x + 80 * cos_deg(360 * i / len(items)), center.y + 80 * sin_deg(360 * i / len(items))))
-
-  - id: rearrange_goal_image
-    task: rearranging
-    distractor: true
-    templates: ["rearrange the objects to match this {scene}"]
-    example: {scene: goal image}
-    annotation: Move each object to where it appears in a goal scene image.
-    code: |
-      for name, goal in goal_positions("${scene}").items():
-          pick_place(detect("the " + name)[0], goal)
 
   - id: water_plant
     task: household
