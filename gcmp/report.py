@@ -121,10 +121,11 @@ def _ramp_section(qs: "Quickstart") -> list[str]:
     rows.append(["**average**"] + [f"**{_pct(summaries[n][v]['average'])}**" for n in order for v in variants])
     rows.append(["retrieval accuracy"] + [_pct(summaries[n][v]["retrieval"]) for n in order for v in variants])
     out = ["## End-to-end task success (ramp_lite)", "",
-           f"`ramp-lite run` with the template generator, {qs.cfg.ramp_episodes} episodes per task and "
+           f"`ramp-lite run` with the template generator, {qs.cfg.ramp_episodes} episodes per task, level and "
            "instruction variant, success % per perceptor (oracle = simulator ground truth, name-only = "
            "closed-vocabulary perception, gcmp = the model trained above).", "",
-           _table(headers, rows), *_perceive_section(qs)]
+           *_level_section(summaries, order, variants),
+           "### Per task (all levels)", "", _table(headers, rows), *_perceive_section(qs)]
     ablation = qs.ramp / "ablate" / "ablation.md"
     if ablation.is_file():
         body = ablation.read_text().split("\n", 1)[1]  # drop its top-level title
@@ -132,6 +133,20 @@ def _ramp_section(qs: "Quickstart") -> list[str]:
                 f"`ramp-lite ablate`, oracle perceptor, {qs.cfg.ablate_episodes} episodes per task and variant.",
                 body.replace("\n### ", "\n#### ").replace("\n## ", "\n### ")]
     return out
+
+
+def _level_section(summaries: dict, order: list[str], variants: list[str]) -> list[str]:
+    """VIMA-Bench's levels in the layout of the paper's Table 1, one row per perceptor and variant."""
+    from ramp_lite.tables import level_table
+
+    rows = [(n, "template", v, summaries[n][v]) for n in order for v in variants if "levels" in summaries[n][v]]
+    if not rows:
+        return []
+    return ["### Levels (layout of the paper's Table 1)", "",
+            "VIMA-Bench's generalization levels: L1 placement, L2 combinations, L3 novel objects, L4 novel tasks "
+            "(no demonstration of the task in the codebase); success % = mean over the level's tasks, n = episodes. "
+            "The paper reports RoboMP2 89.0 / 85.9 / 86.8 / 68.0 (average 82.4) on VIMA-Bench itself.", "",
+            level_table(rows), ""]
 
 
 def _perceive_section(qs: "Quickstart") -> list[str]:

@@ -30,6 +30,7 @@ from ramp_lite.executor import EpisodeResult, execute, failed
 from ramp_lite.generators import Generator, GenerationError, TemplateGenerator
 from ramp_lite.perceptors import Perceptor
 from ramp_lite.planner import Planner, PlannerConfig
+from ramp_lite.tables import level_table, pct
 from ramp_lite.tasks import LEVELS, VARIANTS, Suite, check_variants
 
 LAMBDAS = (0.0, 0.25, 0.5, 0.75, 1.0)
@@ -211,24 +212,6 @@ def _rate(values) -> float | None:
     return sum(bool(v) for v in values) / len(values) if values else None
 
 
-def _pct(x: float) -> str:
-    return f"{100 * x:.1f}"
-
-
-def level_table(rows: Sequence[tuple[str, str, str, dict]]) -> str:
-    """The paper's Table 1 layout: one row per (perceptor, planner, instructions, variant summary),
-    success % per level L1..L4 and the average over levels, with the episode count per cell."""
-    levels = [lv for lv in LEVELS if any(lv in s["levels"] for *_, s in rows)]
-    lines = ["| perceptor | planner | instructions | " + " | ".join(levels) + " | avg |",
-             "|---|---|---|" + "---:|" * (len(levels) + 1)]
-    for perceptor, planner, variant, s in rows:
-        cells = [f"{_pct(s['levels'][lv]['average'])} (n={s['levels'][lv]['episodes']})" if lv in s["levels"] else "-"
-                 for lv in levels]
-        lines.append(f"| {perceptor} | {planner} | {variant} | " + " | ".join(cells)
-                     + f" | **{_pct(s['level_average'])}** |")
-    return "\n".join(lines) + "\n"
-
-
 def results_markdown(summary: dict, title: str, perceptor: str = "-", planner: str = "-") -> str:
     """The level table, the success table (per task x level x variant, average) and the failure reasons."""
     variants = list(summary)
@@ -247,18 +230,18 @@ def results_markdown(summary: dict, title: str, perceptor: str = "-", planner: s
             for lv in levels:
                 for v in variants:
                     row = summary[v]["levels"].get(lv, {}).get("tasks", {}).get(t)
-                    cells.append("-" if row is None else _pct(row["success"]))
+                    cells.append("-" if row is None else pct(row["success"]))
             lines.append(f"| {t} | " + " | ".join(cells) + " |")
         lines.append("")
     lines += ["## Tasks (all levels)", "", "| task | " + " | ".join(f"{v} success %" for v in variants) + " |",
               "|---|" + "---:|" * len(variants)]
     tasks = list(dict.fromkeys(t for v in variants for t in summary[v]["tasks"]))
     for t in tasks:
-        cells = [_pct(summary[v]["tasks"][t]["success"]) if t in summary[v]["tasks"] else "-" for v in variants]
+        cells = [pct(summary[v]["tasks"][t]["success"]) if t in summary[v]["tasks"] else "-" for v in variants]
         lines.append(f"| {t} | " + " | ".join(cells) + " |")
-    lines.append("| **average** | " + " | ".join(f"**{_pct(summary[v]['average'])}**" for v in variants) + " |")
+    lines.append("| **average** | " + " | ".join(f"**{pct(summary[v]['average'])}**" for v in variants) + " |")
     if all(summary[v]["retrieval"] is not None for v in variants):
-        lines.append("| retrieval accuracy | " + " | ".join(_pct(summary[v]["retrieval"]) for v in variants) + " |")
+        lines.append("| retrieval accuracy | " + " | ".join(pct(summary[v]["retrieval"]) for v in variants) + " |")
     lines += ["", "## Failure reasons", "", "| reason | " + " | ".join(variants) + " |", "|---|" + "---:|" * len(variants)]
     reasons = list(dict.fromkeys(r for v in variants for r in summary[v]["failures"]))
     for r in reasons:
@@ -310,7 +293,7 @@ def ablate(runner: EpisodeRunner, episodes: int, base: PlannerConfig | None = No
                       "tasks": {t: x["success"] for t, x in s["tasks"].items()}}
         rows.append(row)
         if progress is not None:
-            cells = ", ".join(f"{v}: retrieval {_pct(row[v]['retrieval'])} success {_pct(row[v]['success'])}"
+            cells = ", ".join(f"{v}: retrieval {pct(row[v]['retrieval'])} success {pct(row[v]['success'])}"
                               for v in summary)
             progress(f"{name}: {cells} ({time.monotonic() - start:.0f} s)")
     return rows
@@ -324,7 +307,7 @@ def ablation_markdown(rows: Sequence[dict], variants: Sequence[str], title: str)
     for row in rows:
         if row["table"] == "components":
             lines.append(f"| {row['name']} | " + " | ".join(
-                f"{_pct(row[v]['retrieval'])} | {_pct(row[v]['success'])}" for v in variants) + " |")
+                f"{pct(row[v]['retrieval'])} | {pct(row[v]['success'])}" for v in variants) + " |")
     lines += ["", "## Coarse retriever x λ (paper Table 5): success % (retrieval %)", ""]
     for v in variants:
         lines += [f"### {v}", "", "| retriever | " + " | ".join(f"λ={lam:g}" for lam in LAMBDAS) + " |",
@@ -333,7 +316,7 @@ def ablation_markdown(rows: Sequence[dict], variants: Sequence[str], title: str)
             cells = []
             for lam in LAMBDAS:
                 row = next(r for r in rows if r["table"] == "lambda" and r["name"] == f"{retriever} λ={lam:g}")
-                cells.append(f"{_pct(row[v]['success'])} ({_pct(row[v]['retrieval'])})")
+                cells.append(f"{pct(row[v]['success'])} ({pct(row[v]['retrieval'])})")
             lines.append(f"| {retriever} | " + " | ".join(cells) + " |")
         lines.append("")
     return "\n".join(lines)

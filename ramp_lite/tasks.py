@@ -40,12 +40,12 @@ from gcmp.data_gen.templates import Vocabulary, load_templates
 from gcmp.errors import GcmpError
 from ramp_lite.api import ACTION_NAMES, Point
 from ramp_lite.env import EnvConfig, EnvScene, TabletopEnv, sample_view
+from ramp_lite.tables import LEVELS
 from ramp_lite.task_scenes import (DIRECTION_RELATIONS, GENERATORS, REL_AXIS, Goal, Layout, PromptPart, Retry,
                                    SceneParams)
 
 DEFAULT_SUITE = Path(__file__).resolve().parent.parent / "configs" / "ramp" / "tasks.yaml"
 VARIANTS = ("plain", "enriched")
-LEVELS = ("L1", "L2", "L3", "L4")
 _POOLS = ("objects", "distractor_objects", "containers", "anchors", "blockers")
 
 

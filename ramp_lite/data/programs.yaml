@@ -37,8 +37,8 @@ slot_words:
   tool: tool
   items: objects
   objs: objects
-  texture: red
-  base_texture: blue
+  texture: ""
+  base_texture: ""
   scene: scene
   frame1: frame
   frame2: frame
@@ -51,8 +51,8 @@ slot_words:
   less1: large object
   less2: large object
   less3: large object
-  obj_noun: dax
-  base_noun: blicket
+  obj_noun: name
+  base_noun: name
   quantity: all
   swept: blocks
   bounds: zone
