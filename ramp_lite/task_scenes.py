@@ -839,6 +839,7 @@ def _supports(*names: str, k: int = 3) -> tuple[str, ...]:
     return tuple(f"{n}{i}" for i in range(1, k + 1) for n in names)
 
 
+SWEEP_GENERATORS = ("sweep_without_exceeding", "sweep_without_touching")  # they read `zone` and `line`
 _ADJ_SLOTS = ("adj", "adv") + _supports("blicker", "less_blicker")
 _NOUN_SLOTS = ("obj_noun", "base_noun", "obj_picture", "base_picture")
 

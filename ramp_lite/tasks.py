@@ -41,8 +41,8 @@ from gcmp.errors import GcmpError
 from ramp_lite.api import ACTION_NAMES, Point
 from ramp_lite.env import EnvConfig, EnvScene, TabletopEnv, sample_view
 from ramp_lite.tables import LEVELS
-from ramp_lite.task_scenes import (DIRECTION_RELATIONS, GENERATORS, REL_AXIS, Goal, Layout, PromptPart, Retry,
-                                   SceneParams)
+from ramp_lite.task_scenes import (DIRECTION_RELATIONS, GENERATORS, REL_AXIS, SWEEP_GENERATORS, Goal, Layout,
+                                   PromptPart, Retry, SceneParams)
 
 DEFAULT_SUITE = Path(__file__).resolve().parent.parent / "configs" / "ramp" / "tasks.yaml"
 VARIANTS = ("plain", "enriched")
@@ -255,7 +255,7 @@ class Suite:
                 for c in getattr(p, key):
                     if c not in config.env.containers:
                         raise config_error(f"tasks.{name}.scene.{key}", f"'{c}' is not one of env.containers")
-            for key in ("zone", "line"):
+            for key in ("zone", "line") if task.generator in SWEEP_GENERATORS else ():
                 if getattr(p, key) not in assets:
                     raise config_error(f"tasks.{name}.scene.{key}", f"unknown asset '{getattr(p, key)}'")
             for key in ("colors", "container_colors"):

@@ -30,8 +30,8 @@ slot_words:
   second: container
   angle: "90"
   relation: [left of, right of, in front of, behind, next to]
-  direction: [left, right, front, back, north, south, east, west]
-  attribute: [shape, color, texture, profile]
+  direction: [north, south, east, west]
+  attribute: [shape, texture, profile]
   fact: edible
   surface: table
   tool: tool
@@ -109,7 +109,7 @@ programs:
     annotation: Rotate one named object in place, clockwise, by a given angle in degrees.
     code: |
       obj = detect("the ${obj}")[0]
-      rotate(obj, -${angle})
+      rotate(obj, -(${angle}))
 
   - id: rotate_turn
     task: rotate
@@ -122,7 +122,7 @@ programs:
     annotation: Turn an object clockwise around its vertical axis by an angle in degrees.
     code: |
       obj = locate("the ${obj}")
-      rotate(obj, -${angle})
+      rotate(obj, -(${angle}))
 
   - id: rearrange_to_scene
     task: rearrange

@@ -24,7 +24,8 @@ def test_smoke_quickstart_writes_the_whole_report(tmp_path, capsys):
         assert (out / path).is_file(), path
     page = (out / "report.html").read_text()
     for heading in ["Dataset", "Training", "Perception", "Simple perception", "End-to-end task success",
-                    "Perception on the task suite's own queries", "Planner ablations", "Provenance"]:
+                    "Perception on the task suite's own queries", "Levels (layout of the paper", "Planner ablations",
+                    "Provenance"]:
         assert heading in page, heading
     assert page.count("<table>") >= 7
     metrics = json.loads((out / "eval" / "gcmp-metrics.json").read_text())

@@ -42,6 +42,14 @@ class RecordingAPI:
         self.calls.append(("rotate", obj, degrees))
         return True
 
+    def push(self, start, end):
+        self.calls.append(("push", start, end))
+        return True
+
+    def sweep(self, obj, place, avoid=None):
+        self.calls.append(("sweep", obj, place, avoid))
+        return True
+
     def free_spot(self):
         self.calls.append(("free_spot",))
         return Point(200, 200)

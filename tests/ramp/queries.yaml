@@ -22,12 +22,12 @@ rotate:
     - I'd like you to twist the orange star 45 degrees, carefully.
 same_shape:
   plain:
-    - put all objects with the same shape as the green star into the white bowl
-    - put all objects with the same shape as the checkered block into the pan
+    - Put all objects with the same profile as purple square into it.
+    - put all objects with the same profile as the white bowl into it
   paraphrased:
-    - Please put every object that has the same shape as the green star into the white bowl.
-    - Could you move all the objects sharing the same shape as the checkered block into the pan?
-    - I want you to place each object with the same form as the red heart in the box.
+    - Could you please put all objects with the same profile as the cyan plate into it?
+    - Hey robot, put all objects with the same profile as gray square into it, thanks.
+    - I'd like you to put all objects with the same profile as the blue bowl into it.
 same_color:
   plain:
     - put all objects with the same color as the red star into the bowl
@@ -38,12 +38,12 @@ same_color:
     - Kindly place all items that share the same colour as the yellow block in the green box.
 same_texture:
   plain:
-    - put all objects with the same texture as the striped heart into the green bowl
-    - put all objects with the same texture as the red block into the box
+    - Put all objects with the same texture as checkered bowl into it.
+    - put all objects with the same texture as the wooden square into it
   paraphrased:
-    - Please put every object with the same texture as the striped heart into the green bowl.
-    - Could you move all the objects that have the same pattern as the red block into the box?
-    - I'd like you to place each object sharing the same texture as the wooden star in the pan.
+    - Could you please put all objects with the same texture as the granite bowl into it?
+    - Hey robot, put all objects with the same texture as wooden square into it, thanks.
+    - I'd like you to put all objects with the same texture as the checkered plate into it.
 manipulate_old_neighbor:
   plain:
     - first put the red block into the green bowl then put the object that was previously at its left into the same green bowl

@@ -21,13 +21,13 @@ def test_retrieve_json(capsys, encoder):
 
 @pytest.mark.parametrize("retriever", ["bm25", "sbert"])
 def test_retrieve_text_with_options(capsys, encoder, retriever):
-    argv = ["retrieve", "put all objects with the same texture as the red block into the box",
+    argv = ["retrieve", "put all objects with the same color as the red block into the box",
             "--retriever", retriever, "--K", "4", "--k", "1", "--lam", "0.5"]
     assert main(argv) == 0
     out = capsys.readouterr().out.splitlines()
-    assert out[0] == "rewritten: put all objects with the same texture as the red block into the box"
+    assert out[0] == "rewritten: put all objects with the same color as the red block into the box"
     assert len([line for line in out if line[:1] in "* "]) == 4
-    assert "same_texture" in out[1] and out[1].startswith("*")
+    assert "same_color" in out[1] and out[1].startswith("*")
 
 
 def test_retrieve_bad_option_is_one_line_error(capsys):

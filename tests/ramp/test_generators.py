@@ -12,7 +12,7 @@ import pytest
 
 from ramp_lite.api import API_DOC
 from ramp_lite.generators import (GenerationError, HFGenerator, OpenAIGenerator, TemplateGenerator, extract_code,
-                                  make_generator)
+                                  make_generator, resolve_definitions)
 from ramp_lite.planner import Planner, PlannerConfig
 from ramp_lite.prompt import Prompt
 from ramp_lite.sandbox import run_program
@@ -26,7 +26,7 @@ def test_prompt_layout(codebase):
     prompt = _prompt(codebase, "put the cup into the bowl", ["rotate_by_degrees", "visual_manipulation_box"])
     text = prompt.text()
     assert API_DOC in text
-    rotate_at = text.index("# Instruction: rotate the orange star by 120 degrees")
+    rotate_at = text.index("# Instruction: rotate the orange letter e by 120 degrees")
     manip_at = text.index("# Instruction: put the red block into the green bowl")
     assert rotate_at < manip_at < text.index("# Task\n# Instruction: put the cup into the bowl")  # most relevant last
     assert 'detect("the red block")[0]' in text and "${" not in text
@@ -43,6 +43,36 @@ def test_prompt_messages_with_image(codebase):
     assert url.startswith("data:image/png;base64,")
     assert base64.b64decode(url.split(",", 1)[1])[:8] == b"\x89PNG\r\n\x1a\n"
     assert isinstance(_prompt(codebase, "x", [], image).messages(with_image=False)[1]["content"], str)
+
+
+def test_prompt_messages_carry_the_instructions_pictures(codebase):
+    pictures = {"scene": np.zeros((4, 4, 3), np.uint8), "frame1": np.ones((4, 4, 3), np.uint8)}
+    prompt = Prompt(instruction="Rearrange to this {scene}.", demonstrations=[], images=pictures)
+    parts = prompt.messages()[1]["content"]
+    assert [p["type"] for p in parts] == ["text", "text", "image_url", "text", "image_url"]
+    assert parts[1]["text"] == "Picture {scene} of the instruction:" and "{frame1}" in parts[3]["text"]
+    assert isinstance(prompt.messages(with_image=False)[1]["content"], str)
+
+
+def test_vima_wording_without_articles_fills_the_same_code(codebase):
+    generator = TemplateGenerator()
+    for instruction in ("First put red block into green bowl then put the object that was previously at its west "
+                        "into the same green bowl.",
+                        "first put the red block into the green bowl then put the object that was previously at "
+                        "its west into the same green bowl"):
+        code = generator.generate(_prompt(codebase, instruction, ["manipulate_old_neighbor"]))
+        assert 'locate("the red block")' in code and 'locate("the green bowl")' in code and "the the" not in code
+
+
+def test_made_up_names_are_put_in_before_matching(codebase):
+    instruction = ("This is a dax heart. This is a blicket pallet. small red cross is kobar than large red cross. "
+                   "small green ring is kobar than big green ring. little gray block is kobar than large gray block. "
+                   "Put the less kobar dax into the blicket.")
+    assert resolve_definitions(instruction).endswith("Put the less kobar heart into the pallet.")
+    assert resolve_definitions("Put the red block into the bowl.") is None
+    code = TemplateGenerator().generate(_prompt(codebase, instruction, ["novel_noun", "novel_adj"]))
+    assert 'locate("the " + size + " heart")' in code and 'locate("the pallet")' in code
+    assert '"less" == "less"' in code
 
 
 def test_template_generator_fills_the_most_relevant_fitting_demo(codebase, api):

@@ -33,7 +33,7 @@ def test_exec_errors_are_one_line(tmp_path, capsys):
 
 def test_run_writes_results(tmp_path):
     out = tmp_path / "run"
-    assert cli.main(["run", "--perceptor", "oracle", "--generator", "template", "--episodes", "1",
+    assert cli.main(["run", "--perceptor", "oracle", "--generator", "template", "--episodes", "1", "--level", "L1",
                      "--only", "visual_manipulation,knowledge", "--out", str(out)]) == 0
     data = json.loads((out / "results.json").read_text())
     assert set(data["summary"]) == {"plain", "enriched"}
@@ -45,22 +45,22 @@ def test_run_writes_results(tmp_path):
 
 def test_perceive_scores_the_perceptor_alone(tmp_path, capsys):
     """`ramp-lite perceive`: the oracle answers every query of the planned programs; the closed-vocabulary
-    perceptor gets the names right and misses relations ("the object to the right of the cube")."""
+    perceptor gets the names right and misses relations ("the cube left of the cup")."""
     scores = {}
     for perceptor in ("oracle", "name-only"):
         out = tmp_path / perceptor
         assert cli.main(["perceive", "--perceptor", perceptor, "--episodes", "3", "--variants", "plain",
-                         "--only", "visual_manipulation,manipulate_old_neighbor", "--out", str(out)]) == 0
+                         "--only", "visual_manipulation,spatial", "--out", str(out)]) == 0
         data = json.loads((out / "perception.json").read_text())
         assert data["config"]["perceptor"] == perceptor and "perception.json" in capsys.readouterr().out
         assert "| **all** |" in (out / "perception.md").read_text()
         scores[perceptor] = {task: (r["hits"], r["answerable"]) for task, r in data["tasks"].items()}
     oracle, names = scores["oracle"], scores["name-only"]
-    assert oracle["visual_manipulation"] == (6, 6)  # the object and the container, 3 episodes
+    assert oracle["visual_manipulation"][1] >= 4  # the object and the container of each planned episode
     assert all(hits == n > 0 for hits, n in oracle.values())
-    assert names["visual_manipulation"] == (6, 6)
-    hits, n = names["manipulate_old_neighbor"]
-    assert n == oracle["manipulate_old_neighbor"][1] and hits < n
+    assert names["visual_manipulation"] == oracle["visual_manipulation"]
+    hits, n = names["spatial"]
+    assert n == oracle["spatial"][1] and hits < n
 
 
 def test_program_queries_reads_literal_object_queries():

@@ -73,3 +73,58 @@ def test_picking_the_bare_table_grasps_nothing(scene):
     assert not scene.pick_place(spot, Box(*scene.observe().graph.by_id(0).bbox))
     assert all(np.allclose(a[0], b[0], atol=1e-4) for a, b in zip(before, scene.poses()))
     assert scene.events[-1].object_id is None
+
+
+@pytest.fixture()
+def sweep_scene(env):
+    """A three-sided rectangle (open towards -y) with a line inside it and two small blocks in front."""
+    objects = [ObjectSpec("three_sided_rectangle", "blue", "plain", "small", 0.0, 0.05, 0.0),
+               ObjectSpec("line", "red", "plain", "small", 0.0, 0.04, 0.0),
+               ObjectSpec("block", "yellow", "plain", "tiny", -0.03, -0.09, 0.4),
+               ObjectSpec("ring", "green", "plain", "small", 0.12, -0.08, 0.0)]
+    spec = sample_view(env.cfg, env.catalogue, objects, np.random.default_rng(1))
+    env.reset(EnvScene(spec, (0.0,) * len(objects)))
+    return env
+
+
+def test_the_spatula_sweeps_a_block_into_the_zone_over_the_line(sweep_scene):
+    env = sweep_scene
+    back = 0.05 + 0.076 * env.catalogue.sizes["small"]  # the back wall's inner face is just short of this
+    zone = env.poses()[0][0].copy()
+    assert env.sweep_world(env.poses()[2][0][:2], (-0.03, back + 0.05))  # aims past the back wall
+    x, y, _ = env.poses()[2][0]
+    assert 0.0 < y < back and abs(x + 0.03) < 0.02  # entered through the open side, stopped by the back wall
+    assert env.events[-1].kind == "sweep" and env.events[-1].object_id == 2
+    ys = [positions[2][1] for positions in env.trace]
+    assert min(ys) < 0.04 < max(ys)  # the trace saw it cross the line: a marking is not felt
+    assert np.allclose(env.poses()[0][0], zone)  # the fixture did not budge
+
+
+def test_push_moves_what_is_in_the_way_and_fixtures_stay_put(sweep_scene):
+    env = sweep_scene
+    before = env.poses()[2][0].copy()
+    assert env.push_world((-0.03, -0.13), (-0.03, -0.03))
+    assert env.poses()[2][0][1] > before[1] + 0.03
+    assert not env.pick_place_world((0.1, 0.05), (0.1, -0.1))  # a fixture does not come off the table
+    assert not env.push_world((0.2, 0.2), (0.21, 0.2))  # pushing the bare table moves nothing
+
+
+def test_sweep_goes_around_the_area_to_avoid(env):
+    objects = [ObjectSpec("block", "yellow", "plain", "tiny", -0.03, -0.09, 0.4)]
+    env.reset(EnvScene(sample_view(env.cfg, env.catalogue, objects, np.random.default_rng(2)), (0.0,)))
+    area = (0.0, -0.04, 0.06, 0.003)  # across the straight way
+    assert env.sweep_world(env.poses()[0][0][:2], (-0.02, 0.03), avoid=area)
+    r = env.radius(0)
+    for positions in env.trace:
+        x, y = positions[0][:2]
+        assert math.hypot(max(abs(x) - 0.06, 0.0), max(abs(y + 0.04) - 0.003, 0.0)) >= r
+    assert math.dist(env.poses()[0][0][:2], (-0.02, 0.03)) < 0.015
+
+
+def test_a_box_target_is_sucked_on_the_body_of_a_hollow_shape(sweep_scene):
+    env = sweep_scene
+    ring = Box(*env.observe().graph.by_id(3).bbox)
+    assert env.surface(env.pixel_to_world(ring.center)[:2])[1] is None  # the box centre is the hole
+    point = env.grasp_point(ring)
+    assert env.surface(env.pixel_to_world(point)[:2])[1] == 3
+    assert env.pick_place(ring, env.free_spot()) and env.events[-1].object_id == 3

@@ -61,16 +61,18 @@ def test_failing_programs_are_failures_with_reasons(suite, env, code, reason):
     assert not result.success and result.reason.startswith(reason), result.error
 
 
-def test_detect_same_excludes_the_reference(suite, env):
-    episode = suite.episode("same_shape", 0)
+@pytest.mark.parametrize("name, slot, attribute", [("same_color", "ref", "color"), ("same_shape", "base", "profile"),
+                                                    ("same_texture", "base", "texture")])
+def test_detect_same_excludes_the_reference(suite, env, name, slot, attribute):
+    episode = suite.episode(name, 0)
     env.reset(episode.scene)
     api = EnvAPI(env, OraclePerceptor())
-    same = api.detect_same("shape", episode.slots["ref"])
+    same = api.detect_same(attribute, episode.slots[slot])
     graph = env.observe().graph
     expected = sorted(tuple(graph.by_id(i).bbox) for i in episode.goal.into)
     assert sorted((b.x1, b.y1, b.x2, b.y2) for b in same) == expected
     with pytest.raises(Exception, match="attribute"):
-        api.detect_same("smell", episode.slots["ref"])
+        api.detect_same("smell", episode.slots[slot])
 
 
 def test_prompt_demonstrations_make_runnable_code(suite, env, planner):

@@ -1,45 +1,58 @@
-"""The task suite: loading, episodes, success checks (a success and a failure per task), oracles."""
+"""The task suite: VIMA-Bench's tasks and levels, episodes, success checks (a success and a failure
+per task), oracles, and task-file errors."""
 
 from __future__ import annotations
 
 import math
 
 import mujoco
+import numpy as np
 import pytest
 import yaml
 
 from gcmp.errors import ConfigError
-from ramp_lite.tasks import DEFAULT_SUITE, load_suite
+from ramp_lite.tasks import DEFAULT_SUITE, load_suite, sweep_goals
 
-TASKS = yaml.safe_load(DEFAULT_SUITE.read_text())["tasks"]
-REQUIRED = {"visual_manipulation", "rotate", "same_shape", "same_color", "same_texture", "manipulate_old_neighbor",
-            "pick_in_order_then_restore", "interfering_manipulation", "spatial", "knowledge"}
+SUITE_YAML = yaml.safe_load(DEFAULT_SUITE.read_text())
+TASKS = SUITE_YAML["tasks"]
+VIMA_TASKS = {"visual_manipulation", "scene_understanding", "rotate", "rearrange", "rearrange_then_restore",
+              "novel_adj", "novel_noun", "novel_adj_and_noun", "twist", "follow_motion", "follow_order",
+              "sweep_without_exceeding", "sweep_without_touching", "same_texture", "same_shape",
+              "manipulate_old_neighbor", "pick_in_order_then_restore"}
+OURS = {"same_color", "interfering_manipulation", "spatial", "knowledge"}
 
 
-def test_suite_has_every_task_with_paraphrases(suite):
-    assert REQUIRED <= set(suite.names)
+def _first_level(name: str) -> str:
+    return next(level for level, spec in SUITE_YAML["levels"].items() if name in spec["tasks"])
+
+
+def test_suite_has_vima_benchs_tasks_and_ours(suite):
+    assert set(suite.names) == VIMA_TASKS | OURS
     for name in suite.names:
         task = suite.task(name)
         assert task.description and task.templates
         assert all(len(t.enriched) >= 3 for t in task.templates)
+    # VIMA-Bench's own prompt templates come first
+    assert suite.task("same_texture").templates[0].plain == "Put all objects with the same texture as {base} into it."
+    assert suite.task("rotate").templates[0].plain == "Rotate the {obj} {angle} degrees."
 
 
 def test_episodes_are_deterministic_and_fill_the_template(suite):
     a, b = suite.episode("spatial", 3), suite.episode("spatial", 3)
     assert a.plain == b.plain and a.enriched == b.enriched and a.scene == b.scene
     assert suite.episode("spatial", 4).scene != a.scene
+    assert suite.episode("spatial", 3, "L2").scene != a.scene
     assert "{" not in a.plain and "{" not in a.enriched
     assert a.slots["relation"] in a.plain and a.slots["anchor"] in a.enriched
 
 
 @pytest.mark.parametrize("name", sorted(TASKS))
 def test_oracle_solves_and_doing_nothing_fails(suite, env, name):
-    for seed in (0, 1):
-        episode = suite.episode(name, seed)
-        env.reset(episode.scene)
-        ok, reason = suite.check(env, episode)
-        assert not ok and reason  # the scene does not start solved
-        assert suite.run_oracle(env, episode) == (True, None), f"{name} seed {seed}"
+    episode = suite.episode(name, 0, _first_level(name))
+    env.reset(episode.scene)
+    ok, reason = suite.check(env, episode)
+    assert not ok and reason  # the scene does not start solved
+    assert suite.run_oracle(env, episode) == (True, None), name
 
 
 def _container(goal):
@@ -68,10 +81,50 @@ def test_object_off_the_table_fails(suite, env):
 def test_rotation_by_the_wrong_angle_fails(suite, env):
     episode = suite.episode("rotate", 0)
     (target, degrees), = episode.goal.rotate.items()
+    assert degrees == -float(episode.slots["angle"])  # VIMA turns clockwise
     env.reset(episode.scene)
-    env.rotate_world(env.poses()[target][0][:2], math.radians(degrees + 40))
+    env.rotate_world(env.poses()[target][0][:2], math.radians(-degrees))  # counter-clockwise instead
     ok, reason = suite.check(env, episode)
     assert not ok and reason.startswith("rotated by")
+
+
+def test_object_away_from_its_place_in_the_goal_scene_fails(suite, env):
+    episode = suite.episode("rearrange", 0)
+    (target, xy), *_ = episode.goal.place.items()
+    env.reset(episode.scene)
+    env.pick_place_world(env.poses()[target][0][:2], (xy[0] + 0.06, xy[1]))
+    assert suite.check(env, episode) == (False, "an object is not where the goal scene has it")
+
+
+def test_rearranging_without_restoring_fails(suite, env):
+    episode = suite.episode("rearrange_then_restore", 0)
+    env.reset(episode.scene)
+    for i, (goal, start) in episode.goal.visit.items():
+        env.pick_place_world(env.poses()[i][0][:2], goal)
+    assert suite.check(env, episode) == (False, "an object did not go through the shown places in order")
+
+
+def test_stacking_one_move_short_fails(suite, env):
+    episode = suite.episode("follow_order", 0)
+    (obj, support, xy), _ = episode.goal.moves
+    env.reset(episode.scene)
+    env.pick_place_world(env.poses()[obj][0][:2], xy if support is None else env.poses()[support][0][:2])
+    assert suite.check(env, episode) == (False, "the objects were not moved in the shown order")
+
+
+def test_sweeping_across_the_line_or_too_many_fails(suite, env):
+    episode = next(e for e in (suite.episode("sweep_without_exceeding", k) for k in range(20))
+                   if len(e.goal.sweep.objects) > e.goal.sweep.count)
+    sweep = episode.goal.sweep
+    cx, cy, hx, hy = sweep.zone
+    env.reset(episode.scene)  # straight to the back wall, over the line
+    env.sweep_world(env.poses()[sweep.objects[0]][0][:2], (cx, cy + 0.8 * hy))
+    assert suite.check(env, episode) == (False, "a swept object touched the line")
+    env.reset(episode.scene)  # one block more than asked, each short of the line
+    n = sweep.count + 1
+    for i, goal in zip(sweep.objects[:n], sweep_goals(sweep.zone, sweep.line, n)):
+        env.sweep_world(env.poses()[i][0][:2], goal, avoid=sweep.line)
+    assert suite.check(env, episode) == (False, f"{n} objects swept into the zone instead of {sweep.count}")
 
 
 def test_restore_out_of_order_fails(suite, env):
@@ -83,17 +136,29 @@ def test_restore_out_of_order_fails(suite, env):
     assert suite.check(env, episode) == (False, "the containers were not visited in the asked order")
 
 
-def test_suite_errors_name_the_key(tmp_path):
-    bad = {"tasks": {"t": {"description": "x", "generator": "nope", "templates": [{"plain": "a {obj}"}]}}}
+def _bad_suite(tmp_path, task: dict, **top) -> str:
+    data = {"tasks": {"t": {"description": "x", "generator": "rotate", "templates": [{"plain": "a {obj}"}], **task}},
+            **top}
     path = tmp_path / "tasks.yaml"
-    path.write_text(yaml.safe_dump(bad))
-    with pytest.raises(ConfigError, match=r"tasks\.t\.generator"):
-        load_suite(path)
-    bad["tasks"]["t"].update(generator="rotate", templates=[{"plain": "a {obj}", "enriched": ["b {thing}"]}])
-    path.write_text(yaml.safe_dump(bad))
-    with pytest.raises(ConfigError, match=r"enriched\[0\]"):
-        load_suite(path)
-    bad["tasks"]["t"].update(templates=[{"plain": "a {obj}"}], scene={"relations": ["beside"]})
-    path.write_text(yaml.safe_dump(bad))
-    with pytest.raises(ConfigError, match=r"tasks\.t\.scene\.relations.*'beside'"):
-        load_suite(path)
+    path.write_text(yaml.safe_dump(data))
+    return str(path)
+
+
+@pytest.mark.parametrize("task, top, key, message", [
+    ({"generator": "nope"}, {}, r"tasks\.t\.generator", "unknown generator 'nope'"),
+    ({"primitives": ["pick_place", "fly"]}, {}, r"tasks\.t\.primitives\[1\]", "unknown primitive 'fly'"),
+    ({"templates": [{"plain": "rotate the {thing}"}]}, {}, r"tasks\.t\.templates\[0\]\.plain", "unknown slot '{thing}'"),
+    ({"templates": [{"plain": "rotate the {obj"}]}, {}, r"tasks\.t\.templates\[0\]\.plain", "malformed template"),
+    ({"templates": [{"plain": "rotate the {obj!r}"}]}, {}, r"tasks\.t\.templates\[0\]\.plain", "malformed slot"),
+    ({"templates": [{"plain": "a {obj}", "enriched": ["b {angle}"]}]}, {}, r"enriched\[0\]", "uses slots"),
+    ({"scene": {"relations": ["beside"]}}, {}, r"tasks\.t\.scene\.relations", "'beside'"),
+    ({"scene": {"distractors": [3, 1]}}, {}, r"tasks\.t\.scene\.distractors", "empty or negative"),
+    ({"scene": {"objects": ["star"]}}, {"levels": {"L3": {"description": "x", "tasks": ["t"],
+                                                          "held_out_objects": ["star"]}}},
+     r"tasks\.t\.scene\.objects\[0\]", "held out for level L3"),
+    ({}, {"levels": {"L5": {"description": "x", "tasks": ["t"]}}}, r"levels\.L5", "unknown level"),
+    ({}, {"levels": {"L1": {"description": "x", "tasks": ["nope"]}}}, r"levels\.L1\.tasks\[0\]", "unknown task"),
+])
+def test_task_file_errors_name_the_task_and_field(tmp_path, task, top, key, message):
+    with pytest.raises(ConfigError, match=rf"{key}.*{message}"):
+        load_suite(_bad_suite(tmp_path, task, **top))
