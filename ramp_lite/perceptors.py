@@ -93,29 +93,37 @@ class OraclePerceptor:
                 return Point(*point)
         return None
 
-    def _same_profile(self, query: str, graph: SceneGraph) -> list[int] | None:
-        found = _PROFILE_RE.match(query.strip().lower().rstrip(".?!"))
+    @staticmethod
+    def _anchored(pattern: re.Pattern[str], query: str, graph: SceneGraph):
+        """(match, id of the one object its `anchor` group names or None) for a query of `pattern`;
+        None when the query has another form or the anchor is not understood."""
+        found = pattern.match(query.strip().lower().rstrip(".?!"))
         if not found:
             return None
         anchors = resolve(found["anchor"], graph)
-        if not anchors or len(anchors) != 1:
-            return None if anchors is None else []
+        if anchors is None:
+            return None
+        return found, anchors[0] if len(anchors) == 1 else None
+
+    def _same_profile(self, query: str, graph: SceneGraph) -> list[int] | None:
+        anchored = self._anchored(_PROFILE_RE, query, graph)
+        if anchored is None or anchored[1] is None:
+            return None if anchored is None else []
+        anchor = anchored[1]
         square = square_profile_shapes()
-        kind = graph.by_id(anchors[0]).shape in square
-        return [o.id for o in graph.objects if o.id != anchors[0] and (o.shape in square) == kind]
+        kind = graph.by_id(anchor).shape in square
+        return [o.id for o in graph.objects if o.id != anchor and (o.shape in square) == kind]
 
     def _on_top(self, query: str, graph: SceneGraph) -> list[int] | None:
-        found = _ON_TOP_RE.match(query.strip().lower().rstrip(".?!"))
-        if not found:
-            return None
-        anchors = resolve(found["anchor"], graph)
-        if not anchors or len(anchors) != 1:
-            return None if anchors is None else []
+        anchored = self._anchored(_ON_TOP_RE, query, graph)
+        if anchored is None or anchored[1] is None:
+            return None if anchored is None else []
+        found, anchor = anchored
         what = found["what"]
         pool = [o.id for o in graph.objects] if what in _GENERIC else resolve(f"every {what}", graph)
         if pool is None:
             return None
-        a = graph.by_id(anchors[0])
+        a = graph.by_id(anchor)
         return [i for i in pool if i != a.id
                 and math.dist(graph.by_id(i).position[:2], a.position[:2]) < _STACK_XY
                 and graph.by_id(i).position[2] > a.position[2] + _STACK_Z]
