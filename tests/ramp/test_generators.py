@@ -62,6 +62,10 @@ def test_vima_wording_without_articles_fills_the_same_code(codebase):
                         "its west into the same green bowl"):
         code = generator.generate(_prompt(codebase, instruction, ["manipulate_old_neighbor"]))
         assert 'locate("the red block")' in code and 'locate("the green bowl")' in code and "the the" not in code
+    for instruction in ("Put all objects with the same texture as checkered bowl into it.",
+                        "Put all objects with the same texture as the checkered bowl into it."):
+        code = generator.generate(_prompt(codebase, instruction, ["same_texture"]))  # VIMA's template: no article
+        assert 'locate("the checkered bowl")' in code and "the the" not in code
 
 
 def test_made_up_names_are_put_in_before_matching(codebase):

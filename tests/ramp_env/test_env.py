@@ -105,8 +105,26 @@ def test_push_moves_what_is_in_the_way_and_fixtures_stay_put(sweep_scene):
     before = env.poses()[2][0].copy()
     assert env.push_world((-0.03, -0.13), (-0.03, -0.03))
     assert env.poses()[2][0][1] > before[1] + 0.03
-    assert not env.pick_place_world((0.1, 0.05), (0.1, -0.1))  # a fixture does not come off the table
+    wall = (0.08 * env.catalogue.sizes["small"] / 0.8, 0.05)  # on the right side wall
+    assert env.surface(wall)[1] == 0
+    assert not env.pick_place_world(wall, (0.1, -0.1))  # a fixture does not come off the table
     assert not env.push_world((0.2, 0.2), (0.21, 0.2))  # pushing the bare table moves nothing
+
+
+def test_a_marking_is_seen_and_never_felt(suite):
+    """Any asset can be a marking: a tall cylinder marked so is pushed through, and is in the image."""
+    from dataclasses import replace
+
+    from ramp_lite.env import TabletopEnv
+
+    cfg = replace(suite.config.env, markings=["cylinder"], render=replace(suite.config.env.render, width=64, height=64))
+    objects = [ObjectSpec("cylinder", "red", "plain", "large", 0.0, -0.02, 0.0),
+               ObjectSpec("block", "yellow", "plain", "tiny", 0.0, -0.1, 0.0)]
+    with TabletopEnv(cfg, suite.catalogue) as env:
+        env.reset(EnvScene(sample_view(cfg, suite.catalogue, objects, np.random.default_rng(3)), (0.0, 0.0)))
+        assert env.observe().graph.by_id(0).visible_pixels > 0
+        assert env.sweep_world(env.poses()[1][0][:2], (0.0, 0.06))
+        assert env.poses()[1][0][1] > 0.04  # went through the cylinder
 
 
 def test_sweep_goes_around_the_area_to_avoid(env):

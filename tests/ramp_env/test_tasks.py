@@ -4,6 +4,7 @@ per task), oracles, and task-file errors."""
 from __future__ import annotations
 
 import math
+import re
 
 import mujoco
 import numpy as np
@@ -162,3 +163,18 @@ def _bad_suite(tmp_path, task: dict, **top) -> str:
 def test_task_file_errors_name_the_task_and_field(tmp_path, task, top, key, message):
     with pytest.raises(ConfigError, match=rf"{key}.*{message}"):
         load_suite(_bad_suite(tmp_path, task, **top))
+
+
+def test_prompt_pictures_show_their_own_scenes(suite, env):
+    """VIMA's pictures (here rearrange's goal scene) are rendered by the episode's camera; the text form
+    gives each object's pixel in that picture."""
+    episode = suite.episode("rearrange", 1)
+    pictures = suite.part_images(env, episode)
+    assert list(pictures) == ["scene"] and pictures["scene"].shape == (224, 224, 3)
+    env.reset(episode.scene)
+    assert not np.array_equal(pictures["scene"], env.get_image())
+    for i, xy in episode.goal.place.items():
+        seen = [o for o in episode.parts["scene"].objects if (o.x, o.y) == xy]
+        assert len(seen) == 1 and seen[0].asset == episode.scene.spec.objects[i].asset
+    pixels = [tuple(map(int, m)) for m in re.findall(r"at \((\d+), (\d+)\)", episode.plain)]
+    assert len(pixels) == len(episode.goal.place) and all(0 <= u < 224 and 0 <= v < 224 for u, v in pixels)
