@@ -46,7 +46,7 @@ class QuickstartConfig:
         eval_limit: expressions per test split the trained model predicts (null = all).
         eval_batch_size: prediction batch size.
         eval_num_beams: beam width of the predictions.
-        ramp_episodes: episodes per task and instruction variant for each perceptor.
+        ramp_episodes: episodes per task, level and instruction variant for each perceptor.
         ablate_episodes: episodes per task and variant for each ablation row.
         ramp_tasks: task names to play (null = the whole suite).
     """
@@ -61,7 +61,7 @@ class QuickstartConfig:
     eval_limit: int | None = 300
     eval_batch_size: int = 32
     eval_num_beams: int = 1
-    ramp_episodes: int = 5
+    ramp_episodes: int = 2
     ablate_episodes: int = 2
     ramp_tasks: list[str] | None = None
 

@@ -9,6 +9,6 @@ train_overrides: []         # tiny_cpu's own budget: 9,000 steps (18.0-19.7 minu
 eval_limit: 300
 eval_batch_size: 32
 eval_num_beams: 1
-ramp_episodes: 5
+ramp_episodes: 2             # per task, level (L1-L4) and instruction variant, for each perceptor
 ablate_episodes: 2
 ramp_tasks: null
