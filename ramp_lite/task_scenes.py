@@ -201,6 +201,7 @@ class Layout:
         self.objects: list[Placed] = []
         self.parts: dict[str, PromptPart] = {}
         self._words: dict[int, str] = {}
+        self._synonyms: dict[tuple[str, str], str] = {}
 
     # -- drawing -------------------------------------------------------------------
 
@@ -342,17 +343,24 @@ class Layout:
                 return self._words[i]
         raise Retry(f"object {i} cannot be told apart")
 
-    def say(self, **values: str) -> str:
-        values = {k: v for k, v in values.items() if v is not None}
-        vocab = self.vocab
-        for kind in ("shape", "color", "texture"):
-            if kind in values:
-                vocab = vocab.with_values(kind, [values[kind]])
-        return vocab.say_desc(desc_of(**values), False, self.rng)
+    def say(self, **values: str | None) -> str:
+        """The words of a description ('small red striped cube'), each value said by one word
+        throughout the episode ("gray" is not "grey" elsewhere in the same instruction)."""
+        desc = dict(desc_of(**values))
+        words = [self.word(a, desc[a]) for a in ("size", "color", "texture") if a in desc]
+        words.append(self.word("shape", desc["shape"]) if "shape" in desc else self.word("generic", ""))
+        return " ".join(words)
 
     def word(self, kind: str, value: str) -> str:
-        """The word for one attribute value ("red", "striped")."""
-        return self.vocab.with_values(kind, [value]).say(kind, value, self.rng)
+        """The word for one attribute value ("red", "striped"; kind "generic": the noun of a
+        description without a shape), the same each time in the episode."""
+        key = (kind, value)
+        if key not in self._synonyms:
+            if kind == "generic":
+                self._synonyms[key] = self.choice(self.vocab.generic)
+            else:
+                self._synonyms[key] = self.vocab.with_values(kind, [value]).say(kind, value, self.rng)
+        return self._synonyms[key]
 
     def look_words(self, asset: str, color: str | None = None, texture: str | None = None, size: str | None = None) -> str:
         """The full description of a look ('small red striped heart'; plain is never said)."""
