@@ -91,7 +91,7 @@ def _training_section(qs: "Quickstart") -> list[str]:
 
 
 def _perception_section(qs: "Quickstart") -> list[str]:
-    from gcmp.eval.report import _md_table, breakdown_table, load_metrics, split_table, table6
+    from gcmp.eval.report import md_table, breakdown_table, load_metrics, split_table, table6
 
     names = ["gcmp", "name-only", "random-object"]
     entries = load_metrics([qs.eval / f"{n}-metrics.json" for n in names], names)
@@ -103,7 +103,7 @@ def _perception_section(qs: "Quickstart") -> list[str]:
     for table in (table6(entries), breakdown_table(entries, "by_type", "By reference type",
                                                    ("simple", "attribute", "spatial", "knowledge")),
                   split_table(entries)):
-        out += [_md_table(table).replace("## ", "### ", 1), ""]
+        out += [md_table(table).replace("## ", "### ", 1), ""]
     out += ["![mAP by type](eval/report/bars.png)", ""]
     return out
 
@@ -119,7 +119,9 @@ def _ramp_section(qs: "Quickstart") -> list[str]:
     rows = [[t] + [_pct(summaries[n][v]["tasks"].get(t, {}).get("success")) for n in order for v in variants]
             for t in tasks]
     rows.append(["**average**"] + [f"**{_pct(summaries[n][v]['average'])}**" for n in order for v in variants])
-    rows.append(["retrieval accuracy"] + [_pct(summaries[n][v]["retrieval"]) for n in order for v in variants])
+    rows.append(["retrieval top-1 task accuracy"] + [_pct(summaries[n][v]["retrieval_top1"]) for n in order
+                                                     for v in variants])
+    rows.append(["retrieval recall@k"] + [_pct(summaries[n][v]["retrieval_recall"]) for n in order for v in variants])
     out = ["## End-to-end task success (ramp_lite)", "",
            f"`ramp-lite run` with the template generator, {qs.cfg.ramp_episodes} episodes per task, level and "
            "instruction variant, success % per perceptor (oracle = simulator ground truth, name-only = "

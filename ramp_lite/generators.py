@@ -8,22 +8,20 @@ Every generator has `generate(prompt) -> code`. The chat-capable ones also have
 
 from __future__ import annotations
 
-import http.client
 import json
 import os
 import re
 import time
-import urllib.error
-import urllib.request
 from pathlib import Path
 from typing import Protocol
 
 from gcmp.errors import GcmpError
+from ramp_lite.codebase import NoFit
+from ramp_lite.grammar import SlotGrammar, default_grammar
 from ramp_lite.prompt import Prompt
 from ramp_lite.rewriter import Rewriter, load_rule_rewriter
 
 _FENCE_RE = re.compile(r"```(?:python|py)?[ \t]*\n(.*?)(?:```|$)", re.DOTALL)
-_ARTICLE_RE = re.compile(r"^(?:the|a|an) ")
 _DEFINITION_RE = re.compile(r"^this is an? ([a-z]+) (.+)$", re.IGNORECASE)
 _SENTENCE_RE = re.compile(r"(?<=[.!?])\s+")
 
@@ -44,34 +42,49 @@ def extract_code(answer: str) -> str:
 
 
 class TemplateGenerator:
-    """Offline: fill the slots of the most relevant demonstration whose template fits.
+    """Offline: fill the slots of the most relevant demonstration that fits the instruction.
 
-    Demonstrations are tried from the last (most relevant) to the first. The
-    instruction and the templates are both put in canonical form by the rule rewriter
-    before matching, so paraphrases that the rules cover still fit. A free-text slot
-    loses a leading article ("the red block" and VIMA's bare "red block" fill
-    "the ${obj}" alike). When the instruction defines made-up words by example ("This
-    is a dax heart."), the demonstrations are first tried with the definitions put in
-    ("a dax" becomes "the heart"), then with the instruction as it is.
+    Demonstrations are tried from the last (most relevant) to the first. The instruction and
+    the templates are both put in canonical form by the rule rewriter, and slot values are
+    read with the noun-phrase grammar (`ramp_lite.grammar`): a demonstration whose slots the
+    instruction cannot fill faithfully is skipped, and when none fits, `GenerationError` gives
+    each demonstration's reason. It never writes a program that a failed attempt of the prompt
+    already ran: re-planning moves on to the next demonstration. When the instruction defines
+    made-up words by example ("This is a dax heart."), the demonstrations are first tried with
+    the definitions put in ("a dax" becomes "the heart"), then with the instruction as it is.
     """
 
-    def __init__(self, rewriter: Rewriter | None = None):
+    def __init__(self, rewriter: Rewriter | None = None, grammar: SlotGrammar | None = None):
         self.rewriter = rewriter or load_rule_rewriter()
+        self._grammar = grammar
+
+    @property
+    def grammar(self) -> SlotGrammar:
+        """The slot grammar (built on first use: the expression templates and the asset catalogue)."""
+        if self._grammar is None:
+            self._grammar = default_grammar()
+        return self._grammar
 
     def generate(self, prompt: Prompt) -> str:
-        tried_texts = []
+        tried = {a.code for a in prompt.attempts}
+        reasons = []
+        texts = []
         for instruction in (resolve_definitions(prompt.instruction), prompt.instruction):
             if instruction is None:
                 continue
-            canonical = self.rewriter.rewrite(instruction)
-            tried_texts.append(canonical)
+            texts.append(self.rewriter.rewrite(instruction))
             for program in reversed(prompt.demonstrations):
-                slots = program.match(canonical, canonicalize=self.rewriter.rewrite)
-                if slots is not None:
-                    return program.instantiate({k: v if k in program.slot_patterns else _ARTICLE_RE.sub("", v)
-                                                for k, v in slots.items()})
-        tried = ", ".join(p.id for p in prompt.demonstrations) or "none"
-        raise GenerationError(f"template generator: no demonstration fits '{tried_texts[0]}' (tried: {tried})")
+                try:
+                    code = program.instantiate(program.fill(instruction, self.grammar, self.rewriter.rewrite))
+                except NoFit as exc:
+                    reasons.append(str(exc))
+                    continue
+                if code in tried:
+                    reasons.append(f"{program.id}: already tried")
+                    continue
+                return code
+        raise GenerationError(f"template generator: no demonstration fits '{texts[0]}' "
+                              f"({'; '.join(dict.fromkeys(reasons)) or 'no demonstrations'})")
 
 
 def resolve_definitions(instruction: str) -> str | None:
@@ -124,6 +137,10 @@ class OpenAIGenerator:
 
     def chat(self, messages: list[dict]) -> str:
         """The assistant's answer to `messages`; retries on timeouts, 429 and 5xx."""
+        import http.client  # here: the offline commands do not need the HTTP stack
+        import urllib.error
+        import urllib.request
+
         body = json.dumps({"model": self.model, "messages": messages, "temperature": self.temperature,
                            "max_tokens": self.max_tokens}).encode()
         headers = {"Content-Type": "application/json"}

@@ -3,14 +3,23 @@
 `run_suite` plays `episodes` seeds of every task of each asked level (VIMA-Bench's L1-L4)
 with one perceptor and a planner per level (`level_planners`: at a level without
 demonstrations, L4, the codebase loses its tasks' programs), on the plain and the enriched
-instructions; `summarize` gives the success rate per task, per level and on average with the
-failure reasons counted, `write_results` writes `results.json` and `results.md` (with the
-level table in the layout of the paper's Table 1). `ablate` repeats this for the paper's planner
-variants (full RAMP, w/o CR, w/o IR, w/o SR, w/o RAMP; the λ sweep for TF-IDF, BM25
-and SBERT) and adds retrieval accuracy: the share of instructions for which a
-demonstration of the right task is among the k in the prompt. Episodes are
-deterministic, so a program already run on an episode is not run again (the
-variants often generate the same program).
+instructions. `summarize` gives the success rate per task, per level and on average with the
+failure reasons counted, and retrieval two ways: top-1 task accuracy (the best-ranked
+demonstration is of the episode's task) and recall@k (one of the k demonstrations in the
+prompt is). `write_results` writes `results.json` and `results.md` (with the level table in
+the layout of the paper's Table 1). `ablate` repeats this for the paper's planner variants
+(full RAMP, w/o CR, w/o IR, w/o SR, w/o RAMP; the λ sweep for TF-IDF, BM25 and SBERT) and
+for re-planning.
+
+Re-planning (`replan=N`): when an attempt's program raised, was stopped by the sandbox, or
+an action it called failed (`EpisodeResult.api_failures`), the program and that error go
+back to the planner (`Planner.plan(..., attempts=...)`) for up to N more attempts. A new
+attempt goes on from the scene the last one left; the episode's success is checked after
+the last. A program that finished without an error the robot could see (the success check
+is the simulator's, not the robot's) is not re-planned. `replan=0` is the paper's planner.
+
+Episodes are deterministic, so a sequence of programs already run on an episode is not run
+again (the variants often generate the same program).
 """
 
 from __future__ import annotations
@@ -30,8 +39,10 @@ from ramp_lite.executor import EpisodeResult, execute, failed
 from ramp_lite.generators import Generator, GenerationError, TemplateGenerator
 from ramp_lite.perceptors import Perceptor
 from ramp_lite.planner import Planner, PlannerConfig
+from ramp_lite.prompt import Attempt
+from ramp_lite.sandbox import SandboxLimits
 from ramp_lite.tables import level_table, pct
-from ramp_lite.tasks import LEVELS, VARIANTS, Suite, check_variants
+from ramp_lite.tasks import LEVELS, VARIANTS, Episode, Suite, check_variants
 
 LAMBDAS = (0.0, 0.25, 0.5, 0.75, 1.0)
 RETRIEVERS = ("tfidf", "bm25", "sbert")
@@ -42,15 +53,18 @@ COMPONENT_ABLATIONS: dict[str, dict] = {
     "w/o SR": {"rerank": False},
     "w/o RAMP": {"ramp": False},
 }
+ABLATION_REPLAN = 2  # attempts after the first in the ablation's re-planning row
 
 
 @dataclass
 class Played:
-    """One planned and executed episode: the result, its level and whether retrieval found the task."""
+    """One planned and executed episode: the result, its level and how retrieval did."""
 
     result: EpisodeResult
-    retrieved: bool | None  # None: no planner (oracle policies)
+    top1: bool | None  # the best-ranked demonstration is of the task (None: no ranking or no planner)
+    recall: bool | None = None  # a demonstration of the task is among the k (None: no planner)
     demonstrations: list[str] = field(default_factory=list)
+    attempts: int = 1  # programs run (more than 1 after re-planning; 0 when none could be generated)
     level: str = "L1"
 
 
@@ -93,42 +107,98 @@ def level_planners(suite: Suite, levels: Sequence[str], config: PlannerConfig, g
     return planners
 
 
-class EpisodeRunner:
-    """Plans and executes episodes; remembers results by (task, seed, program)."""
+def replan_error(result: EpisodeResult) -> str | None:
+    """What a failed attempt tells the planner, or None when there is nothing to re-plan on: the
+    program raised or was stopped, or an action it called failed."""
+    if result.success:
+        return None
+    failed_actions = "; ".join(result.api_failures)
+    if result.reason and result.reason.startswith(("program raised", "sandbox")):
+        return f"{result.error}" + (f" (before that: {failed_actions})" if failed_actions else "")
+    return f"the program finished but actions failed: {failed_actions}" if failed_actions else None
 
-    def __init__(self, suite: Suite, env: TabletopEnv, perceptor: Perceptor):
-        self.suite, self.env, self.perceptor = suite, env, perceptor
-        self._done: dict[tuple[str, int, str, str], EpisodeResult] = {}
+
+class EpisodeRunner:
+    """Plans and executes episodes; remembers results by (task, level, seed, programs run in order). Each
+    program runs in its own child process under `limits` (`ramp_lite.sandbox.run_program`): one that
+    crashes, hangs or runs out of memory is a failed episode with its reason, and the suite goes on."""
+
+    def __init__(self, suite: Suite, env: TabletopEnv, perceptor: Perceptor, limits: SandboxLimits | None = None):
+        self.suite, self.env, self.perceptor, self.limits = suite, env, perceptor, limits
+        self._done: dict[tuple[str, str, int, tuple[str, ...]], EpisodeResult] = {}
+        self._state: tuple | None = None  # the (task, level, seed, programs) the environment's scene comes from
         self.executed = 0
 
-    def play(self, planner: Planner, task: str, seed: int, variant: str, level: str = "L1") -> Played:
+    def play(self, planner: Planner, task: str, seed: int, variant: str, replan: int = 0,
+             level: str = "L1") -> Played:
+        """Plan and run one episode at `level`, re-planning up to `replan` times after errors."""
         episode = self.suite.episode(task, seed, level)
         instruction = episode.instruction(variant)
-        image, images = None, {}
-        if not isinstance(planner.generator, TemplateGenerator):  # multimodal generators see the pictures
+        multimodal = not isinstance(planner.generator, TemplateGenerator)  # such generators see the pictures
+        images = {}
+        if multimodal:
             images = self.suite.part_images(self.env, episode)
-            self.env.reset(episode.scene)
-            image = self.env.get_image()
+            self._state = None  # the environment now shows the last prompt picture
         retrieval = planner.retrieve(instruction)
-        retrieved = task in retrieval.tasks()
         demos = [p.id for p in retrieval.demonstrations]
-        try:
-            code = planner.plan(instruction, image, images).code
-        except GenerationError as exc:
-            return Played(failed(episode, variant, "generation failed", str(exc)), retrieved, demos, level)
-        key = (task, level, seed, code)
+        attempts: list[Attempt] = []
+        codes: list[str] = []
+        result = None
+        for _ in range(replan + 1):
+            image = self._image(episode, codes) if multimodal else None
+            try:
+                code = planner.plan(instruction, image, attempts, retrieval, images=images).code
+            except GenerationError as exc:
+                if result is None:
+                    result = failed(episode, variant, "generation failed", str(exc))
+                break
+            codes.append(code)
+            result = self._run(episode, codes, variant)
+            error = replan_error(result)
+            if error is None:
+                break
+            attempts.append(Attempt(code, error))
+        result = replace(result, variant=variant, instruction=instruction)
+        return Played(result, retrieval.top1(task), retrieval.recall(task), demos, len(codes), level)
+
+    @staticmethod
+    def _key(episode: Episode, codes: list[str]) -> tuple[str, str, int, tuple[str, ...]]:
+        return episode.task, episode.level, episode.seed, tuple(codes)
+
+    def _run(self, episode: Episode, codes: list[str], variant: str) -> EpisodeResult:
+        key = self._key(episode, codes)
         if key not in self._done:
-            self._done[key] = execute(self.suite, self.env, self.perceptor, episode, code, variant)
+            self._restore(episode, codes[:-1], variant)
+            self._done[key] = execute(self.suite, self.env, self.perceptor, episode, codes[-1], variant,
+                                      self.limits, reset=len(codes) == 1)
+            self._state = key
             self.executed += 1
-        result = replace(self._done[key], variant=variant, instruction=instruction)
-        return Played(result, retrieved, demos, level)
+        return self._done[key]
+
+    def _restore(self, episode: Episode, codes: list[str], variant: str) -> None:
+        """Bring the environment to the scene `codes` leave (run them again if it is elsewhere)."""
+        if not codes or self._state == self._key(episode, codes):
+            return
+        for i, code in enumerate(codes):
+            execute(self.suite, self.env, self.perceptor, episode, code, variant, self.limits, reset=i == 0)
+        self._state = self._key(episode, codes)
+
+    def _image(self, episode: Episode, codes: list[str]):
+        if codes:
+            self._restore(episode, codes, "plain")
+        else:
+            self.env.reset(episode.scene)
+            self._state = None
+        return self.env.get_image()
 
 
 def run_suite(runner: EpisodeRunner, planner: Planner | dict[str, Planner], episodes: int, seed: int = 0,
               variants: Sequence[str] = VARIANTS, tasks: Sequence[str] | None = None,
-              progress: Callable[[str], None] | None = None, levels: Sequence[str] = ("L1",)) -> list[Played]:
+              progress: Callable[[str], None] | None = None, replan: int = 0,
+              levels: Sequence[str] = ("L1",)) -> list[Played]:
     """`episodes` seeds (from `seed`) of every task of each level (or the level's tasks among `tasks`)
-    on each instruction variant; `planner` is one planner or one per level."""
+    on each instruction variant, re-planning up to `replan` times after errors; `planner` is one
+    planner or one per level."""
     suite = runner.suite
     check_variants(variants)
     check_levels(suite, levels)
@@ -140,7 +210,7 @@ def run_suite(runner: EpisodeRunner, planner: Planner | dict[str, Planner], epis
         for name in _level_tasks(suite, level, tasks):
             for variant in variants:
                 for k in range(episodes):
-                    out.append(runner.play(level_planner, name, seed + k, variant, level))
+                    out.append(runner.play(level_planner, name, seed + k, variant, replan, level))
                 if progress is not None:
                     done = [p for p in out if (p.level, p.result.task, p.result.variant) == (level, name, variant)]
                     progress(f"{level} {name} [{variant}]: {sum(p.result.success for p in done)}/{len(done)}")
@@ -166,7 +236,7 @@ def run_oracle_policies(suite: Suite, env: TabletopEnv, episodes: int, seed: int
                 ok, reason = suite.run_oracle(env, episode)
                 result = EpisodeResult(name, seed + k, "plain", episode.plain, ok, reason, reason, None,
                                        steps=env.steps, seconds=time.monotonic() - start)
-                out.append(Played(result, retrieved=None, level=level))
+                out.append(Played(result, top1=None, level=level))
             if progress is not None:
                 progress(f"{level} {name} [oracle policy]: {sum(p.result.success for p in out[-episodes:])}/{episodes}")
     return out
@@ -177,14 +247,16 @@ def _task_rows(rows: Sequence[Played]) -> dict[str, dict]:
     for name in dict.fromkeys(p.result.task for p in rows):
         mine = [p for p in rows if p.result.task == name]
         tasks[name] = {"episodes": len(mine), "success": _rate(p.result.success for p in mine),
-                       "retrieval": _rate(p.retrieved for p in mine)}
+                       "retrieval_top1": _rate(p.top1 for p in mine),
+                       "retrieval_recall": _rate(p.recall for p in mine)}
     return tasks
 
 
 def summarize(played: Sequence[Played]) -> dict:
     """Per variant: success per task (all levels together), the average over tasks, retrieval
-    accuracy and failure reasons; per level its tasks, their average and the episode count; and
-    the average over the levels (the last column of the paper's Table 1)."""
+    top-1 task accuracy and recall@k (averages over tasks; None without a planner), programs run
+    per episode and failure reasons; per level its tasks, their average and the episode count;
+    and the average over the levels (the last column of the paper's Table 1)."""
     summary: dict = {}
     for variant in dict.fromkeys(p.result.variant for p in played):
         rows = [p for p in played if p.result.variant == variant]
@@ -194,17 +266,25 @@ def summarize(played: Sequence[Played]) -> dict:
             mine = [p for p in rows if p.level == level]
             level_tasks = _task_rows(mine)
             levels[level] = {"tasks": level_tasks, "episodes": len(mine),
-                             "average": sum(t["success"] for t in level_tasks.values()) / len(level_tasks)}
+                             "average": sum(t["success"] for t in level_tasks.values()) / len(level_tasks),
+                             "retrieval_top1": _mean(t["retrieval_top1"] for t in level_tasks.values()),
+                             "retrieval_recall": _mean(t["retrieval_recall"] for t in level_tasks.values())}
         summary[variant] = {
             "tasks": tasks,
             "average": sum(t["success"] for t in tasks.values()) / len(tasks),
-            "retrieval": None if any(t["retrieval"] is None for t in tasks.values())
-            else sum(t["retrieval"] for t in tasks.values()) / len(tasks),
+            "retrieval_top1": _mean(t["retrieval_top1"] for t in tasks.values()),
+            "retrieval_recall": _mean(t["retrieval_recall"] for t in tasks.values()),
+            "attempts": sum(p.attempts for p in rows) / len(rows),
             "levels": levels,
             "level_average": sum(v["average"] for v in levels.values()) / len(levels),
             "failures": dict(Counter(p.result.reason for p in rows if not p.result.success).most_common()),
         }
     return summary
+
+
+def _mean(values) -> float | None:
+    values = list(values)
+    return None if not values or any(v is None for v in values) else sum(values) / len(values)
 
 
 def _rate(values) -> float | None:
@@ -213,7 +293,8 @@ def _rate(values) -> float | None:
 
 
 def results_markdown(summary: dict, title: str, perceptor: str = "-", planner: str = "-") -> str:
-    """The level table, the success table (per task x level x variant, average) and the failure reasons."""
+    """The level table, the success table (per task x level x variant, average), retrieval, programs
+    run and the failure reasons."""
     variants = list(summary)
     lines = [f"# {title}", "", "## Levels (layout of the paper's Table 1)", "",
              "Success % per level (mean over the level's tasks), n = episodes.", "",
@@ -240,8 +321,13 @@ def results_markdown(summary: dict, title: str, perceptor: str = "-", planner: s
         cells = [pct(summary[v]["tasks"][t]["success"]) if t in summary[v]["tasks"] else "-" for v in variants]
         lines.append(f"| {t} | " + " | ".join(cells) + " |")
     lines.append("| **average** | " + " | ".join(f"**{pct(summary[v]['average'])}**" for v in variants) + " |")
-    if all(summary[v]["retrieval"] is not None for v in variants):
-        lines.append("| retrieval accuracy | " + " | ".join(pct(summary[v]["retrieval"]) for v in variants) + " |")
+    if all(summary[v]["retrieval_recall"] is not None for v in variants):
+        lines.append("| retrieval top-1 task accuracy | " + " | ".join(pct(summary[v]["retrieval_top1"])
+                                                                 for v in variants) + " |")
+        lines.append("| retrieval recall@k | " + " | ".join(pct(summary[v]["retrieval_recall"])
+                                                       for v in variants) + " |")
+    lines.append("| programs run per episode | " + " | ".join(f"{summary[v]['attempts']:.2f}"
+                                                             for v in variants) + " |")
     lines += ["", "## Failure reasons", "", "| reason | " + " | ".join(variants) + " |", "|---|" + "---:|" * len(variants)]
     reasons = list(dict.fromkeys(r for v in variants for r in summary[v]["failures"]))
     for r in reasons:
@@ -256,8 +342,8 @@ def write_results(out: str | Path, played: Sequence[Played], config: dict, title
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     summary = summarize(played)
-    episodes = [{**p.result.to_dict(), "level": p.level, "retrieved": p.retrieved, "demonstrations": p.demonstrations}
-                for p in played]
+    episodes = [{**p.result.to_dict(), "level": p.level, "retrieval_top1": p.top1, "retrieval_recall": p.recall,
+                 "demonstrations": p.demonstrations, "attempts": p.attempts} for p in played]
     atomic_write_json(out / "results.json", {"config": config, "summary": summary, "episodes": episodes}, indent=2)
     atomic_write_text(out / "results.md", results_markdown(summary, title, config.get("perceptor", "-"),
                                                            config.get("generator", "-")))
@@ -266,49 +352,55 @@ def write_results(out: str | Path, played: Sequence[Played], config: dict, title
 
 # ----------------------------------------------------------------------------- ablations
 
-def ablation_configs(base: PlannerConfig) -> list[tuple[str, str, PlannerConfig]]:
-    """(table, row name, planner config) of every ablation: components, then retriever x λ."""
-    rows = [("components", name, replace(base, **change)) for name, change in COMPONENT_ABLATIONS.items()]
+def ablation_configs(base: PlannerConfig) -> list[tuple[str, str, PlannerConfig, int]]:
+    """(table, row name, planner config, re-planning attempts) of every ablation: components (and
+    full RAMP with re-planning), then retriever x λ."""
+    rows = [("components", name, replace(base, **change), 0) for name, change in COMPONENT_ABLATIONS.items()]
+    rows.append(("components", f"RAMP + re-planning ({ABLATION_REPLAN})", base, ABLATION_REPLAN))
     for retriever in RETRIEVERS:
         for lam in LAMBDAS:
-            rows.append(("lambda", f"{retriever} λ={lam:g}", replace(base, retriever=retriever, lam=lam)))
+            rows.append(("lambda", f"{retriever} λ={lam:g}", replace(base, retriever=retriever, lam=lam), 0))
     return rows
 
 
 def ablate(runner: EpisodeRunner, episodes: int, base: PlannerConfig | None = None, seed: int = 0,
            variants: Sequence[str] = VARIANTS, tasks: Sequence[str] | None = None, encoder=None,
            progress: Callable[[str], None] | None = None) -> list[dict]:
-    """Retrieval accuracy and success of every ablation row, per instruction variant."""
+    """Retrieval (top-1 task accuracy, recall@k) and success of every ablation row, per instruction variant."""
     from ramp_lite.retriever import load_encoder
 
     encoder = encoder or load_encoder()
     rows = []
-    for table, name, cfg in ablation_configs(base or PlannerConfig()):
+    for table, name, cfg, replan in ablation_configs(base or PlannerConfig()):
         start = time.monotonic()
         planner = Planner(cfg, encoder=encoder)
-        summary = summarize(run_suite(runner, planner, episodes, seed, variants, tasks))
-        row = {"table": table, "name": name, "config": to_dict(cfg)}
+        summary = summarize(run_suite(runner, planner, episodes, seed, variants, tasks, replan=replan))
+        row = {"table": table, "name": name, "config": to_dict(cfg), "replan": replan}
         for v, s in summary.items():
-            row[v] = {"retrieval": s["retrieval"], "success": s["average"],
+            row[v] = {"retrieval_top1": s["retrieval_top1"], "retrieval_recall": s["retrieval_recall"],
+                      "success": s["average"], "attempts": s["attempts"],
                       "tasks": {t: x["success"] for t, x in s["tasks"].items()}}
         rows.append(row)
         if progress is not None:
-            cells = ", ".join(f"{v}: retrieval {pct(row[v]['retrieval'])} success {pct(row[v]['success'])}"
-                              for v in summary)
+            cells = ", ".join(f"{v}: top-1 {pct(row[v]['retrieval_top1'])} recall {pct(row[v]['retrieval_recall'])} "
+                              f"success {pct(row[v]['success'])}" for v in summary)
             progress(f"{name}: {cells} ({time.monotonic() - start:.0f} s)")
     return rows
 
 
 def ablation_markdown(rows: Sequence[dict], variants: Sequence[str], title: str) -> str:
-    """The two ablation tables of the paper (components; retriever x λ)."""
-    head = " | ".join(f"{v} retrieval % | {v} success %" for v in variants)
-    lines = [f"# {title}", "", "## Components (paper Table 4)", "", f"| planner | {head} |",
-             "|---|" + "---:|" * (2 * len(variants))]
+    """The two ablation tables of the paper (components, with re-planning; retriever x λ)."""
+    head = " | ".join(f"{v} top-1 % | {v} recall@k % | {v} success %" for v in variants)
+    lines = [f"# {title}", "", "## Components (paper Table 4) and re-planning", "",
+             "Retrieval as top-1 task accuracy (the best-ranked demonstration is of the task) and recall@k "
+             "(one of the k demonstrations in the prompt is).", "", f"| planner | {head} |",
+             "|---|" + "---:|" * (3 * len(variants))]
     for row in rows:
         if row["table"] == "components":
             lines.append(f"| {row['name']} | " + " | ".join(
-                f"{pct(row[v]['retrieval'])} | {pct(row[v]['success'])}" for v in variants) + " |")
-    lines += ["", "## Coarse retriever x λ (paper Table 5): success % (retrieval %)", ""]
+                f"{pct(row[v]['retrieval_top1'])} | {pct(row[v]['retrieval_recall'])} | {pct(row[v]['success'])}"
+                for v in variants) + " |")
+    lines += ["", "## Coarse retriever x λ (paper Table 5): success % (retrieval top-1 %)", ""]
     for v in variants:
         lines += [f"### {v}", "", "| retriever | " + " | ".join(f"λ={lam:g}" for lam in LAMBDAS) + " |",
                   "|---|" + "---:|" * len(LAMBDAS)]
@@ -316,7 +408,7 @@ def ablation_markdown(rows: Sequence[dict], variants: Sequence[str], title: str)
             cells = []
             for lam in LAMBDAS:
                 row = next(r for r in rows if r["table"] == "lambda" and r["name"] == f"{retriever} λ={lam:g}")
-                cells.append(f"{pct(row[v]['success'])} ({pct(row[v]['retrieval'])})")
+                cells.append(f"{pct(row[v]['success'])} ({pct(row[v]['retrieval_top1'])})")
             lines.append(f"| {retriever} | " + " | ".join(cells) + " |")
         lines.append("")
     return "\n".join(lines)

@@ -40,11 +40,11 @@ from gcmp.data_gen.templates import Vocabulary, load_templates
 from gcmp.errors import GcmpError
 from ramp_lite.api import ACTION_NAMES, Point
 from ramp_lite.env import EnvConfig, EnvScene, TabletopEnv, sample_view
+from ramp_lite.grammar import DEFAULT_SUITE
 from ramp_lite.tables import LEVELS
 from ramp_lite.task_scenes import (DIRECTION_RELATIONS, GENERATORS, REL_AXIS, SWEEP_GENERATORS, Goal, Layout,
                                    PromptPart, Retry, SceneParams)
 
-DEFAULT_SUITE = Path(__file__).resolve().parent.parent / "configs" / "ramp" / "tasks.yaml"
 VARIANTS = ("plain", "enriched")
 _POOLS = ("objects", "distractor_objects", "containers", "anchors", "blockers")
 

@@ -21,6 +21,7 @@ from tqdm import tqdm
 from gcmp.config import from_dict, to_dict
 from gcmp.data_gen.config import DataConfig
 from gcmp.data_gen.writer import (
+    DROP_COUNTS,
     SPLITS,
     WORK_DIR,
     chunk_path,
@@ -83,7 +84,7 @@ class SceneGenerator:
 
         self.cfg = cfg
         self.catalogue = Catalogue.load(extra=cfg.catalogue_extra)
-        self.engine = ExpressionEngine(cfg.expressions, templates_path=cfg.templates_file)
+        self.engine = ExpressionEngine(cfg.expressions, templates_path=cfg.templates_file, catalogue=self.catalogue)
         self.rules = split_rules(cfg, self.catalogue, self.engine.template_ids())
         self.splits = split_plan(cfg)
         self.renderer = SceneRenderer(cfg.render, self.catalogue)
@@ -94,6 +95,8 @@ class SceneGenerator:
 
     def scene(self, index: int, balancer=None) -> dict[str, Any]:
         """The dataset row of scene `index`; `balancer` carries template/answer counts across a chunk."""
+        from collections import Counter
+
         from gcmp.data_gen.scene import sample_scene
 
         split = self.splits[index]
@@ -102,8 +105,9 @@ class SceneGenerator:
             rng = np.random.default_rng([self.cfg.seed, index, attempt])
             spec = sample_scene(self.cfg.scene, self.catalogue, rules.pool, rng)
             rendered = self.renderer.render(spec)
+            dropped: Counter = Counter()
             expressions = self.engine.generate(rendered.graph, rng, allowed_templates=rules.templates,
-                                               balancer=balancer, unseen_combos=rules.unseen_combos)
+                                               balancer=balancer, unseen_combos=rules.unseen_combos, report=dropped)
             if expressions:
                 break
         else:
@@ -119,7 +123,8 @@ class SceneGenerator:
             graph=rendered.graph,
             expressions=expressions,
             masks=rendered.masks if self.cfg.render.store_masks else None,
-            meta={**rendered.graph.meta, "attempt": attempt},
+            meta={**rendered.graph.meta, "attempt": attempt,
+                  **{key: dropped[key] for key in DROP_COUNTS}},
         )
 
     def chunk(self, chunk: int) -> list[dict[str, Any]]:
@@ -193,8 +198,9 @@ def _run_chunk(chunk: int) -> tuple[int, int, int]:
     return chunk, len(rows), sum(len(r["expressions"]) for r in rows)
 
 
-def _run_chunks(cfg: DataConfig, out_dir: Path, todo: Sequence[int], workers: int,
-                render_threads: int | None, progress: bool) -> None:
+def run_chunks(cfg: DataConfig, out_dir: Path, todo: Sequence[int], workers: int,
+               render_threads: int | None, progress: bool) -> None:
+    """Generate and write the chunk files `todo` into `out_dir/.work/` with `workers` processes."""
     bar = tqdm(total=sum(len(chunk_indices(cfg, c)) for c in todo), unit="scene", desc="generate",
                disable=not progress, dynamic_ncols=True)
     exprs = 0
@@ -267,7 +273,9 @@ def generate(
 
     Returns the dataset statistics, or None for a shard (finish with `merge`).
     """
-    if num_shards < 1 or not 0 <= shard_index < num_shards:
+    if num_shards < 1:
+        raise GcmpError(f"--num-shards must be >= 1, got {num_shards}")
+    if not 0 <= shard_index < num_shards:
         raise GcmpError(f"--shard-index must be in [0, {num_shards - 1}], got {shard_index}")
     if workers < 1:
         raise GcmpError(f"--workers must be >= 1, got {workers}")
@@ -279,20 +287,33 @@ def generate(
     from gcmp.data_gen.scene import check_scene_setup
 
     catalogue = Catalogue.load(extra=cfg.catalogue_extra)
-    engine = ExpressionEngine(cfg.expressions, templates_path=cfg.templates_file)
+    engine = ExpressionEngine(cfg.expressions, templates_path=cfg.templates_file, catalogue=catalogue)
     for rules in split_rules(cfg, catalogue, engine.template_ids()).values():
         check_scene_setup(cfg.scene, catalogue, rules.pool)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise GcmpError(f"--out {out_dir} is a file, not a folder")
     _check_fresh_or_resumable(cfg, out_dir, resume)
     if resume and (out_dir / "README.md").is_file() and not (out_dir / WORK_DIR).exists():
         return None if num_shards > 1 else {"already_complete": True}
 
     from gcmp.config import save_config
 
-    save_config(cfg, out_dir / WORK_DIR / "config.yaml")
+    created = not out_dir.exists()
+    try:
+        save_config(cfg, out_dir / WORK_DIR / "config.yaml")
+    except OSError as exc:
+        raise GcmpError(f"cannot write to the output folder {out_dir}: {exc.strerror or exc}") from None
     mine = [c for c in range(num_chunks(cfg)) if c % num_shards == shard_index]
     done = finished_chunks(out_dir)
     todo = [c for c in mine if c not in done]
-    _run_chunks(cfg, out_dir, todo, workers, render_threads, progress)
+    try:
+        run_chunks(cfg, out_dir, todo, workers, render_threads, progress)
+    except BaseException:
+        if not finished_chunks(out_dir):  # nothing to resume: leave the folder as it was
+            shutil.rmtree(out_dir / WORK_DIR, ignore_errors=True)
+            if created and not any(out_dir.iterdir()):
+                out_dir.rmdir()
+        raise
     if num_shards > 1:
         atomic_write_json(out_dir / WORK_DIR / "part.json", {"num_shards": num_shards, "shard_index": shard_index})
         return None

@@ -3,44 +3,46 @@
 Per optimizer step: `ga` micro-batches (gradients synchronised only on the last),
 clipping, AdamW over per-part parameter groups, a cosine schedule with warmup.
 Data order, the box/point mix and all RNG state are reproducible from the seed and
-the checkpoint, so `resume=True` continues exactly where a killed run stopped.
+the checkpoint, so `resume=True` continues exactly where a killed run stopped. On
+CPU the weights are bit-identical for the same config and seed: the one thing that
+changed them between runs, the number of intra-op threads (`num_threads`), is
+recorded in the run's config.yaml (see `gcmp.train.run_folder`).
 """
 
 from __future__ import annotations
 
 import contextlib
+import functools
 import json
 import math
 import os
 import time
+import warnings
 from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 from accelerate import Accelerator
-from accelerate.utils import DistributedType, set_seed
+from accelerate.utils import set_seed
 from torch.optim.lr_scheduler import LambdaLR
 from torch.utils.data import DataLoader
 from torchvision.ops import box_iou
 from tqdm.auto import tqdm
 
-from gcmp.config import save_config, to_dict
+from gcmp.config import flatten, save_config, to_dict
 from gcmp.errors import GcmpError
 from gcmp.model.aux_head import patch_labels
-from gcmp.model.pointer import dense_targets
-from gcmp.model.gcmp import GCMP
+from gcmp.model.gcmp import GCMP, LOSS_TERMS
+from gcmp.model.pointer_head import dense_targets
 from gcmp.model.tokenizer import build_tokenizer, load_tokenizer
 from gcmp.train.cache import FeatureCache, cache_fingerprint
-from gcmp.train.checkpoint import keep_trainable_only, list_checkpoints, load_checkpoint, save_checkpoint
+from gcmp.train.checkpoint import keep_trainable_only, list_checkpoints, load_checkpoint, save_checkpoint, save_model
 from gcmp.train.config import TrainConfig
-from gcmp.train.data import Collator, PairDataset, load_pairs
+from gcmp.train.data import Collator, PairDataset, SceneTargets, load_pairs, object_values
+from gcmp.train.run_folder import CONFIG_FILE, prepare_run
 
 METRICS_FILE = "metrics.jsonl"
-
-
-AUX_LOSSES = ("aux_loss", "pointer_loss", "refine_loss")
 
 
 def resolve_mixed_precision(value: str) -> str:
@@ -89,36 +91,37 @@ def epoch_indices(
     return [int(i) for i in perm.reshape(-1, world, batch_size)[:, rank].reshape(-1)]
 
 
-def example_mean_loss(logits: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
-    """Cross-entropy averaged over each target's tokens, then over the examples.
-
-    Every expression weighs the same whatever its target's length, and the mean over a
-    batch split across processes or micro-batches equals the mean over the whole batch.
-    """
-    tokens = F.cross_entropy(logits.float().transpose(1, 2), labels, ignore_index=-100, reduction="none")
-    mask = labels != -100
-    return ((tokens * mask).sum(1) / mask.sum(1).clamp(min=1)).mean()
-
-
-def _flat(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+def _flat(d: dict[str, Any]) -> dict[str, Any]:
     """Config as flat scalars (trackers such as tensorboard's hparams accept nothing else)."""
-    out: dict[str, Any] = {}
-    for k, v in d.items():
-        key = f"{prefix}{k}"
-        if isinstance(v, dict):
-            out.update(_flat(v, key + "."))
-        elif isinstance(v, (int, float, str, bool)) or v is None:
-            out[key] = "null" if v is None else v
-        else:
-            out[key] = json.dumps(v)
-    return out
+    return {k: "null" if v is None else v if isinstance(v, (int, float, str, bool)) else json.dumps(v)
+            for k, v in flatten(d).items()}
+
+
+def set_flush_denormal() -> None:
+    """Flush denormals to zero, on this thread and the threads torch starts later; warn when some of
+    torch's threads already run (they keep denormals, so results differ in the last bits from a
+    `gcmp-train` process, where this comes first)."""
+    torch.set_flush_denormal(True)
+    n = 1 << 16
+    tiny = torch.full((n * max(1, torch.get_num_threads()),), 1e-39) * 1.0  # one chunk per thread
+    if bool((tiny != 0).any()):
+        warnings.warn("flush_denormal: torch's worker threads started before it was set and keep denormals; "
+                      "run gcmp-train in its own process for weights bit-identical to it", RuntimeWarning)
+
+
+def set_deterministic() -> None:
+    """Deterministic kernels where torch has them (a warning where it has not), no cuDNN autotuning."""
+    os.environ.setdefault("CUBLAS_WORKSPACE_CONFIG", ":4096:8")  # read when cuBLAS starts
+    torch.use_deterministic_algorithms(True, warn_only=True)
+    torch.backends.cudnn.deterministic = True
+    torch.backends.cudnn.benchmark = False
 
 
 class Trainer:
     """Holds the pieces of one training run; `run()` trains and returns a summary."""
 
-    def __init__(self, cfg: TrainConfig, resume: bool = False):
-        self.cfg = cfg
+    def __init__(self, cfg: TrainConfig, resume: bool = False, overwrite: bool = False):
+        self.started = time.perf_counter()
         self.resume = resume
         self.out = Path(cfg.output_dir)
         # several processes without a GPU: accelerate only picks gloo (MULTI_CPU) when told cpu=True
@@ -130,18 +133,23 @@ class Trainer:
             project_dir=str(self.out),
         )
         acc = self.accelerator
+        cfg = prepare_run(cfg, resume, overwrite, main_process=acc.is_main_process)  # before anything is written
+        acc.wait_for_everyone()
+        self.cfg = cfg
+        if cfg.num_threads is None:
+            cfg.num_threads = torch.get_num_threads()  # recorded in config.yaml: results depend on it
+        torch.set_num_threads(cfg.num_threads)
         if cfg.flush_denormal:
-            torch.set_flush_denormal(True)
-        if cfg.num_threads:
-            torch.set_num_threads(cfg.num_threads)
+            set_flush_denormal()
+        if cfg.deterministic:
+            set_deterministic()
         self.anchors = cfg.model.pointer.enabled and cfg.model.pointer.anchors
         self.train_ds, self.pairs = load_pairs(cfg.data_dir, cfg.data.train_split, cfg.data.max_train_pairs,
                                                anchors=self.anchors)
         self.tokenizer = self._tokenizer()
         pointer = cfg.model.pointer.enabled
-        objects = self.train_ds["objects"] if cfg.model.aux.enabled or pointer else None
         if cfg.model.aux.enabled:
-            self._fill_aux_vocab(objects)
+            self._fill_aux_vocab()
         set_seed(cfg.seed)  # the same initial weights on every process and on resume
         model = GCMP.build(cfg.model, self.tokenizer)
         if cfg.gradient_checkpointing:
@@ -180,48 +188,35 @@ class Trainer:
 
         features = self._feature_cache() if cfg.cache_vision_features else None
         grid = model.vision.grid
-        aux_labels = self._aux_labels(objects, grid) if cfg.model.aux.enabled else None
+        aux = cfg.model.aux
+        aux_labels = SceneTargets(self.train_ds, functools.partial(
+            patch_labels, grid=grid, colors=aux.colors, shapes=aux.shapes, extra=aux.extra_vocabs(),
+        )) if aux.enabled else None
         self.pointer_grid = grid if pointer else None
         self.dataset = PairDataset(
             self.train_ds, self.pairs, model.preprocess, cfg.seed, cfg.data.point_ratio, features,
-            aux_labels=aux_labels, aux_target_grid=grid if cfg.model.aux.target else None,
-            pointer_grid=self.pointer_grid, dense=self._dense_targets(objects, grid) if pointer else None,
+            aux_labels=aux_labels, aux_target_grid=grid if aux.target else None, pointer_grid=self.pointer_grid,
+            dense=SceneTargets(self.train_ds, functools.partial(dense_targets, grid=grid)) if pointer else None,
             hflip=cfg.data.hflip, grid=grid, noise_words=cfg.data.noise_words,
         )
         self.collate = Collator(self.tokenizer, cfg.model.max_prompt_tokens, cfg.model.max_target_tokens,
                                 pointer_offset=model.pointer_offset if pointer else None,
                                 share_images=cfg.data.pairs_per_image > 1,
                                 anchor_offset=model.anchor_offset if self.anchors else None)
-        self.pair_rows = [p.row for p in self.pairs]
         self.val = self._val_sample() if cfg.eval.val_samples > 0 else None
 
     # ---- setup helpers ----------------------------------------------------------------------------
-    def _fill_aux_vocab(self, objects: list[list[dict]]) -> None:
+    def _fill_aux_vocab(self) -> None:
         """Empty aux vocabularies get the training split's colours/shapes (saved with the model config)."""
         aux = self.cfg.model.aux
         if not aux.colors:
-            aux.colors = sorted({o["color"] for scene in objects for o in scene})
+            aux.colors = object_values(self.train_ds, "color")
         if not aux.shapes:
-            aux.shapes = sorted({o["shape"] for scene in objects for o in scene})
+            aux.shapes = object_values(self.train_ds, "shape")
         if aux.texture and not aux.textures:
-            aux.textures = sorted({o["texture"] for scene in objects for o in scene})
+            aux.textures = object_values(self.train_ds, "texture")
         if aux.category and not aux.categories:
-            aux.categories = sorted({o["category"] for scene in objects for o in scene})
-
-    def _aux_labels(self, objects: list[list[dict]], grid: tuple[int, int]) -> torch.Tensor:
-        """Per-patch labels (rows, gh*gw, 2 + extra) of every training scene, from its objects' boxes."""
-        aux = self.cfg.model.aux
-        sizes = self.train_ds.select_columns(["width", "height"])
-        return torch.stack([
-            patch_labels(scene, size["width"], size["height"], grid, aux.colors, aux.shapes, aux.extra_vocabs())
-            for scene, size in zip(objects, sizes)
-        ])
-
-    def _dense_targets(self, objects: list[list[dict]], grid: tuple[int, int]) -> torch.Tensor:
-        """Per-cell pointer-head targets (rows, gh*gw, 8) of every training scene."""
-        sizes = self.train_ds.select_columns(["width", "height"])
-        return torch.stack([dense_targets(scene, size["width"], size["height"], grid)
-                            for scene, size in zip(objects, sizes)])
+            aux.categories = object_values(self.train_ds, "category")
 
     def _tokenizer(self):
         cfg, acc = self.cfg, self.accelerator
@@ -231,7 +226,7 @@ class Trainer:
         path = self.out / "tokenizer"
         if acc.is_main_process and not (path / "tokenizer.json").is_file():
             tmp = self.out / "tokenizer.tmp"
-            build_tokenizer(p.text for p in self.pairs).save_pretrained(str(tmp))
+            build_tokenizer(self.pairs.texts()).save_pretrained(str(tmp))
             tmp.rename(path)
         acc.wait_for_everyone()
         return load_tokenizer(path)
@@ -280,7 +275,7 @@ class Trainer:
         for batch in loader:
             batch = {k: v.to(device) for k, v in batch.items()}
             with self.accelerator.autocast():
-                losses.append(float(example_mean_loss(model(**batch).logits, batch["labels"])) * len(batch["labels"]))
+                losses.append(float(model(**batch).lm_loss) * len(batch["labels"]))
             counts.append(len(batch["labels"]))
         single = [p for p in self.val.pairs if len(p.boxes) == 1]
         hits = 0
@@ -321,18 +316,18 @@ class Trainer:
     def run(self) -> dict[str, Any]:
         cfg, acc = self.cfg, self.accelerator
         step, epoch, micro = 0, 0, 0
-        if acc.is_main_process:
+        found = list_checkpoints(self.out) if self.resume else []
+        if found:
+            state = load_checkpoint(acc, found[-1][1])
+            step, epoch, micro = state["step"], state["epoch"], state["micro"]
+            acc.print(f"resumed from {found[-1][1]} at step {step}")
+        elif self.resume:
+            acc.print(f"no checkpoint in {self.out / 'checkpoints'}; starting from step 0")
+        if acc.is_main_process:  # after the checkpoint loaded: a failed resume leaves the run as it was
             self.out.mkdir(parents=True, exist_ok=True)
-            save_config(cfg, self.out / "config.yaml")
+            save_config(cfg, self.out / CONFIG_FILE)
         if self.resume:
-            found = list_checkpoints(self.out)
-            if found:
-                state = load_checkpoint(acc, found[-1][1])
-                step, epoch, micro = state["step"], state["epoch"], state["micro"]
-                self._truncate_metrics(step)
-                acc.print(f"resumed from {found[-1][1]} at step {step}")
-            else:
-                acc.print(f"no checkpoint in {self.out / 'checkpoints'}; starting from step 0")
+            self._truncate_metrics(step)
         if cfg.tracking.log_with:
             acc.init_trackers(cfg.tracking.project, config=_flat(to_dict(cfg)),
                               init_kwargs={"wandb": {"dir": str(self.out)}})
@@ -343,15 +338,16 @@ class Trainer:
         per_epoch = micro_per_epoch * bs * acc.num_processes
         bar = tqdm(total=self.total_steps, initial=step, desc="train", disable=not acc.is_local_main_process)
         window_loss = torch.zeros((), device=acc.device)
-        window_aux = {k: torch.zeros((), device=acc.device) for k in AUX_LOSSES}
+        window_aux = {k: torch.zeros((), device=acc.device) for k in LOSS_TERMS}
         window_micro, window_start, window_cpu = 0, time.perf_counter(), time.process_time()
         last: dict[str, Any] = {}
+        setup_s = time.perf_counter() - self.started  # data, tokenizer, model, caches: before the first step
         self.model.train()
         while step < self.total_steps:
             self.dataset.set_epoch(epoch)
             indices = epoch_indices(
                 len(self.pairs), cfg.seed, epoch, per_epoch, acc.process_index, acc.num_processes, bs,
-                rows=self.pair_rows, pairs_per_image=cfg.data.pairs_per_image,
+                rows=self.pairs.rows, pairs_per_image=cfg.data.pairs_per_image,
             )
             loader = DataLoader(
                 self.dataset, batch_size=bs, sampler=indices[micro * bs:], collate_fn=self.collate,
@@ -361,16 +357,12 @@ class Trainer:
                 batch = {k: v.to(acc.device) for k, v in batch.items()}
                 sync = (micro + 1) % ga == 0
                 with contextlib.nullcontext() if sync else acc.no_sync(self.model):
-                    out = self.model(**batch)
-                    loss = example_mean_loss(out.logits, batch["labels"])
-                    total = loss
-                    for key in AUX_LOSSES:
-                        weight = cfg.model.aux.weight if key == "aux_loss" else 1.0
-                        if key in out:  # the pointer's losses are weighted inside (model.pointer.*_weight)
-                            total = total + weight * out[key]
+                    out = self.model(**batch)  # .loss: the objective; .lm_loss and LOSS_TERMS: its parts
+                    for key in LOSS_TERMS:
+                        if key in out:
                             window_aux[key] += out[key].detach().float()
-                    acc.backward(total / ga)
-                window_loss += loss.detach().float()
+                    acc.backward(out.loss / ga)
+                window_loss += out.lm_loss.detach().float()
                 window_micro += 1
                 micro += 1
                 if not sync:
@@ -392,7 +384,7 @@ class Trainer:
                             "samples_per_cpu_s": window_micro * bs / max(cpu, 1e-9)}
                     last.update({f"lr_{g['name']}": g["lr"] for g in self.optimizer.param_groups})
                     refine = pointer and cfg.model.pointer.refine
-                    for key, enabled in zip(AUX_LOSSES, (cfg.model.aux.enabled, pointer, refine)):
+                    for key, enabled in zip(LOSS_TERMS, (cfg.model.aux.enabled, pointer, refine)):
                         if enabled:
                             last[key] = acc.reduce(window_aux[key] / window_micro, reduction="mean").item()
                             window_aux[key].zero_()
@@ -412,7 +404,7 @@ class Trainer:
                     at_epoch_end = micro == micro_per_epoch
                     state = {"step": step, "epoch": epoch + 1 if at_epoch_end else epoch,
                              "micro": 0 if at_epoch_end else micro, "total_steps": self.total_steps}
-                    save_checkpoint(acc, self.out, step, state, cfg.keep_checkpoints)
+                    save_checkpoint(acc, self.model, self.out, step, state, cfg.keep_checkpoints)
                 if step >= self.total_steps:
                     break
             if micro >= micro_per_epoch:
@@ -421,16 +413,14 @@ class Trainer:
 
         final = self.out / "final"
         acc.wait_for_everyone()
-        # FSDP shards the parameters: gather a full state dict (every process takes part)
-        state = acc.get_state_dict(self.model) if acc.distributed_type == DistributedType.FSDP else None
-        if acc.is_main_process:
-            acc.unwrap_model(self.model).save_pretrained(final, state_dict=state)
-        acc.wait_for_everyone()
+        save_model(acc, self.model, final)
         if cfg.tracking.log_with:
             acc.end_training()
-        return {"steps": step, "final_dir": str(final), **last}
+        return {"steps": step, "final_dir": str(final), "setup_s": setup_s, **last}
 
 
-def train(cfg: TrainConfig, resume: bool = False) -> dict[str, Any]:
-    """Train a GCMP as configured; returns a summary (steps, final_dir, last metrics)."""
-    return Trainer(cfg, resume).run()
+def train(cfg: TrainConfig, resume: bool = False, overwrite: bool = False) -> dict[str, Any]:
+    """Train a GCMP as configured; returns a summary (steps, final_dir, last metrics). A fresh run
+    needs an empty `output_dir` (`overwrite` empties it), a resume the run's own config
+    (`gcmp.train.run_folder`)."""
+    return Trainer(cfg, resume, overwrite).run()

@@ -2,62 +2,40 @@
 #
 # Each program: id, task (a task of the suite, or a distractor's domain with
 # distractor: true), templates (instruction phrasings with {slot} fields; the first
-# is canonical), example (slot values used to show the demonstration), annotation
-# (one line on what the program does) and code, where ${slot} marks where a slot's
-# value goes. Slot kinds (slot_kinds) restrict what a slot may match; slots not
-# listed are short lowercase phrases.
+# is canonical), slots (the kind of each slot, see ramp_lite/grammar.py: object (the
+# default), objects, relation, direction, attribute, fact_np, fact_vp, and the pattern kinds
+# number, text, word, adverb (may be empty), quantity, sweep_rule, placements, turn),
+# example (slot values used to show the demonstration; default: the first fill),
+# annotation (one line on what the program does) and code, where ${slot} marks where a
+# slot's value goes (object values come without their article: the code says "the ${obj}").
+#
+# fills: slot values of each kind that every suite demonstration is indexed with (its
+# templates filled with the i-th value of each pool, the k-th slot of a kind taking the
+# (i + k)-th value), instead of its own example. All demonstrations share these words, so
+# retrieval goes by the wording of the instruction, not by an object name one example
+# happens to use. Distractors are indexed with their own example. The attribute pool holds
+# the same_shape words only: filled with "texture" a same_shape demonstration would be indexed
+# as the same_texture task.
 
-slot_kinds:
-  number: "-?[0-9]+(?:\\.[0-9]+)?"
-  relation: "to the left of|to the right of|left of|right of|in front of|behind|next to|near|on top of"
-  direction: "left|right|front|back|north|south|east|west"
-  attribute: "shape|color|colour|texture|pattern|profile"
-  # a made-up or single word (novel nouns and adjectives, color words)
-  word: "[a-z]+"
-  adverb: "(?:less )?"
-  quantity: "any|one|two|three|all"
-  sweep_rule: "exceeding|touching|crossing"
-  # text forms of VIMA's pictures: a scene or frame with its objects at pixel positions, an object's turn
-  placements: "(?:scene|frame) with the [a-z0-9][a-z0-9' -]*? at -?[0-9]+ -?[0-9]+(?: and the [a-z0-9][a-z0-9' -]*? at -?[0-9]+ -?[0-9]+)*"
-  turn: "the [a-z0-9][a-z0-9' -]*? turned -?[0-9]+ degrees"
-
-# Generic words put into the slots of the phrasings that retrievers index and the
-# reranker compares (slots not listed get "object"): the example values are
-# arbitrary and would match queries by accident. A list gives one phrasing per word.
-slot_words:
-  container: container
-  first: container
-  second: container
-  angle: "90"
-  relation: [left of, right of, in front of, behind, next to]
-  direction: [north, south, east, west]
-  attribute: [shape, texture, profile]
-  fact: edible
-  surface: table
-  tool: tool
-  items: objects
-  objs: objects
-  texture: ""
-  base_texture: ""
-  scene: scene
-  frame1: frame
-  frame2: frame
-  frame3: frame
-  adj: daxer
-  adv: ""
-  blicker1: small object
-  blicker2: small object
-  blicker3: small object
-  less1: large object
-  less2: large object
-  less3: large object
-  obj_noun: name
-  base_noun: name
-  quantity: all
-  swept: blocks
-  bounds: zone
-  constraint: line
+fills:
+  object: [red block, green bowl, striped cross, white plate]
+  objects: [red block and green bowl, green bowl and striped cross, "striped cross, white plate and red block", white plate and red block]
+  number: ["90", "45", "150", "30"]
+  relation: [left of, right of, in front of, behind]
+  direction: [left, right, north, south, east, west]
+  attribute: [profile, shape]
+  fact_np: [edible, to cut with, to write with, i can eat]
+  fact_vp: [can be eaten, tightens screws, is used for writing, can cut things]
+  word: [red, green, dax, blicket]
+  adverb: ["", less]
+  quantity: [all, any, one, two]
   sweep_rule: [exceeding, touching]
+  placements: ["scene with the red block at 60 100 and the green bowl at 120 90",
+               "frame with the striped cross at 90 130 and the white plate at 150 80",
+               "frame with the red block at 110 70",
+               "scene with the green bowl at 70 140 and the red block at 160 110"]
+  turn: [the red block turned 40 degrees, the red block turned 130 degrees, the striped cross turned 300 degrees,
+         the striped cross turned 30 degrees]
 
 programs:
   # ---------------------------------------------------------------- task suite
@@ -85,6 +63,19 @@ programs:
       obj = locate("the ${obj}")
       container = locate("the ${container}")
       pick_place(obj, container)
+
+  - id: visual_manipulation_many
+    task: visual_manipulation
+    templates:
+      - "put the {objs} into the {container}"
+      - "put the {objs} in the {container}"
+    slots: {objs: objects}
+    example: {objs: red block and green cross, container: white bowl}
+    annotation: Put each of several named objects into one named container.
+    code: |
+      container = detect("the ${container}")[0]
+      for name in ${objs}:
+          pick_place(detect("the " + name)[0], container)
 
   - id: scene_understanding
     task: scene_understanding
@@ -159,7 +150,7 @@ programs:
   - id: novel_adj
     task: novel_adj
     templates:
-      - "{blicker1} is {adj} than {less1} {blicker2} is {adj} than {less2} {blicker3} is {adj} than {less3} put the {adv}{adj} {obj} into the {base}"
+      - "{blicker1} is {adj} than {less1} {blicker2} is {adj} than {less2} {blicker3} is {adj} than {less3} put the {adv} {adj} {obj} into the {base}"
     slots: {adj: word, adv: adverb}
     example: {blicker1: small red heart, less1: large red heart, blicker2: small green cross, less2: large green cross,
               blicker3: small yellow block, less3: large yellow block, adj: daxer, adv: "", obj: letter e, base: blue bowl}
@@ -185,12 +176,12 @@ programs:
   - id: novel_adj_and_noun
     task: novel_adj_and_noun
     templates:
-      - "this is a {obj_noun} {obj} this is a {base_noun} {container} {blicker1} is {adj} than {less1} {blicker2} is {adj} than {less2} {blicker3} is {adj} than {less3} put the {adv}{adj} {obj_noun} into the {base_noun}"
-      - "this is a {base_noun} {container} this is a {obj_noun} {obj} {blicker1} is {adj} than {less1} {blicker2} is {adj} than {less2} {blicker3} is {adj} than {less3} put the {adv}{adj} {obj_noun} into the {base_noun}"
+      - "this is a {obj_noun} {obj} this is a {base_noun} {container} {blicker1} is {adj} than {less1} {blicker2} is {adj} than {less2} {blicker3} is {adj} than {less3} put the {adv} {adj} {obj_noun} into the {base_noun}"
+      - "this is a {base_noun} {container} this is a {obj_noun} {obj} {blicker1} is {adj} than {less1} {blicker2} is {adj} than {less2} {blicker3} is {adj} than {less3} put the {adv} {adj} {obj_noun} into the {base_noun}"
     slots: {obj_noun: word, base_noun: word, adj: word, adv: adverb}
     example: {obj_noun: wug, obj: cross, base_noun: zup, container: square, blicker1: large red heart, less1: small red heart,
               blicker2: large green ring, less2: small green ring, blicker3: large white block, less3: small white block,
-              adj: kobar, adv: "less ", }
+              adj: kobar, adv: less}
     annotation: Learn the made-up names and whether the made-up adjective means smaller or larger, then put the object of that size into the container.
     code: |
       smaller = "${blicker1}".split()[0] in ["small", "little"]
@@ -300,6 +291,7 @@ programs:
     task: same_shape
     templates:
       - "put all objects with the same {attribute} as {base} into it"
+      - "gather everything with the same {attribute} as {base} and put it into it"
     slots: {attribute: attribute}
     example: {attribute: profile, base: purple square}
     annotation: Find every object that shares the attribute (profile, shape, color or texture) with the container and put each into it.
@@ -326,12 +318,71 @@ programs:
       - "put every object colored like the {ref} into the {container}"
       - "put the objects matching the color of the {ref} into the {container}"
       - "every object sharing the color of the {ref} belongs in the {container}"
-    example: {ref: blue cross, container: red box}
+    example: {ref: blue cross, container: red plate}
     annotation: Move all objects whose color matches the reference object into the container.
     code: |
       container = locate("the ${container}")
       for obj in detect_same("color", "the ${ref}"):
           pick_place(obj, container)
+
+  - id: same_texture_all
+    task: same_texture
+    templates:
+      - "put all objects with the same texture as the {ref} into the {container}"
+      - "put all the objects with the same texture as the {ref} into the {container}"
+    example: {ref: striped block, container: green bowl}
+    annotation: Find every object that has the same texture as a reference object and put each into a container.
+    code: |
+      container = detect("the ${container}")[0]
+      for obj in detect_same("texture", "the ${ref}"):
+          pick_place(obj, container)
+
+  - id: same_texture_pattern
+    task: same_texture
+    templates:
+      - "put every object with the same pattern as the {ref} into the {container}"
+      - "put the objects whose texture matches the {ref} into the {container}"
+      - "collect the objects patterned like the {ref} into the {container}"
+    example: {ref: polka-dot heart, container: wooden plate}
+    annotation: Move all objects whose surface pattern matches the reference object into the container.
+    code: |
+      container = locate("the ${container}")
+      for obj in detect_same("texture", "the ${ref}"):
+          pick_place(obj, container)
+
+  - id: same_shape_into_it
+    task: same_shape
+    templates:
+      - "put all objects with the same shape as the {ref} into it"
+      - "put every object shaped like the {ref} into it"
+    example: {ref: green square}
+    annotation: Put every object with the same shape as the reference object into that reference object.
+    code: |
+      base = detect("the ${ref}")[0]
+      for obj in detect_same("shape", "the ${ref}"):
+          pick_place(obj, base)
+
+  - id: same_color_into_it
+    task: same_color
+    templates:
+      - "put all objects with the same color as the {ref} into it"
+    example: {ref: yellow bowl}
+    annotation: Put every object with the same color as the reference object into that reference object.
+    code: |
+      base = detect("the ${ref}")[0]
+      for obj in detect_same("color", "the ${ref}"):
+          pick_place(obj, base)
+
+  - id: same_texture_into_it
+    task: same_texture
+    templates:
+      - "put all objects with the same texture as the {ref} into it"
+    example: {ref: wooden bowl}
+    annotation: Put every object with the same texture as the reference object into that reference object.
+    code: |
+      base = detect("the ${ref}")[0]
+      for obj in detect_same("texture", "the ${ref}"):
+          pick_place(obj, base)
 
   - id: manipulate_old_neighbor
     task: manipulate_old_neighbor
@@ -452,6 +503,7 @@ programs:
     templates:
       - "put something {fact} into the {container}"
       - "put an object that is {fact} into the {container}"
+    slots: {fact: fact_np}
     example: {fact: edible, container: bowl}
     annotation: Find an object by what it is or what it can do (common-sense knowledge) and put it into a container.
     code: |
@@ -464,7 +516,8 @@ programs:
     templates:
       - "put the thing that {fact} into the {container}"
       - "put something that {fact} into the {container}"
-    example: {fact: can cut paper, container: wooden box}
+    slots: {fact: fact_vp}
+    example: {fact: can cut things, container: wooden plate}
     annotation: Ground a description by function or common-sense property and move that object into the container.
     code: |
       obj = locate("the thing that ${fact}")

@@ -9,7 +9,8 @@ from gcmp.data_gen.reader import iter_refs
 from gcmp.model.box_codec import BoxCodec
 from gcmp.model.tokenizer import build_tokenizer
 from gcmp.train.data import Collator, PairDataset, insert_noise_word, load_pairs, mirror_pair, pair_mode
-from gcmp.train.loop import epoch_indices, example_mean_loss
+from gcmp.model.gcmp import example_mean_loss
+from gcmp.train.loop import epoch_indices
 
 
 def _preprocess(images):
@@ -23,6 +24,10 @@ def test_pairs_are_every_expression(data_dir):
     assert [(p.scene_id, p.expression_index, p.text) for p in pairs] == [(r.scene_id, r.expression_index, r.text) for r in refs]
     assert all(ds[p.row]["scene_id"] == p.scene_id for p in pairs)
     assert len(load_pairs(str(data_dir), "train", limit=5)[1]) == 5
+    # two integers per pair in memory; text straight from the Arrow column, subsets by index
+    assert pairs.texts() == [p.text for p in pairs] and list(pairs.rows) == [p.row for p in pairs]
+    subset = pairs[[4, 0, 7]]
+    assert list(subset) == [pairs[4], pairs[0], pairs[7]] and subset.texts() == [pairs[i].text for i in (4, 0, 7)]
 
 
 def test_box_point_mix_is_deterministic_and_follows_the_ratio():
@@ -103,7 +108,7 @@ def test_collator_shares_the_image_of_pairs_from_one_scene(data_dir):
 
 def test_mirroring_a_scene_matches_the_labels_of_the_mirrored_objects():
     from gcmp.model.aux_head import mirror_cells, patch_labels
-    from gcmp.model.pointer import dense_targets, mirror_dense
+    from gcmp.model.pointer_head import dense_targets, mirror_dense
     from gcmp.train.data import Pair, mirror_text
 
     assert mirror_text("the leftmost block left of the right cup, not bright") == \

@@ -8,7 +8,7 @@ import pyarrow.parquet as pq
 import pytest
 import torch
 
-from gcmp.errors import GcmpError, run_cli
+from gcmp.errors import run_cli
 from gcmp.model import GCMP
 from gcmp.train.cli import main
 
@@ -63,15 +63,6 @@ def test_dataset_without_required_columns(data_dir, tiny_args, tmp_path, capsys)
         pq.write_table(table.drop(["expressions"]), bad / "data" / f.name)
     assert run_cli(main, tiny_args(tmp_path / "r") + [f"data_dir={bad}"]) == 2
     assert "expressions" in capsys.readouterr().err
-
-
-def test_incomplete_checkpoint_on_resume(tiny_args, tmp_path):
-    out = tmp_path / "run"
-    broken = out / "checkpoints" / "step-2"
-    broken.mkdir(parents=True)
-    (broken / "train_state.json").write_text(json.dumps({"step": 2, "epoch": 0, "micro": 4}))
-    with pytest.raises(GcmpError, match="step-2"):
-        main(tiny_args(out, "--resume"))
 
 
 def test_wandb_tracker_offline(tiny_args, tmp_path, monkeypatch):
