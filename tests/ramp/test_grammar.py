@@ -56,3 +56,17 @@ def test_generic_wording_drops_object_names(grammar):
     assert grammar.generic("put the pink pentagon into the bowl") == "put the object into the object"
     assert grammar.generic("Put all the striped stars left of the red cup") == "put all the objects left of the object"
     assert grammar.generic("put something edible into the bowl") == "put something edible into the object"
+
+
+def test_pattern_kinds_of_vima_bench(grammar):
+    """Picture text forms, made-up words, an adverb that may be empty; nothing that leaves a string literal."""
+    scene = "scene with the red letter e at 70 112 and the l-block at 150 90"
+    assert grammar.check("placements", scene) == scene
+    assert grammar.check("turn", "the pink letter e turned 228 degrees") == "the pink letter e turned 228 degrees"
+    assert grammar.check("word", "daxer") == "daxer" and grammar.check("adverb", "") == ""
+    assert grammar.check("quantity", "two") == "two" and grammar.check("sweep_rule", "touching") == "touching"
+    for kind, value in (("placements", 'scene with the red" at 1 2'), ("placements", "scene with the cup"),
+                        ("turn", "the cup turned many degrees"), ("word", "two words"), ("adverb", "more"),
+                        ("quantity", "seven"), ("word", "")):
+        with pytest.raises(SlotRefused):
+            grammar.check(kind, value)
