@@ -241,9 +241,11 @@ def _ramp_section(qs: "Quickstart") -> list[Block]:
     episodes = plural(qs.cfg.ramp_episodes, "episode")
     out: list[Block] = [
         "## End-to-end task success (ramp_lite)", "",
-        f"`ramp-lite run` with the template generator, {episodes} per task and instruction variant: success % "
-        "(successes/episodes) per perceptor (oracle = simulator ground truth, name-only = closed-vocabulary "
-        "perception, gcmp = the model trained above); `ramp/<perceptor>/results.json`.", "",
+        f"`ramp-lite run` with the template generator, {episodes} per task, level and instruction variant: "
+        "success % (successes/episodes) per perceptor (oracle = simulator ground truth, name-only = "
+        "closed-vocabulary perception, gcmp = the model trained above); `ramp/<perceptor>/results.json`.", "",
+        *_level_section(summaries, order, variants),
+        "### Per task (all levels)", "",
         Table("", ["task"] + variants * len(order), rows, groups=[("", 1)] + [(n, len(variants)) for n in order]),
         *_perceive_section(qs)]
     ablation = qs.ramp / "ablate" / "ablation.md"
@@ -258,6 +260,20 @@ def _ramp_section(qs: "Quickstart") -> list[Block]:
                 " (`ramp/ablate/ablation.json`).",
                 body.replace("\n### ", "\n#### ").replace("\n## ", "\n### ")]
     return out
+
+
+def _level_section(summaries: dict, order: list[str], variants: list[str]) -> list[Block]:
+    """VIMA-Bench's levels in the layout of the paper's Table 1, one row per perceptor and variant."""
+    from ramp_lite.tables import level_table
+
+    rows = [(n, "template", v, summaries[n][v]) for n in order for v in variants if "levels" in summaries[n][v]]
+    if not rows:
+        return []
+    return ["### Levels (layout of the paper's Table 1)", "",
+            "VIMA-Bench's generalization levels: L1 placement, L2 combinations, L3 novel objects, L4 novel tasks "
+            "(no demonstration of the task in the codebase); success % = mean over the level's tasks, n = episodes. "
+            "The paper reports RoboMP2 89.0 / 85.9 / 86.8 / 68.0 (average 82.4) on VIMA-Bench itself.", "",
+            level_table(rows), ""]
 
 
 def _perceive_section(qs: "Quickstart") -> list[Block]:

@@ -24,7 +24,7 @@ from typing import Callable
 import yaml
 
 from gcmp.errors import GcmpError
-from ramp_lite.grammar import ARTICLES, DEFAULT_KIND, KINDS, SlotGrammar, SlotRefused
+from ramp_lite.grammar import ARTICLES, DEFAULT_KIND, KINDS, MAY_BE_EMPTY, PATTERNS, SlotGrammar, SlotRefused
 
 DEFAULT_PATH = "programs.yaml"
 MAX_PARSES = 64  # skeleton readings of one instruction looked at per template
@@ -59,8 +59,14 @@ def _tokens(template: str) -> list[_Token]:
     return out
 
 
-def _parses(tokens: list[_Token], words: list[str], out: list[dict[str, str]]) -> None:
-    """Every way the template's words and slots cover the instruction's words (up to MAX_PARSES)."""
+def _parses(tokens: list[_Token], words: list[str], out: list[dict[str, str]],
+            refuse: Callable[[str, str], str | None] = lambda slot, value: None if value else "is empty",
+            refusals: list[str] | None = None) -> None:
+    """Every way the template's words and slots cover the instruction's words (up to MAX_PARSES).
+
+    A slot ends where the template's next word is found, and `refuse(slot, value)` (the reason,
+    or None) drops a value while the walk goes (the cheap kinds: see `Program.fill`), so that
+    long pictures in adjacent slots do not use up the parses; its reasons go to `refusals`."""
     bound: dict[str, list[str]] = {}
 
     def walk(t: int, w: int) -> None:
@@ -83,7 +89,15 @@ def _parses(tokens: list[_Token], words: list[str], out: list[dict[str, str]]) -
             if words[w:w + n] == bound[tok.text]:
                 walk(t + 1, w + n)
         else:
-            for end in range(w + 1, len(words) + 1):
+            follow = tokens[t + 1].text if t + 1 < len(tokens) and tokens[t + 1].kind == "word" else None
+            for end in range(w, len(words) + 1):
+                if follow is not None and (end == len(words) or words[end] != follow):
+                    continue
+                reason = refuse(tok.text, " ".join(words[w:end]))
+                if reason is not None:
+                    if end > w and refusals is not None:
+                        refusals.append(f"slot '{tok.text}' {reason}")
+                    continue
                 bound[tok.text] = words[w:end]
                 walk(t + 1, end)
             bound.pop(tok.text, None)
@@ -123,8 +137,9 @@ class Program:
 
     @property
     def generic_texts(self) -> list[str]:
-        """`index_texts` with the word "object" ("objects") in every object (list) slot: the wording
-        alone, for SentenceBERT (see `ramp_lite.grammar.SlotGrammar.generic`)."""
+        """`index_texts` with the word "object" ("objects") in every object (list) slot, then every
+        other simple object description replaced as in the query (a picture's text form, "the red
+        object"): the wording alone, for SentenceBERT (see `ramp_lite.grammar.SlotGrammar.generic`)."""
         return self._texts(generic=True)
 
     def _texts(self, generic: bool) -> list[str]:
@@ -133,7 +148,11 @@ class Program:
         for values in self.fills or (self.example,):
             values = {s: words.get(self.kinds.get(s, DEFAULT_KIND), v) for s, v in values.items()}
             for template in self.templates:
-                text = template.format(**values)
+                text = " ".join(template.format(**values).split())  # an empty slot leaves no double space
+                if generic:
+                    from ramp_lite.grammar import default_grammar
+
+                    text = default_grammar().generic(text)
                 if text not in out:
                     out.append(text)
         if self.annotation and self.annotation not in out:
@@ -161,9 +180,20 @@ class Program:
         words = canon(instruction).split()
         found: list[dict[str, str]] = []
         refusals: list[str] = []
+
+        def refuse(slot: str, value: str) -> str | None:
+            kind = self.kinds.get(slot, DEFAULT_KIND)
+            if kind not in PATTERNS and kind not in MAY_BE_EMPTY:
+                return None if value else "is empty"  # object kinds are read once a parse is complete
+            try:
+                grammar.check(kind, value)
+            except SlotRefused as exc:
+                return str(exc)
+            return None
+
         for template in self.templates:
             parses: list[dict[str, str]] = []
-            _parses(_tokens(canon(template)), words, parses)
+            _parses(_tokens(canon(template)), words, parses, refuse, refusals)
             for parse in parses:
                 values: dict[str, str] = {}
                 for slot, value in parse.items():

@@ -22,6 +22,8 @@ from ramp_lite.prompt import Prompt
 from ramp_lite.rewriter import Rewriter, load_rule_rewriter
 
 _FENCE_RE = re.compile(r"```(?:python|py)?[ \t]*\n(.*?)(?:```|$)", re.DOTALL)
+_DEFINITION_RE = re.compile(r"^this is an? ([a-z]+) (.+)$", re.IGNORECASE)
+_SENTENCE_RE = re.compile(r"(?<=[.!?])\s+")
 
 
 class GenerationError(GcmpError):
@@ -47,7 +49,9 @@ class TemplateGenerator:
     read with the noun-phrase grammar (`ramp_lite.grammar`): a demonstration whose slots the
     instruction cannot fill faithfully is skipped, and when none fits, `GenerationError` gives
     each demonstration's reason. It never writes a program that a failed attempt of the prompt
-    already ran: re-planning moves on to the next demonstration.
+    already ran: re-planning moves on to the next demonstration. When the instruction defines
+    made-up words by example ("This is a dax heart."), the demonstrations are first tried with
+    the definitions put in ("a dax" becomes "the heart"), then with the instruction as it is.
     """
 
     def __init__(self, rewriter: Rewriter | None = None, grammar: SlotGrammar | None = None):
@@ -64,19 +68,45 @@ class TemplateGenerator:
     def generate(self, prompt: Prompt) -> str:
         tried = {a.code for a in prompt.attempts}
         reasons = []
-        for program in reversed(prompt.demonstrations):
-            try:
-                code = program.instantiate(program.fill(prompt.instruction, self.grammar, self.rewriter.rewrite))
-            except NoFit as exc:
-                reasons.append(str(exc))
+        texts = []
+        for instruction in (resolve_definitions(prompt.instruction), prompt.instruction):
+            if instruction is None:
                 continue
-            if code in tried:
-                reasons.append(f"{program.id}: already tried")
-                continue
-            return code
-        canonical = self.rewriter.rewrite(prompt.instruction)
-        raise GenerationError(f"template generator: no demonstration fits '{canonical}' "
-                              f"({'; '.join(reasons) or 'no demonstrations'})")
+            texts.append(self.rewriter.rewrite(instruction))
+            for program in reversed(prompt.demonstrations):
+                try:
+                    code = program.instantiate(program.fill(instruction, self.grammar, self.rewriter.rewrite))
+                except NoFit as exc:
+                    reasons.append(str(exc))
+                    continue
+                if code in tried:
+                    reasons.append(f"{program.id}: already tried")
+                    continue
+                return code
+        raise GenerationError(f"template generator: no demonstration fits '{texts[0]}' "
+                              f"({'; '.join(dict.fromkeys(reasons)) or 'no demonstrations'})")
+
+
+def resolve_definitions(instruction: str) -> str | None:
+    """The instruction with its "This is a <word> <thing>." sentences put in: the sentences go and
+    every later "a <word>" / "the <word>" / "<word>" reads "the <thing>" / "<thing>"; None when it
+    defines no word."""
+    sentences = _SENTENCE_RE.split(instruction.strip())
+    words: dict[str, str] = {}
+    rest = []
+    for sentence in sentences:
+        found = _DEFINITION_RE.match(sentence.rstrip(".!? "))
+        if found:
+            words[found[1].lower()] = found[2].strip()
+        else:
+            rest.append(sentence)
+    if not words or not rest:
+        return None
+    text = " ".join(rest)
+    for word, thing in words.items():
+        text = re.sub(rf"\b(?:an?|the) {re.escape(word)}\b", f"the {thing}", text, flags=re.IGNORECASE)
+        text = re.sub(rf"\b{re.escape(word)}\b", thing, text, flags=re.IGNORECASE)
+    return text
 
 
 class OpenAIGenerator:

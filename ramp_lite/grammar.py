@@ -14,31 +14,59 @@ the engine's language can say and the perceptors are asked in that language:
   rewriter drops commas). The reading with the fewest objects is taken ("the block between the
   cup and the bowl" stays one); when two readings tie the value is refused. The value is a
   Python list of the parts.
-- `number`, `relation`, `direction`, `attribute`, `fact_np`, `fact_vp`: a number, or one of the
-  engine's words for relations ("left of", "to the right of", ...), sides ("left", "right"),
-  attributes ("color", "shape", ...) and knowledge facts (what follows "something": "edible",
-  "to cut with"; what follows "the thing that": "tightens screws").
-- `text`: a short free phrase of safe characters, for slots outside the object language.
+- `relation`, `direction`, `attribute`, `fact_np`, `fact_vp`: one of the engine's words for
+  relations ("left of", "to the right of", ...), sides ("left", "right", and VIMA-Bench's "north",
+  "south", "east", "west", "front", "back"), attributes ("color", "shape", ..., and VIMA's
+  "profile") and knowledge facts (what follows "something": "edible", "to cut with"; what follows
+  "the thing that": "tightens screws").
+- The pattern kinds (`PATTERNS`, each a regular expression the whole value must match): `number`;
+  `text`, a short free phrase for slots outside the object language; `word`, one word (a color
+  word or VIMA's made-up nouns and adjectives, "dax", "daxer"); `adverb`, "less" or nothing (the
+  one kind that may be empty); `quantity` ("any", "one", "two", "three", "all"); `sweep_rule`
+  ("exceeding", "touching", "crossing"); and the text forms of VIMA-Bench's prompt pictures:
+  `placements` ("scene with the red heart at 80 120 and the cross at 140 96", or "frame with ...")
+  and `turn` ("the red heart turned 40 degrees").
 
-`SlotGrammar.check(kind, value)` gives the value to put into the code, or raises `SlotRefused`
-with the reason.
+Pattern values are made of letters, digits, spaces, hyphens and apostrophes only, so a value
+never breaks out of the string literal the code puts it in. `SlotGrammar.check(kind, value)`
+gives the value to put into the code, or raises `SlotRefused` with the reason.
 """
 
 from __future__ import annotations
 
 import re
 from functools import lru_cache
+from pathlib import Path
+
+import yaml
 
 from gcmp.data_gen.templates import TemplateSet, Vocabulary, load_templates
 from gcmp.data_gen.templates import normalize as normalize_expression
 from gcmp.errors import GcmpError
 
-KINDS = ("object", "objects", "number", "relation", "direction", "attribute", "fact_np", "fact_vp", "text")
+# The default task suite file (here, not in ramp_lite.tasks, which loads the simulator: the grammar needs its assets).
+DEFAULT_SUITE = Path(__file__).resolve().parent.parent / "configs" / "ramp" / "tasks.yaml"
+_PHRASE = r"[a-z0-9][a-z0-9' -]*?"  # what an object name in a picture's text form may be
+# kind -> (regular expression the whole value matches, what a value of the kind is). Quotes,
+# backslashes and brackets are never matched, so a value cannot break out of its string literal.
+PATTERNS: dict[str, tuple[str, str]] = {
+    "number": (r"-?[0-9]+(?:\.[0-9]+)?", "a number"),
+    "text": (r"[a-z0-9][a-z0-9 '\-]*", "a phrase of letters, digits, spaces, hyphens and apostrophes"),
+    "word": (r"[a-z]+", "one word"),
+    "adverb": (r"(?:less)?", "'less' or nothing"),
+    "quantity": (r"any|one|two|three|all", "a quantity (any, one, two, three, all)"),
+    "sweep_rule": (r"exceeding|touching|crossing", "a sweeping rule (exceeding, touching, crossing)"),
+    "placements": (rf"(?:scene|frame) with the {_PHRASE} at -?[0-9]+ -?[0-9]+(?: and the {_PHRASE} at -?[0-9]+ -?[0-9]+)*",
+                   "a scene or frame with its objects at pixel positions"),
+    "turn": (rf"the {_PHRASE} turned -?[0-9]+ degrees", "an object turned by some degrees"),
+}
+MAY_BE_EMPTY = ("adverb",)
+KINDS = ("object", "objects", "relation", "direction", "attribute", "fact_np", "fact_vp", *PATTERNS)
 DEFAULT_KIND = "object"
 ARTICLES = ("the", "a", "an")
-_NUMBER_RE = re.compile(r"-?[0-9]+(?:\.[0-9]+)?")
-# Quotes, backslashes and brackets are excluded so that a value never breaks out of its string literal.
-_TEXT_RE = re.compile(r"[a-z0-9][a-z0-9 '\-]*")
+# VIMA-Bench's words beyond the expression grammar's: compass and front/back sides, "profile" for shape.
+EXTRA_WORDS = {"direction": {"north", "south", "east", "west", "front", "back"}, "attribute": {"profile", "colour"}}
+_PATTERNS = {kind: re.compile(pattern) for kind, (pattern, _) in PATTERNS.items()}
 _SEPARATORS = ("and", ",")
 _MAX_CUTS = 8
 
@@ -70,6 +98,8 @@ class SlotGrammar:
                         if p.lower().startswith("something ")},
             "fact_vp": {p.lower() for f in vocab.facts.values() for p in f["vp"]},
         }
+        for kind, words in EXTRA_WORDS.items():
+            self._words[kind] |= words
         self._known = {w for kind in ("color", "texture", "size", "shape", "category", "rel", "side", "extreme")
                        for ws in vocab.words[kind].values() for phrase in ws for w in phrase.lower().split()}
         nouns = [w for kind in ("shape", "category") for ws in vocab.words[kind].values() for w in ws] + vocab.generic
@@ -97,19 +127,15 @@ class SlotGrammar:
     def check(self, kind: str, value: str) -> str:
         """The value of a slot of `kind` as the code gets it; `SlotRefused` names what is wrong."""
         value = " ".join(value.split())
-        if not value:
+        if not value and kind not in MAY_BE_EMPTY:
             raise SlotRefused("is empty")
         if kind == "object":
             return self._object(value)
         if kind == "objects":
             return repr(self._objects(value))
-        if kind == "number":
-            if not _NUMBER_RE.fullmatch(value):
-                raise SlotRefused(f"'{value}' is not a number")
-            return value
-        if kind == "text":
-            if not _TEXT_RE.fullmatch(value):
-                raise SlotRefused(f"'{value}' has characters a query may not hold")
+        if kind in _PATTERNS:
+            if not _PATTERNS[kind].fullmatch(value):
+                raise SlotRefused(f"'{value}' is not {PATTERNS[kind][1]}")
             return value
         if kind in self._words:
             if value not in self._words[kind]:
@@ -170,13 +196,20 @@ class SlotGrammar:
         return f"'{value}' is not a description of one object in the expression grammar"
 
 
+def suite_assets(suite: Path = DEFAULT_SUITE) -> list[Path]:
+    """The extra asset catalogues a suite file names (`assets`, relative to the file)."""
+    data = yaml.safe_load(suite.read_text(encoding="utf-8")) or {}
+    return [Path(a) if Path(a).is_absolute() else suite.parent / a for a in data.get("assets") or []]
+
+
 @lru_cache(maxsize=1)
 def default_grammar() -> SlotGrammar:
-    """The grammar over the packaged templates and every value of the asset catalogue (built once)."""
+    """The grammar over the packaged templates and every value of the asset catalogue with the
+    default suite's own assets (VIMA-Bench's square, pallet, three-sided rectangle, line, ...; built once)."""
     from gcmp.data_gen.catalogue import PLAIN, Catalogue
 
     templates = load_templates()
-    catalogue = Catalogue.load()
+    catalogue = Catalogue.load(extra=[p for p in suite_assets() if p.is_file()])
     vocab = templates.vocab
     values = {
         "shape": {a.shape for a in catalogue.assets.values()},

@@ -184,8 +184,10 @@ class Planner:
         return list(reversed(chosen)) if self.config.rerank else chosen
 
     def plan(self, instruction: str, image: Any = None, attempts: Sequence[Attempt] = (),
-             retrieval: Retrieval | None = None) -> Plan:
-        """Retrieve (unless `retrieval` is given), build the prompt and generate the program.
+             retrieval: Retrieval | None = None, images: dict[str, Any] | None = None) -> Plan:
+        """Retrieve (unless `retrieval` is given), build the prompt and generate the program (with
+        the scene `image` and the instruction's own pictures `images`, by slot, for multimodal
+        generators).
 
         After failed `attempts` the prompt holds one more demonstration per attempt and the
         failed programs with their errors.
@@ -196,7 +198,7 @@ class Planner:
             more = min(self.config.k + len(attempts), len(retrieval.ranked))
             demonstrations = self._demonstrations(retrieval.ranked, more)
         prompt = Prompt(instruction=instruction, demonstrations=demonstrations, rewritten=retrieval.rewritten,
-                        image=image, attempts=list(attempts))
+                        image=image, images=dict(images or {}), attempts=list(attempts))
         return Plan(self.generator.generate(prompt), prompt, retrieval)
 
 

@@ -62,15 +62,15 @@ def test_smoke_quickstart_writes_the_whole_report(smoke, capsys):
         assert (out / path).is_file(), path
     page = (out / "report.html").read_text()
     for heading in ["Dataset", "Training", "Perception", "Simple perception", "End-to-end task success",
-                    "Perception on the task suite's own queries", "Planner ablations", "Provenance",
-                    "GCMP examples, right and wrong", "Smoke run"]:
+                    "Perception on the task suite's own queries", "Levels (layout of the paper", "Planner ablations",
+                    "Provenance", "GCMP examples, right and wrong", "Smoke run", "From the dataset to the planner"]:
         assert heading in page, heading
     assert page.count("<table>") >= 7
     assert len(re.findall(r"<img src='gallery/[a-z]+_\d+_0\.png'", page)) >= 4  # the main page's own gallery
     md = (out / "report.md").read_text()
     # Success cells carry their episodes, the provenance lists the stages in run order with a total.
     assert re.search(r"\| visual_manipulation \| \d+\.\d \(\d/1\) \|", md)
-    assert "1 episodes" not in md and "1 episode per task" in md
+    assert "1 episodes" not in md and "1 episode per task, level" in md
     provenance = md.split("## Provenance")[1]
     order = [re.search(rf"^\| {s} \|", provenance, re.M).start() for s in STAGES[:-1]]
     assert order == sorted(order) and "| **total** |" in provenance

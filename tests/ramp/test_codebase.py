@@ -10,8 +10,12 @@ from ramp_lite.grammar import default_grammar
 from ramp_lite.rewriter import load_rule_rewriter
 from ramp_lite.sandbox import check_program
 
-SUITE = ("visual_manipulation", "rotate", "same_shape", "same_color", "same_texture", "manipulate_old_neighbor",
-         "pick_in_order_then_restore", "interfering_manipulation", "spatial", "knowledge")
+SUITE = ("visual_manipulation", "scene_understanding", "rotate", "rearrange", "rearrange_then_restore", "novel_adj",
+         "novel_noun", "novel_adj_and_noun", "twist", "follow_motion", "follow_order", "sweep_without_exceeding",
+         "sweep_without_touching", "same_texture", "same_shape", "manipulate_old_neighbor",
+         "pick_in_order_then_restore", "same_color", "interfering_manipulation", "spatial", "knowledge")
+SEVERAL = ("visual_manipulation", "rotate", "same_texture", "same_shape", "manipulate_old_neighbor",
+           "pick_in_order_then_restore", "same_color", "interfering_manipulation", "spatial", "knowledge")
 
 
 @pytest.fixture(scope="module")
@@ -25,8 +29,8 @@ def _fill(program, text, grammar):
 
 def test_covers_the_suite_and_has_distractors(codebase):
     assert set(SUITE) <= set(codebase.tasks)
-    for task in SUITE:
-        assert sum(p.task == task for p in codebase) >= 2, task
+    for task in SUITE:  # the tasks of the earlier suite have several wordings, each VIMA task its own
+        assert sum(p.task == task for p in codebase) >= (2 if task in SEVERAL else 1), task
     distractors = [p for p in codebase if p.distractor]
     assert len(distractors) >= 15
     assert len({p.task for p in distractors}) >= 10
@@ -53,7 +57,7 @@ def test_fill_and_instantiate(codebase, grammar):
     program = codebase.by_id("rotate_by_degrees")
     slots = _fill(program, "Rotate the orange star by -30.5 degrees.", grammar)
     assert slots == {"obj": "orange star", "angle": "-30.5"}
-    assert "rotate(obj, -30.5)" in program.instantiate(slots)
+    assert "rotate(obj, -(-30.5))" in program.instantiate(slots)  # VIMA turns clockwise
     with pytest.raises(NoFit, match="slot 'angle' 'many' is not a number"):
         _fill(program, "rotate the orange star by many degrees", grammar)
 
