@@ -72,7 +72,7 @@ class QuickstartConfig:
     """
 
     seed: int = 0
-    data_config: str = "configs/data/default.yaml"
+    data_config: str = "configs/data/mix.yaml"
     num_scenes: int = 1500
     data_overrides: list[str] = field(default_factory=list)
     workers: int = 2

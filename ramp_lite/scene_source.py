@@ -4,10 +4,17 @@ A scene is the first frame of an episode of a suite task: `Suite.episode` lays i
 (the code path `ramp-lite run` plays) and `TabletopEnv` builds, settles and renders it
 with the tasks file's `env` settings, so a perceptor trained on these scenes sees what
 it will see in the planner's episodes. See `gcmp.data_gen.config.SuiteSourceConfig`.
+
+Scenes are level-L1 episodes (VIMA-Bench's placement generalization) of the L1 tasks unless
+the config names tasks: L2's new combinations, L3's novel objects and L4's novel tasks stay
+unseen by a perceptor trained on them. The suite's own asset catalogues (its `assets`) join
+the dataset's catalogue, and its L3 objects must be held out of the dataset's training splits
+(`splits.heldout_objects`), so that no random scene shows them either.
 """
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -16,6 +23,7 @@ from gcmp.config import config_error
 from gcmp.data_gen.render import RenderedScene
 from gcmp.errors import GcmpError
 from ramp_lite.env import TabletopEnv
+from ramp_lite.grammar import DEFAULT_SUITE, suite_assets
 from ramp_lite.tasks import load_suite
 
 # Episode seeds of dataset scenes start here; `ramp-lite run` plays seeds --seed, --seed + 1, ...
@@ -23,23 +31,44 @@ SEED_BASE = 2**63
 _DRAWS = 50  # episodes drawn per scene before a split's held-out objects are given up on
 
 
+LEVEL = "L1"  # the level of every training scene
+
+
 def check_tasks(names: list[str] | None, suite) -> list[str]:
-    """The suite tasks a config names (all when None); an unknown name is an error naming it."""
+    """The suite tasks a config names (when None: the L1 tasks, or all for a suite without levels);
+    an unknown name is an error naming it."""
     if names is None:
-        return suite.names
+        return suite.level_tasks(LEVEL) if suite.levels else suite.names
     for i, name in enumerate(names):
         if name not in suite.config.tasks:
             raise config_error(f"ramp_suite.tasks[{i}]", f"unknown task '{name}' (known: {', '.join(suite.names)})")
     return list(names)
 
 
+def check_held_out(cfg, suite) -> None:
+    """The suite's L3 objects must be among the dataset's held-out objects (an error naming the key)."""
+    missing = sorted(suite.held_out_assets - set(cfg.splits.heldout_objects))
+    if missing:
+        raise config_error("splits.heldout_objects",
+                           f"the ramp_suite source's tasks hold {', '.join(missing)} out for level L3 (novel "
+                           "objects); hold them out of the dataset's training splits too (configs/data/mix.yaml "
+                           "does)")
+
+
 class SuiteScenes:
     """Episodes' first frames of the suite's tasks, rendered by ramp_lite's environment."""
+
+    @staticmethod
+    def catalogue_extra(cfg) -> list:
+        """The asset catalogues the tasks file names (its `assets`)."""
+        path = cfg.ramp_suite.tasks_file
+        return suite_assets(Path(path) if path else DEFAULT_SUITE)
 
     def __init__(self, cfg, catalogue):
         src = cfg.ramp_suite
         self.suite = load_suite(src.tasks_file, catalogue=catalogue)
         self.tasks = check_tasks(src.tasks, self.suite)
+        self.held_out = self.suite.held_out_assets
         self.env = TabletopEnv(self.suite.config.env, catalogue)
 
     def render(self, rng: np.random.Generator, rules: Any) -> RenderedScene:
@@ -49,10 +78,10 @@ class SuiteScenes:
         for _ in range(_DRAWS):
             task = self.tasks[int(rng.integers(len(self.tasks)))]
             seed = SEED_BASE + int(rng.integers(2**62))
-            episode = self.suite.episode(task, seed)
+            episode = self.suite.episode(task, seed, LEVEL)
             objects = episode.scene.spec.objects
             if any((allowed is not None and o.asset not in allowed) or (o.asset, o.color) in forbidden
-                   for o in objects):
+                   or o.asset in self.held_out for o in objects):
                 continue
             self.env.reset(episode.scene)
             obs = self.env.observe()

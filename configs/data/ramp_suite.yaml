@@ -5,8 +5,8 @@
 # Expressions are written by the same engine as for random scenes, planner phrasings included.
 # Every key not set here takes the default of gcmp.data_gen.config.DataConfig.
 #   gcmp-data generate --config configs/data/ramp_suite.yaml --out DIR --num-scenes 2000
-# Mixed with random scenes (what the quick start trains on):
-#   gcmp-data generate --config configs/data/default.yaml --out DIR 'sources={random: 0.7, ramp_suite: 0.3}'
+# Mixed with random scenes (what the quick start trains on): configs/data/mix.yaml.
+# The suite's level-L3 objects must be held out (splits.heldout_objects).
 seed: 0
 num_scenes: 1000
 scenes_per_chunk: 25
@@ -17,7 +17,7 @@ sources:
 
 ramp_suite:
   tasks_file: null          # ramp_lite's configs/ramp/tasks.yaml
-  tasks: null               # every task, each equally often
+  tasks: null               # the L1 tasks, each equally often
   fractions: {train: 0.9, val: 0.05, test_suite: 0.05}
 
 expressions:
@@ -25,3 +25,7 @@ expressions:
   no_target_rate: 0.1
   multi_target_rate: 0.2
   spatial_margin: 0.03
+
+splits:
+  heldout_combos: [[heart, red], [triangle, blue], [block, green], [cup, yellow]]
+  heldout_objects: [pentagon, orange, letter_R, diamond, hexagon, star, pallet, pan]

@@ -1,11 +1,11 @@
 # The quick start (`gcmp quickstart`): sized to finish within about 25 minutes on 2 CPU cores.
 seed: 0
-data_config: configs/data/default.yaml
+data_config: configs/data/mix.yaml
 num_scenes: 10000            # the tiny recipe overfits 1,600 training scenes
 # The training mix: 70% random scenes rendered at 128x128 (what tiny_cpu's encoder reads: no
 # resizing) and 30% scenes of the ramp_lite task suite, as its environment renders them (224x224,
 # from configs/ramp/tasks.yaml: the perceptor trains on what it sees in the planner's episodes).
-data_overrides: [render.width=128, render.height=128, "sources={random: 0.7, ramp_suite: 0.3}"]
+data_overrides: [render.width=128, render.height=128]
 workers: 2
 train_config: configs/train/tiny_cpu.yaml
 train_overrides: []         # tiny_cpu's own budget: 9,000 steps (18.0-19.7 minutes in the full runs on 2 cores)

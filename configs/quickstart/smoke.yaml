@@ -1,8 +1,8 @@
 # `gcmp quickstart --smoke`: every stage on a few dozen scenes and a few training steps (tests).
 seed: 0
-data_config: configs/data/default.yaml
+data_config: configs/data/mix.yaml
 num_scenes: 36
-data_overrides: [render.width=128, render.height=128, "sources={random: 0.7, ramp_suite: 0.3}"]
+data_overrides: [render.width=128, render.height=128]
 workers: 1
 train_config: configs/train/tiny_cpu.yaml
 train_overrides: [max_steps=4, eval.every=0, eval.val_samples=8, checkpoint_every=2, tracking.log_every=1]

@@ -102,7 +102,7 @@ def _engine(data_dir: Path, checks: dict[str, Check]):
     """(the dataset's expression engine, render.min_visible_pixels) from its config.yaml; (None, None)
     when the config is missing or unreadable (a schema problem)."""
     from gcmp.config import load_config
-    from gcmp.data_gen.catalogue import Catalogue
+    from gcmp.data_gen.sources import dataset_catalogue
     from gcmp.data_gen.config import DataConfig
     from gcmp.data_gen.expressions import ExpressionEngine
 
@@ -119,7 +119,7 @@ def _engine(data_dir: Path, checks: dict[str, Check]):
     lexicon = checks["lexicon"]
     lexicon.checked += 1
     try:
-        catalogue = Catalogue.load(extra=cfg.catalogue_extra)
+        catalogue = dataset_catalogue(cfg)
     except GcmpError as exc:  # a name that is two concepts, or a user asset gone
         lexicon.fail("catalogue", str(exc))
         catalogue = None

@@ -104,11 +104,11 @@ class SceneGenerator:
     """Renders scenes and writes their expressions; one per worker process (owns the sources' renderers)."""
 
     def __init__(self, cfg: DataConfig):
-        from gcmp.data_gen.catalogue import Catalogue
         from gcmp.data_gen.expressions import ExpressionEngine
+        from gcmp.data_gen.sources import dataset_catalogue
 
         self.cfg = cfg
-        self.catalogue = Catalogue.load(extra=cfg.catalogue_extra)
+        self.catalogue = dataset_catalogue(cfg)
         self.engine = ExpressionEngine(cfg.expressions, templates_path=cfg.templates_file, catalogue=self.catalogue)
         self.rules = split_rules(cfg, self.catalogue, self.engine.template_ids())
         self.sources = source_plan(cfg)
@@ -308,18 +308,21 @@ def run_chunks(cfg: DataConfig, out_dir: Path, todo: Sequence[int], workers: int
 
 
 def _categories(cfg: DataConfig) -> list[tuple[str, str]]:
-    from gcmp.data_gen.catalogue import Catalogue
+    from gcmp.data_gen.sources import dataset_catalogue
 
-    catalogue = Catalogue.load(extra=cfg.catalogue_extra)
+    catalogue = dataset_catalogue(cfg)
     return [(name, catalogue.assets[name].category) for name in sorted(catalogue.assets)]
 
 
 def check_suite_source(cfg: DataConfig, catalogue) -> None:
-    """Load the tasks file of the `ramp_suite` source and check the tasks the config names."""
-    from ramp_lite.scene_source import check_tasks
+    """Load the tasks file of the `ramp_suite` source; check the tasks the config names and that
+    the suite's level-L3 objects are held out of the dataset's training splits."""
+    from ramp_lite.scene_source import check_held_out, check_tasks
     from ramp_lite.tasks import load_suite
 
-    check_tasks(cfg.ramp_suite.tasks, load_suite(cfg.ramp_suite.tasks_file, catalogue=catalogue))
+    suite = load_suite(cfg.ramp_suite.tasks_file, catalogue=catalogue)
+    check_tasks(cfg.ramp_suite.tasks, suite)
+    check_held_out(cfg, suite)
 
 
 def _check_fresh_or_resumable(cfg: DataConfig, out_dir: Path, resume: bool) -> None:
@@ -362,12 +365,11 @@ def generate(
         raise GcmpError(f"--workers must be >= 1, got {workers}")
     out_dir = Path(out_dir)
     # Validate everything that can fail before anything is written.
-    from gcmp.data_gen.catalogue import Catalogue
     from gcmp.data_gen.expressions import ExpressionEngine
-
     from gcmp.data_gen.scene import check_scene_setup
+    from gcmp.data_gen.sources import dataset_catalogue
 
-    catalogue = Catalogue.load(extra=cfg.catalogue_extra)
+    catalogue = dataset_catalogue(cfg)
     engine = ExpressionEngine(cfg.expressions, templates_path=cfg.templates_file, catalogue=catalogue)
     if cfg.weight("random") > 0:
         for rules in split_rules(cfg, catalogue, engine.template_ids()).values():

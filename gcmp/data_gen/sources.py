@@ -10,7 +10,9 @@ expressions, whatever the source. Two sources exist:
   (`ramp_lite.scene_source.SuiteScenes`, see `SuiteSourceConfig`).
 
 Sources are imported by name when a worker first needs one, so a dataset of random
-scenes never imports ramp_lite.
+scenes never imports ramp_lite. A source may bring assets of its own (`catalogue_extra`: the
+suite's VIMA-Bench objects, containers, fixtures and markings); the dataset's catalogue
+(`dataset_catalogue`) then holds them for every source and for the COCO categories.
 """
 
 from __future__ import annotations
@@ -29,6 +31,10 @@ SOURCE_CLASSES = {
 class SceneSource(Protocol):
     """What the generator asks of a source (one instance per worker process)."""
 
+    @staticmethod
+    def catalogue_extra(cfg) -> list:
+        """Asset catalogue files the source's scenes need beyond the config's `catalogue_extra`."""
+
     def render(self, rng: np.random.Generator, rules: Any):
         """One rendered scene (`gcmp.data_gen.render.RenderedScene`) drawn with `rng` under the
         split's `rules` (its asset pool: held-out objects and combinations)."""
@@ -37,10 +43,27 @@ class SceneSource(Protocol):
         """Release GL contexts."""
 
 
+def source_class(name: str):
+    """The class of source `name` (imported on first use)."""
+    module, cls = SOURCE_CLASSES[name].split(":")
+    return getattr(importlib.import_module(module), cls)
+
+
+def dataset_catalogue(cfg):
+    """The asset catalogue of data config `cfg`: the built-in one, the config's `catalogue_extra`
+    and the catalogues its sources (those with a weight above 0) bring."""
+    from gcmp.data_gen.catalogue import Catalogue
+
+    extra = list(cfg.catalogue_extra)
+    for name in SOURCE_CLASSES:
+        if cfg.weight(name) > 0:
+            extra += [str(p) for p in source_class(name).catalogue_extra(cfg) if str(p) not in extra]
+    return Catalogue.load(extra=extra)
+
+
 def make_source(name: str, cfg, catalogue) -> SceneSource:
     """The source `name` for data config `cfg` (its class imported on first use)."""
-    module, cls = SOURCE_CLASSES[name].split(":")
-    return getattr(importlib.import_module(module), cls)(cfg, catalogue)
+    return source_class(name)(cfg, catalogue)
 
 
 class RandomScenes:
@@ -51,6 +74,11 @@ class RandomScenes:
 
         self.cfg, self.catalogue = cfg, catalogue
         self.renderer = SceneRenderer(cfg.render, catalogue)
+
+    @staticmethod
+    def catalogue_extra(cfg) -> list:
+        """No assets beyond the config's own."""
+        return []
 
     def render(self, rng: np.random.Generator, rules: Any):
         from gcmp.data_gen.scene import sample_scene

@@ -21,6 +21,7 @@ from gcmp.errors import run_cli
 REPO = Path(__file__).resolve().parents[2]
 SUITE_CONFIG = REPO / "configs" / "data" / "ramp_suite.yaml"
 DEFAULT_CONFIG = REPO / "configs" / "data" / "default.yaml"
+MIX_CONFIG = REPO / "configs" / "data" / "mix.yaml"
 
 
 def _rows(folder: Path) -> list[dict]:
@@ -30,7 +31,7 @@ def _rows(folder: Path) -> list[dict]:
 @pytest.fixture(scope="module")
 def mixed(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("mix") / "ds"
-    code = run_cli(main, ["generate", "--config", str(DEFAULT_CONFIG), "--out", str(out), "--num-scenes", "8",
+    code = run_cli(main, ["generate", "--config", str(MIX_CONFIG), "--out", str(out), "--num-scenes", "8",
                           "--seed", "2", "--no-progress", "scenes_per_chunk=4", "render.width=64", "render.height=64",
                           "expressions.per_scene=3", "sources={random: 0.5, ramp_suite: 0.5}"])
     assert code == 0
@@ -46,6 +47,7 @@ def test_suite_scenes_are_the_environments_first_frames(mixed):
     assert len(suite_rows) == 4 and len(rows) == 8
     assert {r["split"] for r in suite_rows} <= {"train", "val", "test_suite"}
     suite = load_suite()
+    assert {json.loads(r["meta"])["task"] for r in suite_rows} <= set(suite.level_tasks("L1"))
     with TabletopEnv(suite.config.env, suite.catalogue) as env:
         for row in suite_rows[:2]:
             meta = json.loads(row["meta"])
@@ -61,6 +63,11 @@ def test_suite_scenes_are_the_environments_first_frames(mixed):
             assert meta["episode_seed"] >= 2**63  # never an episode `ramp-lite run` plays
     random_rows = [r for r in rows if "source" not in json.loads(r["meta"])]
     assert all(r["width"] == 64 for r in random_rows)
+    # the suite's own assets are categories of the dataset; its L3 objects appear in no training scene
+    categories = {c["name"] for c in json.loads((mixed / "annotations" / "train.json").read_text())["categories"]}
+    assert {"square", "pallet", "three_sided_rectangle", "line", "letter_R"} <= categories
+    train = [o["name"] for r in rows if r["split"] in ("train", "val") for o in r["objects"]]
+    assert not set(train) & suite.held_out_assets
 
 
 def test_mix_shares_are_exact_and_random_plans_unchanged():
@@ -77,13 +84,13 @@ def test_mix_shares_are_exact_and_random_plans_unchanged():
 
 
 def test_suite_scenes_avoid_held_out_objects_and_combos():
-    from gcmp.data_gen.catalogue import Catalogue
     from gcmp.data_gen.expressions import ExpressionEngine
+    from gcmp.data_gen.sources import dataset_catalogue
     from ramp_lite.scene_source import SuiteScenes
 
     cfg = from_dict(DataConfig, {"sources": {"ramp_suite": 1.0}, "ramp_suite": {"tasks": ["visual_manipulation"]},
                                  "splits": {"heldout_objects": ["block", "star"], "heldout_combos": [["heart", "red"]]}})
-    catalogue = Catalogue.load()
+    catalogue = dataset_catalogue(cfg)
     rules = split_rules(cfg, catalogue, ExpressionEngine().template_ids())["train"]
     source = SuiteScenes(cfg, catalogue)
     try:
@@ -101,6 +108,7 @@ def test_suite_scenes_avoid_held_out_objects_and_combos():
     ("sources.fancy=1", "sources.fancy"),
     ("ramp_suite.tasks=[spatial, juggling]", "ramp_suite.tasks[1]"),
     ("ramp_suite.fractions={train: 0.5, test: 0.5}", "ramp_suite.fractions.test"),
+    ("splits.heldout_objects=[pentagon, orange]", "splits.heldout_objects"),  # the suite's L3 objects missing
 ])
 def test_bad_source_config_is_one_line_error_and_writes_nothing(tmp_path, capsys, override, key):
     out = tmp_path / "ds"
