@@ -367,13 +367,14 @@ def generate(
     # Validate everything that can fail before anything is written.
     from gcmp.data_gen.expressions import ExpressionEngine
     from gcmp.data_gen.scene import check_scene_setup
-    from gcmp.data_gen.sources import dataset_catalogue
+    from gcmp.data_gen.sources import dataset_catalogue, own_assets, random_pool
 
     catalogue = dataset_catalogue(cfg)
     engine = ExpressionEngine(cfg.expressions, templates_path=cfg.templates_file, catalogue=catalogue)
     if cfg.weight("random") > 0:
+        own = own_assets(cfg)
         for rules in split_rules(cfg, catalogue, engine.template_ids()).values():
-            check_scene_setup(cfg.scene, catalogue, rules.pool)
+            check_scene_setup(cfg.scene, catalogue, random_pool(rules.pool, own))
     if cfg.weight("ramp_suite") > 0:
         check_suite_source(cfg, catalogue)
     if out_dir.exists() and not out_dir.is_dir():

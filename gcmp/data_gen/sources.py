@@ -61,6 +61,22 @@ def dataset_catalogue(cfg):
     return Catalogue.load(extra=extra)
 
 
+def own_assets(cfg) -> set[str]:
+    """The assets of the config's own catalogue (built-in plus `catalogue_extra`): what random
+    scenes are made of, whatever other sources bring."""
+    from gcmp.data_gen.catalogue import Catalogue
+
+    return set(Catalogue.load(extra=cfg.catalogue_extra).assets)
+
+
+def random_pool(pool, own: set[str]):
+    """`pool` restricted to the `own` assets (its must-include objects too)."""
+    from dataclasses import replace
+
+    assets = [a for a in pool.assets if a in own] if pool.assets is not None else sorted(own)
+    return replace(pool, assets=assets, must_include=[(a, c) for a, c in pool.must_include if a in own])
+
+
 def make_source(name: str, cfg, catalogue) -> SceneSource:
     """The source `name` for data config `cfg` (its class imported on first use)."""
     return source_class(name)(cfg, catalogue)
@@ -73,6 +89,7 @@ class RandomScenes:
         from gcmp.data_gen.render import SceneRenderer
 
         self.cfg, self.catalogue = cfg, catalogue
+        self.own = own_assets(cfg)
         self.renderer = SceneRenderer(cfg.render, catalogue)
 
     @staticmethod
@@ -83,7 +100,7 @@ class RandomScenes:
     def render(self, rng: np.random.Generator, rules: Any):
         from gcmp.data_gen.scene import sample_scene
 
-        return self.renderer.render(sample_scene(self.cfg.scene, self.catalogue, rules.pool, rng))
+        return self.renderer.render(sample_scene(self.cfg.scene, self.catalogue, random_pool(rules.pool, self.own), rng))
 
     def close(self) -> None:
         self.renderer.close()

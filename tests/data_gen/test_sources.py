@@ -63,6 +63,10 @@ def test_suite_scenes_are_the_environments_first_frames(mixed):
             assert meta["episode_seed"] >= 2**63  # never an episode `ramp-lite run` plays
     random_rows = [r for r in rows if "source" not in json.loads(r["meta"])]
     assert all(r["width"] == 64 for r in random_rows)
+    from gcmp.data_gen.catalogue import Catalogue
+
+    builtin = set(Catalogue.load().assets)  # random scenes keep to the config's own catalogue
+    assert {o["name"] for r in random_rows for o in r["objects"]} <= builtin
     # the suite's own assets are categories of the dataset; its L3 objects appear in no training scene
     categories = {c["name"] for c in json.loads((mixed / "annotations" / "train.json").read_text())["categories"]}
     assert {"square", "pallet", "three_sided_rectangle", "line", "letter_R"} <= categories
