@@ -1,7 +1,7 @@
 # The quick start (`gcmp quickstart`): sized to finish within about 25 minutes on 2 CPU cores.
 seed: 0
 data_config: configs/data/mix.yaml
-num_scenes: 10000            # the tiny recipe overfits 1,600 training scenes
+num_scenes: 6000             # 4,200 random + 1,800 suite scenes; a suite scene costs about 4x a random one
 # The training mix: 70% random scenes rendered at 128x128 (what tiny_cpu's encoder reads: no
 # resizing) and 30% scenes of the ramp_lite task suite, as its environment renders them (224x224,
 # from configs/ramp/tasks.yaml: the perceptor trains on what it sees in the planner's episodes).

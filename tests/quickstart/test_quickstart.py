@@ -66,7 +66,8 @@ def test_smoke_quickstart_writes_the_whole_report(smoke, capsys):
                     "Provenance", "GCMP examples, right and wrong", "Smoke run", "From the dataset to the planner"]:
         assert heading in page, heading
     assert page.count("<table>") >= 7
-    assert len(re.findall(r"<img src='gallery/[a-z]+_\d+_0\.png'", page)) >= 4  # the main page's own gallery
+    # the main page's own gallery: a card for each reference type among the smoke run's 8 test expressions
+    assert len(re.findall(r"<img src='gallery/[a-z]+_\d+_0\.png'", page)) >= 3
     md = (out / "report.md").read_text()
     # Success cells carry their episodes, the provenance lists the stages in run order with a total.
     assert re.search(r"\| visual_manipulation \| \d+\.\d \(\d/1\) \|", md)

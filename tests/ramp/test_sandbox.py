@@ -134,7 +134,9 @@ HANGS_IN_C = [
 @pytest.mark.parametrize("name, source", HANGS_IN_C, ids=[r[0] for r in HANGS_IN_C])
 def test_a_long_c_call_is_killed_at_the_time_limit(api, name, source):
     start = time.monotonic()
-    with pytest.raises(SandboxLimit, match=r"time limit of 0.5 s exceeded \(the program's process was killed\)"):
+    # the wall-clock watchdog kills it at 0.5 s; on a loaded machine the child's 1 s CPU limit may come first
+    with pytest.raises(SandboxLimit, match=r"time limit of 0.5 s exceeded \(the program's process was killed\)|"
+                                           r"CPU time limit of 1 s exceeded"):
         run_program(source, api, SandboxLimits(max_seconds=0.5))
     assert time.monotonic() - start < 0.5 + GRACE_SECONDS + 3
 

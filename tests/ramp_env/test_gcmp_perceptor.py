@@ -12,6 +12,7 @@ from gcmp.model.tokenizer import build_tokenizer
 from ramp_lite.api import Box
 from ramp_lite.executor import execute
 from ramp_lite.perceptors import make_perceptor
+from ramp_lite.sandbox import SandboxLimits
 
 TINY = {
     "vision": {"name": "vit_tiny_patch16_224", "freeze": False,
@@ -39,7 +40,8 @@ def test_gcmp_perceptor_answers_boxes_and_runs_programs(suite, env, checkpoint):
     assert all(isinstance(b, Box) for b in boxes)
     assert [b.score for b in boxes] == sorted((b.score for b in boxes), reverse=True)
     code = f'pick_place(locate("the {episode.slots["obj"]}"), locate("the {episode.slots["container"]}"))\n'
-    result = execute(suite, env, perceptor, episode, code)
+    # the model answers each API call in this process: a generous wall limit, since the contract is tested, not speed
+    result = execute(suite, env, perceptor, episode, code, limits=SandboxLimits(max_seconds=120))
     # an untrained model points anywhere: the episode completes with a task outcome, not a crash
     assert result.success or result.reason in {"program raised NoTarget", "a target is not in its goal container",
                                                "a distractor was moved into a goal container",
