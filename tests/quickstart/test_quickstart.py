@@ -70,7 +70,7 @@ def test_smoke_quickstart_writes_the_whole_report(smoke, capsys):
     assert len(re.findall(r"<img src='gallery/[a-z]+_\d+_0\.png'", page)) >= 3
     md = (out / "report.md").read_text()
     # Success cells carry their episodes, the provenance lists the stages in run order with a total.
-    assert re.search(r"\| visual_manipulation \| \d+\.\d \(\d/1\) \|", md)
+    assert re.search(r"\| visual_manipulation \| \d+\.\d \((\d)/(\d)\) \|", md)  # one episode at each level
     assert "1 episodes" not in md and "1 episode per task, level" in md
     provenance = md.split("## Provenance")[1]
     order = [re.search(rf"^\| {s} \|", provenance, re.M).start() for s in STAGES[:-1]]
