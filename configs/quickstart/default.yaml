@@ -1,4 +1,5 @@
-# The quick start (`gcmp quickstart`): sized to finish within about 25 minutes on 2 CPU cores.
+# The quick start (`gcmp quickstart`): sized for about 25 minutes on the 2-core machine it was first
+# measured on; its 2026-12-15 run took 1 h 02 min on a machine that trained 1.6x slower (README).
 seed: 0
 data_config: configs/data/mix.yaml
 num_scenes: 6000             # 4,200 random + 1,800 suite scenes; a suite scene costs about 4x a random one
@@ -8,7 +9,7 @@ num_scenes: 6000             # 4,200 random + 1,800 suite scenes; a suite scene 
 data_overrides: [render.width=128, render.height=128]
 workers: 2
 train_config: configs/train/tiny_cpu.yaml
-train_overrides: []         # tiny_cpu's own budget: 9,000 steps (18.0-19.7 minutes in the full runs on 2 cores)
+train_overrides: []         # tiny_cpu's own budget: 9,000 steps (18.0-19.7 minutes earlier; 51.5 min on 2026-12-15)
 eval_limit: 300
 eval_batch_size: 32
 eval_num_beams: 1
