@@ -90,6 +90,7 @@ class RandomScenes:
 
         self.cfg, self.catalogue = cfg, catalogue
         self.own = own_assets(cfg)
+        self._pools: dict[int, Any] = {}  # per split's rules: its pool restricted to `own`
         self.renderer = SceneRenderer(cfg.render, catalogue)
 
     @staticmethod
@@ -100,7 +101,10 @@ class RandomScenes:
     def render(self, rng: np.random.Generator, rules: Any):
         from gcmp.data_gen.scene import sample_scene
 
-        return self.renderer.render(sample_scene(self.cfg.scene, self.catalogue, random_pool(rules.pool, self.own), rng))
+        pool = self._pools.get(id(rules))
+        if pool is None:
+            pool = self._pools[id(rules)] = random_pool(rules.pool, self.own)
+        return self.renderer.render(sample_scene(self.cfg.scene, self.catalogue, pool, rng))
 
     def close(self) -> None:
         self.renderer.close()
