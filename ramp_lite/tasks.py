@@ -509,15 +509,24 @@ def _visits(ends: list, places: list, tolerance: float) -> bool:
     return k == len(places)
 
 
+# offsets (m) tried around the oracle's grip point, nearest first: 1 mm steps out to 1.5 cm
+_GRIP_RING = sorted(((dx, dy) for dx in np.arange(-15, 16) * 1e-3 for dy in np.arange(-15, 16) * 1e-3
+                     if dx * dx + dy * dy <= 0.015 ** 2), key=lambda d: d[0] ** 2 + d[1] ** 2)
+
+
 def _grip_xy(env: TabletopEnv, i: int) -> np.ndarray:
-    """Where the oracle puts the suction cup on object i: the visible point of its mask, else its centre."""
+    """Where the oracle puts the suction cup on object i: the nearest spot to the visible point of its
+    mask (else its centre) where a vertical ray meets object i. The mask's point can lie on a side
+    wall seen by the oblique camera, and a hollow shape's centre (a letter A, a ring) is table."""
     obj = env.observe().graph.by_id(i)
-    if obj.point is not None:
-        xyz = env.pixel_to_world(Point(*obj.point))
-        z, hit = env.surface(xyz[:2])
-        if hit == i:
-            return xyz[:2]
-    return env.poses()[i][0][:2]
+    centre = env.poses()[i][0][:2]
+    starts = [centre] if obj.point is None else [env.pixel_to_world(Point(*obj.point))[:2], centre]
+    for start in starts:
+        for dx, dy in _GRIP_RING:
+            xy = np.array([start[0] + dx, start[1] + dy])
+            if env.surface(xy)[1] == i:
+                return xy
+    return centre
 
 
 def load_suite(path: str | Path | None = None, overrides=(), catalogue: Catalogue | None = None) -> Suite:

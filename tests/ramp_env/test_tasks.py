@@ -12,6 +12,7 @@ import pytest
 import yaml
 
 from gcmp.errors import ConfigError
+from ramp_lite.api import Point
 from ramp_lite.tasks import DEFAULT_SUITE, load_suite, sweep_goals
 
 SUITE_YAML = yaml.safe_load(DEFAULT_SUITE.read_text())
@@ -54,6 +55,19 @@ def test_oracle_solves_and_doing_nothing_fails(suite, env, name):
     ok, reason = suite.check(env, episode)
     assert not ok and reason  # the scene does not start solved
     assert suite.run_oracle(env, episode) == (True, None), name
+
+
+def test_oracle_grips_a_letter_whose_mask_point_misses_it(suite, env):
+    """novel_noun, L1 seed 4: the letter A's mask point lies where a vertical ray meets the table
+    (the camera sees a side wall), and its centre is the hole of the A; the oracle grips the nearest
+    spot on the letter instead."""
+    episode = suite.episode("novel_noun", 4, "L1")
+    env.reset(episode.scene)
+    (target,) = episode.goal.into
+    obj = env.observe().graph.by_id(target)
+    assert env.surface(env.pixel_to_world(Point(*obj.point))[:2])[1] is None
+    assert env.surface(env.poses()[target][0][:2])[1] is None
+    assert suite.run_oracle(env, episode) == (True, None)
 
 
 def _container(goal):
