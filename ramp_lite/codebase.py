@@ -301,20 +301,23 @@ def parse_codebase(data: dict, where: str) -> Codebase:
     return Codebase(programs, unsupported)
 
 
-def _pool_fills(names: list[str], kinds: dict[str, str], pools: dict[str, list[str]]) -> tuple[dict[str, str], ...]:
-    """The i-th fill gives the k-th slot of a kind the (i + k)-th value of that kind's pool."""
-    used = [kinds[n] for n in names]
-    if not names or any(k not in pools for k in used):
+def _pool_fills(names: list[str], kinds: dict[str, str], pools: dict[str, list[str]],
+                own: dict[str, list[str]]) -> tuple[dict[str, str], ...]:
+    """The i-th fill gives the k-th slot of a kind the (i + k)-th value of that kind's pool, and a
+    slot with values of its own (`own`: the program's `fills`) the (i + k)-th of those, k counting
+    the slots that share them."""
+    pool = {n: own.get(n) or pools.get(kinds[n]) for n in names}
+    if not names or any(v is None for v in pool.values()):
         return ()
-    count = max(len(pools[k]) for k in used)
+    count = max(len(v) for v in pool.values())
     fills = []
     for i in range(count):
-        seen: dict[str, int] = {}
+        seen: dict[int, int] = {}
         fill = {}
-        for name, kind in zip(names, used):
-            k = seen.get(kind, 0)
-            seen[kind] = k + 1
-            fill[name] = pools[kind][(i + k) % len(pools[kind])]
+        for name in names:
+            k = seen.get(id(pool[name]), 0)
+            seen[id(pool[name])] = k + 1
+            fill[name] = pool[name][(i + k) % len(pool[name])]
         fills.append(fill)
     return tuple(fills)
 
@@ -326,7 +329,7 @@ def _program(entry: dict, pools: dict[str, list[str]], where: str) -> Program:
     missing = [k for k in required if k not in entry]
     if missing:
         raise GcmpError(f"{where}: missing {missing}")
-    unknown = set(entry) - set(required) - {"slots", "example", "distractor"}
+    unknown = set(entry) - set(required) - {"slots", "example", "distractor", "fills"}
     if unknown:
         raise GcmpError(f"{where}: unknown keys {sorted(unknown)}")
     pid = str(entry["id"])
@@ -345,7 +348,14 @@ def _program(entry: dict, pools: dict[str, list[str]], where: str) -> Program:
             raise GcmpError(f"{where} ({pid}): 'slots' names '{slot}', which no template has")
     kinds = {n: kinds.get(n, DEFAULT_KIND) for n in names}
     distractor = bool(entry.get("distractor", False))
-    fills = () if distractor else _pool_fills(names, kinds, pools)
+    own = entry.get("fills") or {}
+    if not isinstance(own, dict) or any(not isinstance(v, list) or not v for v in own.values()):
+        raise GcmpError(f"{where} ({pid}): 'fills' must map slot names to non-empty lists of values")
+    if set(own) - set(names):
+        raise GcmpError(f"{where} ({pid}): 'fills' names '{sorted(set(own) - set(names))[0]}', which no template has")
+    shared: dict[tuple, list[str]] = {}  # slots given the same list share it, like a kind's pool
+    own = {str(k): shared.setdefault(tuple(str(x) for x in v), [str(x) for x in v]) for k, v in own.items()}
+    fills = () if distractor else _pool_fills(names, kinds, pools, own)
     example = {str(k): str(v) for k, v in (entry.get("example") or {}).items()} or (fills[0] if fills else {})
     if set(names) - set(example):
         raise GcmpError(f"{where} ({pid}): no example value for slots {sorted(set(names) - set(example))}")

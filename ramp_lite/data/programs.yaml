@@ -15,7 +15,12 @@
 # retrieval goes by the wording of the instruction, not by an object name one example
 # happens to use. Distractors are indexed with their own example. The attribute pool holds
 # the same_shape words only: filled with "texture" a same_shape demonstration would be indexed
-# as the same_texture task.
+# as the same_texture task; likewise the sweep_rule pool holds "exceeding" only (filled with
+# "touching" the sweep_without_exceeding demonstration reads exactly as sweep_without_touching's).
+# A program's own `fills: {slot: [values]}` replace the pool for those slots (slots given the
+# same list share it as the slots of a kind share a pool): the made-up names and adjectives of
+# novel_noun, novel_adj and novel_adj_and_noun are made-up words, not the word pool's colors (a
+# color in a name slot, "this is a red red block", reads as an object's description).
 
 fills:
   object: [red block, green bowl, striped cross, white plate]
@@ -29,7 +34,7 @@ fills:
   word: [red, green, dax, blicket]
   adverb: ["", less]
   quantity: [all, any, one, two]
-  sweep_rule: [exceeding, touching]
+  sweep_rule: [exceeding]
   placements: ["scene with the red block at 60 100 and the green bowl at 120 90",
                "frame with the striped cross at 90 130 and the white plate at 150 80",
                "frame with the red block at 110 70",
@@ -152,6 +157,7 @@ programs:
     templates:
       - "{blicker1} is {adj} than {less1} {blicker2} is {adj} than {less2} {blicker3} is {adj} than {less3} put the {adv} {adj} {obj} into the {base}"
     slots: {adj: word, adv: adverb}
+    fills: {adj: [daxer, blicker, modier, kobar]}
     example: {blicker1: small red heart, less1: large red heart, blicker2: small green cross, less2: large green cross,
               blicker3: small yellow block, less3: large yellow block, adj: daxer, adv: "", obj: letter e, base: blue bowl}
     annotation: Read from the example pairs whether the made-up adjective means smaller or larger, then put the object of that size into the container.
@@ -168,6 +174,7 @@ programs:
       - "this is a {obj_noun} {obj} this is a {base_noun} {container} put a {obj_noun} into a {base_noun}"
       - "this is a {base_noun} {container} this is a {obj_noun} {obj} put a {obj_noun} into a {base_noun}"
     slots: {obj_noun: word, base_noun: word}
+    fills: {obj_noun: [dax, blicket, wug, zup], base_noun: [dax, blicket, wug, zup]}
     example: {obj_noun: dax, obj: heart, base_noun: blicket, container: bowl}
     annotation: Learn which object each made-up name stands for, then put the named object into the named container.
     code: |
@@ -179,6 +186,7 @@ programs:
       - "this is a {obj_noun} {obj} this is a {base_noun} {container} {blicker1} is {adj} than {less1} {blicker2} is {adj} than {less2} {blicker3} is {adj} than {less3} put the {adv} {adj} {obj_noun} into the {base_noun}"
       - "this is a {base_noun} {container} this is a {obj_noun} {obj} {blicker1} is {adj} than {less1} {blicker2} is {adj} than {less2} {blicker3} is {adj} than {less3} put the {adv} {adj} {obj_noun} into the {base_noun}"
     slots: {obj_noun: word, base_noun: word, adj: word, adv: adverb}
+    fills: {obj_noun: [dax, blicket, wug, zup], base_noun: [dax, blicket, wug, zup], adj: [daxer, blicker, modier, kobar]}
     example: {obj_noun: wug, obj: cross, base_noun: zup, container: square, blicker1: large red heart, less1: small red heart,
               blicker2: large green ring, less2: small green ring, blicker3: large white block, less3: small white block,
               adj: kobar, adv: less}

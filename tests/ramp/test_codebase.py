@@ -128,6 +128,17 @@ def test_index_uses_shared_fills_and_the_annotation(codebase):
     assert codebase.by_id("spatial_relation").generic_texts[0] == "put the object left of the object into the object"
 
 
+def test_a_programs_own_fills_replace_the_pool(codebase):
+    """Made-up-name slots are indexed with made-up words, not the word pool's colors; the sweep
+    demonstration is indexed with its own rule only (with "touching" it read exactly as
+    sweep_without_touching's, a tie that ranked the wrong task first)."""
+    noun = codebase.by_id("novel_noun").index_texts
+    assert "this is a dax red block this is a blicket green bowl put a dax into a blicket" in noun
+    assert not any(f"this is a {color} " in t for t in noun for color in ("red", "green"))
+    assert any("is daxer than" in t for t in codebase.by_id("novel_adj_and_noun").index_texts)
+    assert not any("touching" in t for t in codebase.by_id("sweep_without_exceeding").index_texts)
+
+
 def _write(tmp_path, text):
     path = tmp_path / "programs.yaml"
     path.write_text(text)
@@ -148,3 +159,7 @@ def test_bad_codebase_files(tmp_path):
         load_codebase(_write(tmp_path, "programs:\n" + entry.replace(", code: 'detect(\"${x}\")'", "")))
     with pytest.raises(GcmpError, match="'fills' must map slot kinds"):
         load_codebase(_write(tmp_path, "fills: {colour: [red]}\nprograms:\n" + entry))
+    with pytest.raises(GcmpError, match=r"\(a\): 'fills' names 'y', which no template has"):
+        load_codebase(_write(tmp_path, "programs:\n" + entry.replace("code:", "fills: {y: [it]}, code:")))
+    with pytest.raises(GcmpError, match=r"\(a\): 'fills' must map slot names to non-empty lists"):
+        load_codebase(_write(tmp_path, "programs:\n" + entry.replace("code:", "fills: {x: []}, code:")))

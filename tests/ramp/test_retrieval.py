@@ -129,8 +129,8 @@ def _labelled(queries, kind):
     return [(q, task) for task, sets in queries.items() for q in sets[kind]]
 
 
-# Measured on the suite's plain, enriched and VIMA-Bench-worded instructions (2 episodes per task,
-# 123 instructions; bench/ramp.py measures 5): top-1 task accuracy 100% with each retriever. The
+# Measured on the suite's plain, enriched and VIMA-Bench-worded instructions (bench/ramp.py, 5
+# episodes per task, 598 instructions): top-1 task accuracy 100% with each retriever. The
 # issue's targets: >= 98% TF-IDF, >= 95% SBERT.
 @pytest.mark.parametrize("name, target", [("tfidf", 0.98), ("bm25", 0.95), ("sbert", 0.95)])
 def test_top1_task_accuracy_on_the_suite_and_vima_wordings(name, target, encoder, codebase, suite_for_retrieval):
@@ -138,6 +138,19 @@ def test_top1_task_accuracy_on_the_suite_and_vima_wordings(name, target, encoder
     assert {x.wording for x in labelled_instructions(suite_for_retrieval, 1)} == {"plain", "enriched", "vima"}
     score = retrieval_scores(Planner(PlannerConfig(retriever=name), codebase=codebase, encoder=encoder), labelled)
     assert score.top1 >= target and score.recall >= score.top1
+
+
+@pytest.mark.parametrize("name", ["tfidf", "bm25", "sbert"])
+def test_look_alike_tasks_retrieve_their_own_demonstration(name, encoder, codebase, suite_for_retrieval):
+    """The pairs bench/ramp.py found confused (novel_adj_and_noun -> novel_adj / novel_noun,
+    sweep_without_touching -> sweep_without_exceeding, 24 of 598 instructions with TF-IDF) now rank
+    the instruction's own task first."""
+    planner = Planner(PlannerConfig(retriever=name), codebase=codebase, encoder=encoder)
+    for task in ("novel_adj_and_noun", "sweep_without_touching", "novel_adj", "novel_noun", "scene_understanding"):
+        for seed in range(3):
+            episode = suite_for_retrieval.episode(task, seed)
+            for text in (episode.plain, episode.enriched):
+                assert planner.retrieve(text).top.task == task, (name, text)
 
 
 # Measured on tests/ramp/queries.yaml (24 plain, 32 paraphrased instructions), top-1 task accuracy:
