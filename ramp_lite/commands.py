@@ -114,7 +114,7 @@ def _setup(args: argparse.Namespace):
     from ramp_lite.perceptors import make_perceptor
 
     suite = _load_suite(args)
-    perceptor = make_perceptor(args.perceptor)
+    perceptor = make_perceptor(args.perceptor, suite.catalogue)
     return suite, _env(suite), perceptor
 
 
@@ -174,7 +174,7 @@ def run_run(args: argparse.Namespace) -> int:
     one_torch_thread()
     config = PlannerConfig(retriever=args.retriever, K=args.K, k=args.k, lam=args.lam)
     planners = level_planners(suite, levels, config, make_generator(args.generator))
-    perceptor = make_perceptor(args.perceptor)
+    perceptor = make_perceptor(args.perceptor, suite.catalogue)
     env = _env(suite)
     with env:
         runner = EpisodeRunner(suite, env, perceptor)

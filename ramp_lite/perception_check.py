@@ -6,7 +6,8 @@ of the program (the literal first argument of `detect` / `locate`, the reference
 `detect_same`), and on the episode's first frame compares the perceptor's top box with the
 oracle's answer (the ground truth resolved by the data engine's expression programs): a hit
 is IoU >= 0.5 with one of the objects the oracle returns. Queries the oracle answers with
-no object are counted apart. `write_perception` writes `perception.json` and
+no object are counted apart. Each miss records what was expected and what the top box was
+(another object, named; a box on no object; no answer), the error table of `perception.md`. `write_perception` writes `perception.json` and
 `perception.md`.
 """
 
@@ -55,6 +56,33 @@ def _hit(predicted, truth) -> bool:
     return bool(iou.max() >= HIT_IOU)
 
 
+def describe(obj) -> str:
+    """An object as the engine would name it plainly: color, texture (unless plain), shape."""
+    texture = "" if obj.texture in ("", "plain") else " " + obj.texture.replace("_", " ")
+    return f"{obj.color}{texture} {obj.shape}"
+
+
+def _object_at(box, graph) -> tuple[object | None, float]:
+    """The scene object whose visible box overlaps `box` most, with that IoU."""
+    objects = [o for o in graph.objects if o.bbox is not None]
+    if not objects:
+        return None, 0.0
+    iou = box_iou([[box.x1, box.y1, box.x2, box.y2]], [list(o.bbox) for o in objects])[0]
+    best = int(iou.argmax())
+    return objects[best], float(iou[best])
+
+
+def _miss(predicted, truth, graph) -> dict:
+    """What a missed query wanted (`expected`) and what the perceptor's top box was (`got`)."""
+    expected = sorted({describe(o) for o in (_object_at(b, graph)[0] for b in truth) if o is not None})
+    if not predicted:
+        return {"expected": expected, "got": "no answer", "kind": "no answer"}
+    obj, iou = _object_at(predicted[0], graph)
+    if obj is None or iou < HIT_IOU:
+        return {"expected": expected, "got": f"no object (best IoU {iou:.2f})", "kind": "box on no object"}
+    return {"expected": expected, "got": describe(obj), "kind": "another object"}
+
+
 def check_perception(suite: Suite, env: TabletopEnv, planner: Planner, perceptor: Perceptor, episodes: int,
                      seed: int = 0, variants: Sequence[str] = VARIANTS, tasks: Sequence[str] | None = None,
                      progress: Callable[[str], None] | None = None) -> dict:
@@ -85,18 +113,23 @@ def check_perception(suite: Suite, env: TabletopEnv, planner: Planner, perceptor
                 if not truth:
                     continue
                 row["answerable"] += 1
-                if _hit(perceptor.detect(query, obs), truth):
+                predicted = perceptor.detect(query, obs)
+                if _hit(predicted, truth):
                     row["hits"] += 1
                 else:
-                    row["failed"].append({"seed": seed + k, "query": query})
+                    row["failed"].append({"seed": seed + k, "query": query, **_miss(predicted, truth, obs.graph)})
         row["hit_rate"] = row["hits"] / row["answerable"] if row["answerable"] else None
         per_task[name] = row
         if progress is not None:
             progress(f"{name}: {row['hits']}/{row['answerable']} queries answered right")
     hits = sum(r["hits"] for r in per_task.values())
     answerable = sum(r["answerable"] for r in per_task.values())
+    kinds: dict[str, int] = {}
+    for r in per_task.values():
+        for miss in r["failed"]:
+            kinds[miss["kind"]] = kinds.get(miss["kind"], 0) + 1
     total = {"queries": sum(r["queries"] for r in per_task.values()), "answerable": answerable, "hits": hits,
-             "hit_rate": hits / answerable if answerable else None}
+             "hit_rate": hits / answerable if answerable else None, "misses": kinds}
     return {"perceptor": perceptor.name, "tasks": per_task, "all": total}
 
 
@@ -109,6 +142,14 @@ def perception_markdown(report: dict) -> str:
     for name, r in rows:
         rate = "-" if r["hit_rate"] is None else f"{100 * r['hit_rate']:.1f}"
         lines.append(f"| {name} | {r['queries']} | {r['answerable']} | {r['hits']} | {rate} |")
+    misses = [(name, m) for name, r in report["tasks"].items() for m in r["failed"]]
+    if misses:
+        kinds = ", ".join(f"{kind} {n}" for kind, n in sorted(report["all"].get("misses", {}).items()))
+        lines += ["", "## Misses", "", f"What the top box was where it missed ({kinds}).", "",
+                  "| task | seed | query | expected | got |", "|---|---:|---|---|---|"]
+        for name, m in misses:
+            expected = ", ".join(m.get("expected", [])) or "-"
+            lines.append(f"| {name} | {m['seed']} | {m['query']} | {expected} | {m.get('got', '-')} |")
     return "\n".join(lines) + "\n"
 
 

@@ -143,14 +143,15 @@ class GCMPPerceptor:
     at a graspable spot inside the object's mask.
     """
 
-    def __init__(self, checkpoint: str):
+    def __init__(self, checkpoint: str, catalogue=None):
         from gcmp.model import GCMP
 
         self.name = f"gcmp:{checkpoint}"
+        self.catalogue = catalogue  # its shape words' written forms (`model_query`); None: the built-in one
         self.model = GCMP.from_pretrained(checkpoint)  # a missing or corrupt folder is a GcmpError naming it
 
     def _predict(self, query: str, obs: Observation, mode: str):
-        (pred,) = self.model.predict([obs.image], [model_query(query)], mode=mode)
+        (pred,) = self.model.predict([obs.image], [model_query(query, self.catalogue)], mode=mode)
         return pred
 
     def detect(self, query: str, obs: Observation) -> list[Box]:
@@ -166,26 +167,59 @@ class GCMPPerceptor:
         return Point(*(float(v) for v in pred.points[best][:2]))
 
 
-def model_query(query: str) -> str:
+def model_query(query: str, catalogue=None) -> str:
     """A program's query in the data engine's written form: single spaces, no surrounding quotes
     or end punctuation, a leading capital of the first word lowered ("The red block." -> "the
-    red block"); other capitals stay, as the engine writes them ("something I can eat")."""
+    red block"), and the capitals the engine writes put back ("the letter v" -> "the letter V",
+    "something i can eat" -> "something I can eat": the planner's rewriter lowers instructions,
+    and the model's tokenizer tells "v" from "V"). The written forms come from the engine's
+    vocabulary and the shape words of `catalogue` (default: the built-in one)."""
     text = " ".join(query.split()).strip("\"'").rstrip(".!?;,").strip()
     first, _, rest = text.partition(" ")
     if first[:1].isupper() and first[1:].islower():
         first = first.lower()
-    return f"{first} {rest}".strip()
+    text = f"{first} {rest}".strip()
+    forms = _written_forms(catalogue)
+    return forms[0].sub(lambda m: forms[1][m.group(0).lower()], text) if forms else text
+
+
+_FORMS: dict[int, tuple] = {}
+
+
+def _written_forms(catalogue) -> tuple | None:
+    """(one regex matching, case-blind and as whole words, every phrase the engine writes with a
+    capital, longest first; lower-case phrase -> written phrase), per catalogue."""
+    key = id(catalogue)
+    if key not in _FORMS:
+        from gcmp.data_gen.catalogue import Catalogue
+        from gcmp.data_gen.templates import load_templates
+
+        vocab = load_templates().vocab
+        cat = catalogue if catalogue is not None else Catalogue.load()
+        nouns = [w for table in (vocab.words.get("shape", {}), vocab.words.get("category", {})) for ws in table.values()
+                 for w in ws] + [a.shape for a in cat.assets.values()]
+        phrases = {w for table in vocab.words.values() for ws in table.values() for w in ws}
+        phrases |= set(nouns) | {vocab.plural(w) for w in nouns}
+        phrases |= {w for forms in vocab.facts.values() for ws in forms.values() for w in ws}
+        written = {p.lower(): p for p in sorted(phrases) if p != p.lower()}
+        pattern = None
+        if written:
+            alternatives = "|".join(re.escape(p) for p in sorted(written, key=lambda p: (-len(p), p)))
+            pattern = re.compile(rf"(?<![\w-])(?:{alternatives})(?![\w-])", re.IGNORECASE)
+        _FORMS[key] = (pattern, written) if pattern is not None else None
+    return _FORMS[key]
 
 
 PERCEPTORS = ("oracle", "name-only", "gcmp:CKPT")
 
 
-def make_perceptor(spec: str) -> Perceptor:
-    """`oracle`, `name-only` or `gcmp:CKPT` (a checkpoint folder)."""
+def make_perceptor(spec: str, catalogue=None) -> Perceptor:
+    """`oracle`, `name-only` or `gcmp:CKPT` (a checkpoint folder; `catalogue`: the suite's assets,
+    whose shape words GCMP's queries are written with)."""
     if spec == "oracle":
         return OraclePerceptor()
     if spec == "name-only":
         return NameOnlyPerceptor()
     if spec.startswith("gcmp:") and len(spec) > 5:
-        return GCMPPerceptor(spec[5:])
+        return GCMPPerceptor(spec[5:], catalogue)
     raise GcmpError(f"unknown perceptor '{spec}' (choose {', '.join(PERCEPTORS)})")

@@ -66,6 +66,15 @@ def test_perceive_scores_the_perceptor_alone(tmp_path, capsys):
     assert names["visual_manipulation"] == oracle["visual_manipulation"]
     hits, n = names["spatial"]
     assert n == oracle["spatial"][1] and hits < n
+    # each miss names what was wanted and what the top box was; perception.md tabulates them
+    data = json.loads((tmp_path / "name-only" / "perception.json").read_text())
+    misses = data["tasks"]["spatial"]["failed"]
+    assert len(misses) == n - hits and sum(data["all"]["misses"].values()) == n - hits
+    for miss in misses:
+        assert miss["kind"] in ("another object", "box on no object", "no answer") and miss["expected"]
+        assert miss["got"] not in miss["expected"]  # the name-only box is a true box, of another object
+    md = (tmp_path / "name-only" / "perception.md").read_text()
+    assert "## Misses" in md and f"| spatial | {misses[0]['seed']} | {misses[0]['query']} |" in md
 
 
 def test_program_queries_reads_literal_object_queries():

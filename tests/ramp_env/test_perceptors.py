@@ -80,10 +80,18 @@ def test_every_query_the_planner_asks_is_in_the_engines_language(suite, env):
     assert asked >= 2 * len(suite.names)
 
 
-def test_model_query_is_the_engines_written_form():
+def test_model_query_is_the_engines_written_form(suite):
     from ramp_lite.perceptors import model_query
 
     assert model_query("The red block.") == "the red block"
     assert model_query("  the   bowl ") == "the bowl"
     assert model_query('"something I can eat"') == "something I can eat"
     assert model_query("the L-block") == "the L-block"
+    # the rewriter lowers instructions; the engine writes (and the model's tokenizer was built from)
+    # "letter V", "L-block", "I": the written forms are put back, whole words only
+    assert model_query("the letter v left of the l-block") == "the letter V left of the L-block"
+    assert model_query("every letter ts") == "every letter Ts"
+    assert model_query("something i can eat") == "something I can eat"
+    assert model_query("the letter vase") == "the letter vase"
+    assert model_query("the letter r") == "the letter r"  # not a built-in shape
+    assert model_query("the letter r", suite.catalogue) == "the letter R"  # the suite's asset
