@@ -75,13 +75,16 @@ def loop_figures(qs: Path) -> dict:
         results = qs / "ramp" / name / "results.json"
         if results.is_file():
             summary = json.loads(results.read_text())["summary"]
-            entry["success"] = {v: {"average": s["average"], "tasks": {t: r["success"] for t, r in s["tasks"].items()}}
+            entry["success"] = {v: {"average": s["average"], "tasks": {t: r["success"] for t, r in s["tasks"].items()},
+                                    "levels": {lv: {"average": r["average"], "episodes": r["episodes"]}
+                                               for lv, r in s.get("levels", {}).items()}}
                                 for v, s in summary.items() if isinstance(s, dict) and "average" in s}
         out["perceptors"][name] = entry
     oracle = qs / "ramp" / "oracle" / "results.json"
     if oracle.is_file():
-        out["oracle_success"] = {v: s["average"] for v, s in json.loads(oracle.read_text())["summary"].items()
-                                 if isinstance(s, dict) and "average" in s}
+        summary = json.loads(oracle.read_text())["summary"]
+        out["oracle_success"] = {v: s["average"] for v, s in summary.items() if isinstance(s, dict) and "average" in s}
+        out["oracle_levels"] = {lv: r["average"] for lv, r in summary.get("plain", {}).get("levels", {}).items()}
     return out
 
 
@@ -111,6 +114,21 @@ def markdown(fig: dict) -> str:
     if "oracle_success" in fig:
         o = fig["oracle_success"]
         lines.append(f"| oracle | 100 (by construction) | {_pct(o.get('plain'))} | {_pct(o.get('enriched'))} |")
+    levels = sorted({lv for n in names for lv in fig["perceptors"][n].get("success", {}).get("plain", {})
+                     .get("levels", {})})
+    if levels:
+        lines += ["", "Success % per level, plain instructions (n = episodes):", "",
+                  "| perceptor | " + " | ".join(levels) + " |", "|---|" + "---:|" * len(levels)]
+        for name in names:
+            lv = fig["perceptors"][name]["success"]["plain"]["levels"]
+            lines.append(f"| {name} | " + " | ".join(
+                f"{_pct(lv[x]['average'])} (n={lv[x]['episodes']})" if x in lv else "-" for x in levels) + " |")
+        if fig.get("oracle_levels"):
+            lines.append("| oracle | " + " | ".join(_pct(fig["oracle_levels"].get(x)) for x in levels) + " |")
+    misses = {n: fig["perceptors"][n]["perceive"].get("misses") for n in names if "perceive" in fig["perceptors"][n]}
+    if any(misses.values()):
+        lines += ["", "Missed suite queries by what the top box was (`perception.md` lists each): " + "; ".join(
+            f"{n}: " + ", ".join(f"{k} {v}" for k, v in sorted(m.items())) for n, m in misses.items() if m) + "."]
     seconds = fig["stage_seconds"]
     lines += ["", "Stage times: " + ", ".join(f"{k} {v:.0f} s" for k, v in seconds.items() if v is not None)
               + f"; total {sum(v for v in seconds.values() if v):.0f} s."]

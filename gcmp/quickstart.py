@@ -134,6 +134,17 @@ def suite_tasks(cfg: QuickstartConfig) -> list[str]:
     return list(cfg.ramp_tasks or read_yaml(REPO / "configs" / "ramp" / "tasks.yaml")["tasks"])
 
 
+def suite_task_levels(cfg: QuickstartConfig) -> int:
+    """How many (task, level) pairs `ramp-lite run` plays (every level of the suite; a suite without
+    levels plays each task once)."""
+    suite = read_yaml(REPO / "configs" / "ramp" / "tasks.yaml")
+    tasks = set(suite_tasks(cfg))
+    levels = suite.get("levels") or {}
+    if not levels:
+        return len(tasks)
+    return sum(len(tasks & set(spec["tasks"])) for spec in levels.values())
+
+
 def approx(seconds: float) -> str:
     """A rounded duration for estimates: `20 s`, `3 min`, `1 h 05 min`."""
     if seconds < 90:
@@ -209,7 +220,8 @@ class Quickstart:
         cfg, t = self.cfg, self.timing
         steps = train_steps(cfg)
         splits, tasks = len(TEST_SPLITS), len(suite_tasks(cfg))
-        episodes = tasks * 2 * cfg.ramp_episodes  # both instruction variants
+        episodes = suite_task_levels(cfg) * 2 * cfg.ramp_episodes  # every level, both instruction variants
+        perceived = tasks * cfg.ramp_episodes  # `perceive`: L1 episodes, both variants planned on one frame
         expressions = splits * (cfg.eval_limit or 1000)
         return {
             "data": (f"render {plural(cfg.num_scenes, 'scene')} and their referring expressions (gcmp-data)",
@@ -221,7 +233,7 @@ class Quickstart:
                      (3 * splits + 4) * t.command + t.expression * expressions),  # predict + 2 baselines per split
             "ramp": (f"{plural(tasks, 'task')} × 2 instruction variants × {plural(cfg.ramp_episodes, 'episode')} "
                      "with the oracle, name-only and GCMP perceptors; perception alone; ablations (ramp-lite)",
-                     6 * t.ramp_command + 3 * t.episode * episodes + 2 * t.perceive_episode * episodes
+                     6 * t.ramp_command + 3 * t.episode * episodes + 2 * t.perceive_episode * perceived
                      + t.ablate_episode * tasks * 2 * cfg.ablate_episodes),
             "report": ("write report.md and report.html", t.report),
         }

@@ -113,6 +113,30 @@ def test_smoke_report_reads_at_800_and_1300_px_and_every_image_loads(smoke, brow
             assert layout["images"] >= 4 and layout["broken"] == [], (page, width, layout)
 
 
+@SMOKE_TIMEOUT
+@pytest.mark.slow
+def test_bench_loop_reads_the_finished_quick_start(smoke):
+    """`python bench/loop.py OUT`: the loop figures from the quick start's own outputs, with the
+    per-level success table and the perceive misses, then one JSON line."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[2] / "bench" / "loop.py"
+    proc = subprocess.run([sys.executable, str(script), str(smoke.out)], capture_output=True, text=True, check=True)
+    text, last = proc.stdout.rsplit("\n", 2)[0], proc.stdout.strip().splitlines()[-1]
+    fig = json.loads(last)["figures"]
+    gcmp = fig["perceptors"]["gcmp"]
+    levels = gcmp["success"]["plain"]["levels"]
+    assert levels and all(r["episodes"] > 0 for r in levels.values())
+    assert "| perceptor | " + " | ".join(sorted(levels)) + " |" in text
+    rate = gcmp["perceive"]["hit_rate"]
+    assert f"| gcmp | {'-' if rate is None else f'{100 * rate:.1f}'} (" in text
+    assert "Stage times: data" in text and "oracle" in text
+    bad = subprocess.run([sys.executable, str(script), str(smoke.out / "nope")], capture_output=True, text=True)
+    assert bad.returncode == 2 and "not a quick start folder" in bad.stderr
+
+
 def test_only_smoke_runs_carry_the_smoke_banner():
     from gcmp.report import _header_section
 
@@ -132,3 +156,23 @@ def test_training_plot_puts_loss_and_accuracy_on_their_own_axes():
     for ax in fig.axes:
         low, high = ax.get_xlim()
         assert low == 0 and high >= 4  # a single validation point is shown against the whole run
+
+
+def test_the_default_quick_start_is_planned_within_25_minutes_and_full_is_the_whole_recipe(tmp_path):
+    """The quick start's own estimate (configs/quickstart/timing.yaml, refitted to measured runs)
+    keeps the default within the 25 minutes a quick start may take on the 2-core machine, counting
+    ramp_lite's episodes at every level; full.yaml trains tiny_cpu's whole budget."""
+    from pathlib import Path
+
+    from gcmp.config import load_config
+    from gcmp.quickstart import Quickstart, suite_task_levels, train_steps
+
+    configs = Path(__file__).resolve().parents[2] / "configs" / "quickstart"
+    default = load_config(QuickstartConfig, configs / "default.yaml")
+    full = load_config(QuickstartConfig, configs / "full.yaml")
+    assert suite_task_levels(default) == 53  # L1 17, L2 17, L3 15, L4 4 tasks
+    planned = Quickstart(default, tmp_path).plan()
+    seconds = sum(s for _, s in planned.values() if s is not None)
+    assert seconds <= 25 * 60, {name: round(s or 0) for name, (_, s) in planned.items()}
+    assert train_steps(full) == 9000 and train_steps(default) < train_steps(full)
+    assert sum(s for _, s in Quickstart(full, tmp_path).plan().values() if s is not None) > 25 * 60
