@@ -288,11 +288,19 @@ def _perceive_section(qs: "Quickstart") -> list[Block]:
     cell = lambda r: "–" if r is None or r["hit_rate"] is None else f"{_pct(r['hit_rate'])} ({r['hits']}/{r['answerable']})"
     rows = [[t] + [cell(r["tasks"].get(t)) for r in reports.values()] for t in tasks]
     rows.append(["**all**"] + [f"**{cell(r['all'])}**" for r in reports.values()])
-    return ["### Perception on the task suite's own queries", "",
-            "`ramp-lite perceive`: the object queries of the planned programs, each perceptor's top box on the "
-            "episode's first frame against the ground truth (hit: IoU >= 0.5), % (hits/queries); "
-            "`ramp/perceive/<perceptor>/perception.json`. Task success needs every query of an episode right.", "",
-            Table("", ["task"] + list(reports), rows)]
+    blocks = ["### Perception on the task suite's own queries", "",
+              "`ramp-lite perceive`: the object queries of the planned programs, each perceptor's top box on the "
+              "episode's first frame against the ground truth (hit: IoU >= 0.5), % (hits/queries); "
+              "`ramp/perceive/<perceptor>/perception.json`. Task success needs every query of an episode right.", "",
+              Table("", ["task"] + list(reports), rows)]
+    misses = [(t, m) for t, r in reports.get("gcmp", {}).get("tasks", {}).items() for m in r["failed"]]
+    if misses:
+        kinds = ", ".join(f"{k} {n}" for k, n in sorted(reports["gcmp"]["all"].get("misses", {}).items()))
+        blocks += ["", f"GCMP's misses, what was wanted and what its top box was ({kinds}):", "",
+                   Table("", ["task", "seed", "query", "expected", "got"],
+                         [[t, str(m["seed"]), m["query"], ", ".join(m.get("expected", [])) or "–", m.get("got", "–")]
+                          for t, m in misses], fold_after=10)]
+    return blocks
 
 
 def _provenance_section(qs: "Quickstart") -> list[Block]:

@@ -78,6 +78,13 @@ def test_smoke_quickstart_writes_the_whole_report(smoke, capsys):
     assert "python -m gcmp.train --config" in provenance  # the commands that made the figures
     metrics = json.loads((out / "eval" / "gcmp-metrics.json").read_text())
     assert metrics["overall"]["n_expressions"] > 0 and set(metrics["by_split"]) >= {"test"}
+    # GCMP's missed suite queries, each with what was wanted and what its top box was
+    perceived = json.loads((out / "ramp" / "perceive" / "gcmp" / "perception.json").read_text())
+    missed = [(t, m) for t, r in perceived["tasks"].items() for m in r["failed"]]
+    assert ("GCMP's misses" in md) == bool(missed)
+    if missed:
+        task, miss = missed[0]
+        assert f"| {task} | {miss['seed']} | {miss['query']} |" in md
 
     capsys.readouterr()
     assert run_cli(main, ["quickstart", "--smoke", "--out", str(out)]) == 0  # finished stages are reused
