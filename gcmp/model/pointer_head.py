@@ -80,6 +80,11 @@ class PointerConfig:
     word_match_heads: with `step_gate`, this many word-match terms, each with its own gate on the
       prompt words (so one can learn the target's words, another an anchor's) and its own step
       gate: the decoder picks at each step which words pull the pointer.
+    owned_cells: point at a cell whose dense box target is the object's own: the cell the object
+      owns nearest its centre (`owned_cell`), and give an object that owns no cell its centre
+      cell. Without it the pointer target is the centre cell, whose box target may be another
+      object's: the smaller object wins a shared cell, so a zone with a line inside it, or a bowl
+      holding something, is pointed at where the dense head learns the line's or the content's box.
     """
 
     enabled: bool = False
@@ -95,6 +100,7 @@ class PointerConfig:
     set_decoding: bool = False
     anchors: bool = False
     relative: bool = False
+    owned_cells: bool = False
 
     def validate(self) -> None:
         if self.box_weight < 0 or self.centre_weight < 0 or self.refine_weight < 0:
@@ -272,22 +278,34 @@ def centre_cell(box: Sequence[float], width: float, height: float, grid: tuple[i
     return row * gw + col
 
 
-def pointer_cells(boxes: Sequence[Sequence[float]], width: float, height: float, grid: tuple[int, int]) -> list[int]:
-    """The pointer targets of an expression: its boxes' centre cells, unique, in raster order."""
-    return sorted({centre_cell(b, width, height, grid) for b in boxes})
+def _cell(box, width, height, grid, dense) -> int:
+    return centre_cell(box, width, height, grid) if dense is None else owned_cell(dense, box, width, height, grid)
 
 
-def anchor_cells(boxes: Sequence[Sequence[float]], width: float, height: float, grid: tuple[int, int]) -> list[int]:
-    """The anchor pointers of an expression: its anchors' centre cells in program order, unique."""
-    return list(dict.fromkeys(centre_cell(b, width, height, grid) for b in boxes))
+def pointer_cells(boxes: Sequence[Sequence[float]], width: float, height: float, grid: tuple[int, int],
+                  dense: torch.Tensor | None = None) -> list[int]:
+    """The pointer targets of an expression: its boxes' centre cells (with the scene's `dense`
+    targets: the cells they own, `owned_cell`), unique, in raster order."""
+    return sorted({_cell(b, width, height, grid, dense) for b in boxes})
 
 
-def dense_targets(objects: Sequence[dict[str, Any]], width: float, height: float, grid: tuple[int, int]) -> torch.Tensor:
+def anchor_cells(boxes: Sequence[Sequence[float]], width: float, height: float, grid: tuple[int, int],
+                 dense: torch.Tensor | None = None) -> list[int]:
+    """The anchor pointers of an expression: its anchors' cells (as `pointer_cells`) in program order, unique."""
+    return list(dict.fromkeys(_cell(b, width, height, grid, dense) for b in boxes))
+
+
+def dense_targets(objects: Sequence[dict[str, Any]], width: float, height: float, grid: tuple[int, int],
+                  owned: bool = False) -> torch.Tensor:
     """(N, 8) per-cell targets of a scene: [on-object mask, centre, x1, y1, x2, y2, px, py].
 
     A cell is on an object when its centre lies in the object's visible box or it is the
     object's centre cell; the smallest such object wins (usually the nearer one, as in
     `gcmp.model.aux_head.patch_labels`). Offsets are pixels minus the cell centre, in cell units.
+    The centre map marks each object's centre cell; with `owned` (`model.pointer.owned_cells`)
+    an object left without a cell gets its centre cell back (unless that is its holder's only
+    cell), and the map marks the cell each object owns nearest its centre (where `owned_cell`
+    points).
     """
     cx, cy, cw, ch = cell_geometry(width, height, grid)
     cx, cy = cx.numpy(), cy.numpy()
@@ -295,17 +313,52 @@ def dense_targets(objects: Sequence[dict[str, Any]], width: float, height: float
     centres = np.stack([cx, cy] * 3, 1)
     scale = np.array([cw, ch] * 3, dtype=np.float32)
     visible = visible_largest_first(objects)
-    for obj in visible:
-        x1, y1, x2, y2 = (float(v) for v in obj["bbox"])
-        px, py = (float(v) for v in obj.get("point") or ((x1 + x2) / 2, (y1 + y2) / 2))
-        cells = (cx >= x1) & (cx <= x2) & (cy >= y1) & (cy <= y2)
-        cells[centre_cell(obj["bbox"], width, height, grid)] = True
+    owner = np.full(len(cx), -1)
+
+    def paint(k: int, cells) -> None:
+        x1, y1, x2, y2 = (float(v) for v in visible[k]["bbox"])
+        px, py = (float(v) for v in visible[k].get("point") or ((x1 + x2) / 2, (y1 + y2) / 2))
+        owner[cells] = k
         out[cells, MASK] = 1.0
         out[cells, CENTRE] = 0.0
         out[cells, 2:] = (np.array([x1, y1, x2, y2, px, py], dtype=np.float32) - centres[cells]) / scale
-    for obj in visible:  # centres after painting, so an occluded object's centre still counts
-        out[centre_cell(obj["bbox"], width, height, grid), CENTRE] = 1.0
+
+    for k, obj in enumerate(visible):
+        x1, y1, x2, y2 = (float(v) for v in obj["bbox"])
+        cells = (cx >= x1) & (cx <= x2) & (cy >= y1) & (cy <= y2)
+        cells[centre_cell(obj["bbox"], width, height, grid)] = True
+        paint(k, cells)
+    if not owned:
+        for obj in visible:  # centres after painting, so an occluded object's centre still counts
+            out[centre_cell(obj["bbox"], width, height, grid), CENTRE] = 1.0
+        return torch.from_numpy(out)
+    for k, obj in enumerate(visible):
+        c = centre_cell(obj["bbox"], width, height, grid)
+        if not (owner == k).any() and (owner[c] < 0 or (owner == owner[c]).sum() > 1):  # its holder keeps a cell
+            paint(k, [c])
+    for k, obj in enumerate(visible):
+        cells = np.flatnonzero(owner == k)
+        out[_nearest(cells, obj["bbox"], cx, cy) if len(cells) else centre_cell(obj["bbox"], width, height, grid),
+            CENTRE] = 1.0
     return torch.from_numpy(out)
+
+
+def _nearest(cells: np.ndarray, box: Sequence[float], cx: np.ndarray, cy: np.ndarray) -> int:
+    """Of `cells` (non-empty), the one whose centre is nearest the centre of `box` (first on a tie)."""
+    x, y = (float(box[0]) + float(box[2])) / 2, (float(box[1]) + float(box[3])) / 2
+    return int(cells[np.argmin((cx[cells] - x) ** 2 + (cy[cells] - y) ** 2)])
+
+
+def owned_cell(dense: torch.Tensor, box: Sequence[float], width: float, height: float,
+               grid: tuple[int, int]) -> int:
+    """The cell nearest the centre of `box` whose dense box target (`dense_targets`, mirrored or
+    not) is `box` itself; the centre cell when no cell has it."""
+    cx, cy, cw, ch = cell_geometry(width, height, grid)
+    cx, cy = cx.numpy(), cy.numpy()
+    d = dense.numpy()
+    boxes = d[:, BOX] * np.array([cw, ch, cw, ch], dtype=np.float32) + np.stack([cx, cy, cx, cy], 1)
+    mine = np.flatnonzero((d[:, MASK] > 0) & (np.abs(boxes - np.asarray(box, dtype=np.float32)) < 0.05).all(1))
+    return _nearest(mine, box, cx, cy) if len(mine) else centre_cell(box, width, height, grid)
 
 
 def mirror_dense(dense: torch.Tensor, grid: tuple[int, int]) -> torch.Tensor:

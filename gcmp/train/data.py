@@ -189,7 +189,9 @@ class PairDataset(Dataset):
     column marking the patches inside the pair's target boxes. With `pointer_grid` (gh, gw)
     (a pointer model, `gcmp.model.pointer_head`) each item carries `pointer_cells`, its targets'
     centre cells (the target text is then only used for `none`), and with `dense[row] ->
-    Tensor` its scene's `dense_targets`. With `hflip`, each scene is mirrored left-right
+    Tensor` its scene's `dense_targets`; with `owned_cells` too, the pointer and anchor cells are
+    the cells the targets own in those dense targets (`gcmp.model.pointer_head.owned_cell`,
+    `model.pointer.owned_cells`). With `hflip`, each scene is mirrored left-right
     with probability 1/2 per epoch (a function of seed, epoch and row, so all pairs of a
     scene in a batch agree): image, boxes, points, per-cell labels (on the token `grid`), and
     the words left/right in the expression. With `noise_words` (a probability), an expression
@@ -212,7 +214,13 @@ class PairDataset(Dataset):
         hflip: bool = False,
         grid: tuple[int, int] | None = None,
         noise_words: float = 0.0,
+        owned_cells: bool = False,
+        carry_dense: bool = True,
     ):
+        if owned_cells and (pointer_grid is None or dense is None):
+            raise ValueError("owned_cells needs the pointer grid and the scenes' dense targets")
+        self.owned_cells = owned_cells
+        self.carry_dense = carry_dense  # False: `dense` only places the pointer cells (validation)
         self.split_ds = split_ds
         self.images = split_ds.select_columns(["image"])
         self.pairs = pairs
@@ -283,13 +291,17 @@ class PairDataset(Dataset):
                 target = target_patch_labels(pair.boxes, pair.width, pair.height, self.aux_target_grid)
                 labels = torch.cat([labels, target[:, None]], 1)
             item["aux_labels"] = labels
-        if self.pointer_grid is not None:
-            item["pointer_cells"] = pointer_cells(pair.boxes, pair.width, pair.height, self.pointer_grid)
-            if pair.anchor_boxes:
-                item["anchor_cells"] = anchor_cells(pair.anchor_boxes, pair.width, pair.height, self.pointer_grid)
+        dense = None
         if self.dense is not None:
             dense = self.dense[pair.row]
-            item["dense_targets"] = mirror_dense(dense, self.pointer_grid) if flip else dense
+            dense = mirror_dense(dense, self.pointer_grid) if flip else dense
+            if self.carry_dense:
+                item["dense_targets"] = dense
+        if self.pointer_grid is not None:
+            own = dense if self.owned_cells else None
+            item["pointer_cells"] = pointer_cells(pair.boxes, pair.width, pair.height, self.pointer_grid, own)
+            if pair.anchor_boxes:
+                item["anchor_cells"] = anchor_cells(pair.anchor_boxes, pair.width, pair.height, self.pointer_grid, own)
         return item
 
 

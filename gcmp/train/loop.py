@@ -193,11 +193,12 @@ class Trainer:
             patch_labels, grid=grid, colors=aux.colors, shapes=aux.shapes, extra=aux.extra_vocabs(),
         )) if aux.enabled else None
         self.pointer_grid = grid if pointer else None
+        self.owned_cells = bool(pointer and cfg.model.pointer.owned_cells)
         self.dataset = PairDataset(
             self.train_ds, self.pairs, model.preprocess, cfg.seed, cfg.data.point_ratio, features,
             aux_labels=aux_labels, aux_target_grid=grid if aux.target else None, pointer_grid=self.pointer_grid,
-            dense=SceneTargets(self.train_ds, functools.partial(dense_targets, grid=grid)) if pointer else None,
-            hflip=cfg.data.hflip, grid=grid, noise_words=cfg.data.noise_words,
+            dense=self._dense(self.train_ds), hflip=cfg.data.hflip, grid=grid, noise_words=cfg.data.noise_words,
+            owned_cells=self.owned_cells,
         )
         self.collate = Collator(self.tokenizer, cfg.model.max_prompt_tokens, cfg.model.max_target_tokens,
                                 pointer_offset=model.pointer_offset if pointer else None,
@@ -260,7 +261,14 @@ class Trainer:
         take = np.linspace(0, len(pairs) - 1, num=min(cfg.eval.val_samples, len(pairs))).round().astype(int)
         pairs = [pairs[i] for i in sorted(set(take.tolist()))]
         return PairDataset(ds, pairs, self.model_ref.preprocess, cfg.seed, 0.0, fixed_mode="box",
-                           pointer_grid=self.pointer_grid)
+                           pointer_grid=self.pointer_grid, dense=self._dense(ds) if self.owned_cells else None,
+                           owned_cells=self.owned_cells, carry_dense=False)
+
+    def _dense(self, split_ds):
+        """Per-scene dense box targets of a pointer model (None for a text model)."""
+        if self.pointer_grid is None:
+            return None
+        return SceneTargets(split_ds, functools.partial(dense_targets, grid=self.pointer_grid, owned=self.owned_cells))
 
     # ---- evaluation --------------------------------------------------------------------------
     @torch.no_grad()

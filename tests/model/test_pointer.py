@@ -43,6 +43,42 @@ def test_a_small_object_between_cell_centres_still_gets_its_centre_cell():
     assert t[:, MASK].tolist() == [1, 0, 0, 0] and t[0, CENTRE] == 1
 
 
+def test_owned_cells_point_where_the_dense_box_is_the_targets_own():
+    """A zone with a line across its middle: the line, smaller, wins the zone's centre cell, so
+    the box target there is the line's. With `owned`, the zone's pointer goes to the cell it owns
+    nearest its centre, the centre map marks that cell, and an object covered everywhere gets its
+    centre cell back. Without it, the targets are as before."""
+    from gcmp.model.pointer_head import mirror_dense, owned_cell
+
+    grid, w, h = (4, 4), 64, 64  # 16 px cells, centres at 8, 24, 40, 56
+    zone, line = [0, 2, 56, 44], [0, 20, 56, 28]  # the line covers the cell centres of row 1
+    plain = dense_targets([_obj(zone), _obj(line)], w, h, grid)
+    owned = dense_targets([_obj(zone), _obj(line)], w, h, grid, owned=True)
+    c = centre_cell(zone, w, h, grid)
+    assert c == 5 and np.allclose(read_boxes(plain[:, 1:8], [c], w, h, grid)[0], [line])  # taken by the line
+    cell = owned_cell(owned, zone, w, h, grid)
+    assert cell == 1  # the zone's cell nearest its centre (28, 23): (24, 8) rather than (24, 40)
+    assert np.allclose(read_boxes(owned[:, 1:8], [cell], w, h, grid)[0], [zone], atol=1e-4)
+    assert owned[cell, CENTRE] == 1 and plain[cell, CENTRE] == 0 and plain[c, CENTRE] == 1
+    assert torch.equal(plain[:, [MASK, 2, 3, 4, 5, 6, 7]], owned[:, [MASK, 2, 3, 4, 5, 6, 7]])
+    assert pointer_cells([zone], w, h, grid) == [c] and pointer_cells([zone], w, h, grid, owned) == [cell]
+    assert owned_cell(owned, [1, 1, 2, 2], w, h, grid) == 0  # a box no cell has: its centre cell
+    # mirrored (the training data's hflip): the mirrored cell
+    mirrored = [w - zone[2], zone[1], w - zone[0], zone[3]]
+    assert owned_cell(mirror_dense(owned, grid), mirrored, w, h, grid) == 2
+    # a big object whose four cells a smaller one inside it takes gets its centre cell back
+    big, small = [0, 0, 36, 36], [4, 4, 30, 30]
+    covered = dense_targets([_obj(big), _obj(small)], w, h, grid)
+    assert owned_cell(covered, big, w, h, grid) == centre_cell(big, w, h, grid) == 5
+    assert np.allclose(read_boxes(covered[:, 1:8], [5], w, h, grid)[0], [small])
+    fixed = dense_targets([_obj(big), _obj(small)], w, h, grid, owned=True)
+    assert np.allclose(read_boxes(fixed[:, 1:8], [5], w, h, grid)[0], [big])
+    assert owned_cell(fixed, small, w, h, grid) == 1 and fixed[1, CENTRE] == 1 and fixed[5, CENTRE] == 1
+    # ... unless that cell is all the smaller one has
+    alone = dense_targets([_obj([18, 18, 30, 30]), _obj([20, 20, 28, 28])], w, h, grid, owned=True)
+    assert np.allclose(read_boxes(alone[:, 1:8], [5], w, h, grid)[0], [[20, 20, 28, 28]])
+
+
 def test_pointer_labels_joint_logits_and_loss(tiny_config, tokenizer, images):
     torch.manual_seed(0)
     model = GCMP.build(tiny_config(**POINTER), tokenizer)

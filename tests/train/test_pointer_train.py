@@ -30,3 +30,36 @@ def test_train_pointer_model_through_the_cli(tiny_args, data_dir, tmp_path, caps
     for pred in preds:
         assert len(pred.boxes) == len(pred.scores) <= model.config.pointer.max_targets
         assert all(0 <= v <= max(row["width"], row["height"]) for box in pred.boxes for v in box)
+
+
+def test_owned_cells_move_the_pointer_labels_only_where_a_cell_was_taken(tiny_args, data_dir, tmp_path):
+    """`model.pointer.owned_cells`: each pair's pointer (and anchor) cells are cells whose dense box
+    target is the target's own; they differ from the centre cells exactly where another object
+    holds the centre cell. The run trains and saves the option."""
+    import functools
+
+    from gcmp.model.pointer_head import centre_cell, dense_targets, owned_cell, pointer_cells
+    from gcmp.train.data import PairDataset, SceneTargets, load_pairs
+
+    ds, pairs = load_pairs(str(data_dir), "train", anchors=True)
+    grid = (8, 8)
+    dense = SceneTargets(ds, functools.partial(dense_targets, grid=grid, owned=True))
+    plain = PairDataset(ds, pairs, lambda images: None, 0, 0.0, pointer_grid=grid, dense=dense)
+    owned = PairDataset(ds, pairs, lambda images: None, 0, 0.0, pointer_grid=grid, dense=dense, owned_cells=True)
+    plain._pixels = owned._pixels = lambda row, flip: None  # labels only
+    moved = 0
+    for i, pair in enumerate(pairs):
+        a, b = plain[i], owned[i]
+        assert a["pointer_cells"] == pointer_cells(pair.boxes, pair.width, pair.height, grid)
+        expected = sorted({owned_cell(dense[pair.row], box, pair.width, pair.height, grid) for box in pair.boxes})
+        assert b["pointer_cells"] == expected
+        moved += a["pointer_cells"] != b["pointer_cells"]
+        for box in pair.boxes:
+            if owned_cell(dense[pair.row], box, pair.width, pair.height, grid) != centre_cell(box, pair.width,
+                                                                                             pair.height, grid):
+                assert b["pointer_cells"] != a["pointer_cells"]
+    assert moved < len(pairs)  # most centre cells are their object's own
+    out = tmp_path / "run"
+    assert main(tiny_args(out, "model.pointer.enabled=true", "model.pointer.anchors=true",
+                          "model.pointer.owned_cells=true")) == 0
+    assert GCMP.from_pretrained(out / "final").config.pointer.owned_cells is True
