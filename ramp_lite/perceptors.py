@@ -147,11 +147,11 @@ class GCMPPerceptor:
         from gcmp.model import GCMP
 
         self.name = f"gcmp:{checkpoint}"
-        self.catalogue = catalogue  # its shape words' written forms (`model_query`); None: the built-in one
+        self.forms = written_forms(catalogue)  # the engine's capitals, for `model_query`
         self.model = GCMP.from_pretrained(checkpoint)  # a missing or corrupt folder is a GcmpError naming it
 
     def _predict(self, query: str, obs: Observation, mode: str):
-        (pred,) = self.model.predict([obs.image], [model_query(query, self.catalogue)], mode=mode)
+        (pred,) = self.model.predict([obs.image], [model_query(query, self.forms)], mode=mode)
         return pred
 
     def detect(self, query: str, obs: Observation) -> list[Box]:
@@ -167,47 +167,51 @@ class GCMPPerceptor:
         return Point(*(float(v) for v in pred.points[best][:2]))
 
 
-def model_query(query: str, catalogue=None) -> str:
+def model_query(query: str, forms: "WrittenForms | None" = None) -> str:
     """A program's query in the data engine's written form: single spaces, no surrounding quotes
     or end punctuation, a leading capital of the first word lowered ("The red block." -> "the
     red block"), and the capitals the engine writes put back ("the letter v" -> "the letter V",
     "something i can eat" -> "something I can eat": the planner's rewriter lowers instructions,
-    and the model's tokenizer tells "v" from "V"). The written forms come from the engine's
-    vocabulary and the shape words of `catalogue` (default: the built-in one)."""
+    and the model's tokenizer tells "v" from "V"), after `forms` (default: `written_forms()`)."""
     text = " ".join(query.split()).strip("\"'").rstrip(".!?;,").strip()
     first, _, rest = text.partition(" ")
     if first[:1].isupper() and first[1:].islower():
         first = first.lower()
-    text = f"{first} {rest}".strip()
-    forms = _written_forms(catalogue)
-    return forms[0].sub(lambda m: forms[1][m.group(0).lower()], text) if forms else text
+    return (forms or _default_forms()).restore(f"{first} {rest}".strip())
 
 
-_FORMS: dict[int, tuple] = {}
+class WrittenForms:
+    """The phrases the data engine writes with a capital ("letter V", "L-block", "something I can
+    eat"), with their plurals: the engine's vocabulary and the shape words of a catalogue."""
+
+    def __init__(self, phrases):
+        self.written = {p.lower(): p for p in sorted(phrases) if p != p.lower()}
+        alternatives = "|".join(re.escape(p) for p in sorted(self.written, key=lambda p: (-len(p), p)))
+        self.pattern = re.compile(rf"(?<![\w-])(?:{alternatives})(?![\w-])", re.IGNORECASE) if alternatives else None
+
+    def restore(self, text: str) -> str:
+        """`text` with each such phrase, matched case-blind as whole words, in its written form."""
+        return self.pattern.sub(lambda m: self.written[m.group(0).lower()], text) if self.pattern else text
 
 
-def _written_forms(catalogue) -> tuple | None:
-    """(one regex matching, case-blind and as whole words, every phrase the engine writes with a
-    capital, longest first; lower-case phrase -> written phrase), per catalogue."""
-    key = id(catalogue)
-    if key not in _FORMS:
-        from gcmp.data_gen.catalogue import Catalogue
-        from gcmp.data_gen.templates import load_templates
+def written_forms(catalogue=None) -> WrittenForms:
+    """The written forms of the engine's vocabulary and `catalogue`'s shapes (default: built-in)."""
+    from gcmp.data_gen.catalogue import Catalogue
+    from gcmp.data_gen.templates import load_templates
 
-        vocab = load_templates().vocab
-        cat = catalogue if catalogue is not None else Catalogue.load()
-        nouns = [w for table in (vocab.words.get("shape", {}), vocab.words.get("category", {})) for ws in table.values()
-                 for w in ws] + [a.shape for a in cat.assets.values()]
-        phrases = {w for table in vocab.words.values() for ws in table.values() for w in ws}
-        phrases |= set(nouns) | {vocab.plural(w) for w in nouns}
-        phrases |= {w for forms in vocab.facts.values() for ws in forms.values() for w in ws}
-        written = {p.lower(): p for p in sorted(phrases) if p != p.lower()}
-        pattern = None
-        if written:
-            alternatives = "|".join(re.escape(p) for p in sorted(written, key=lambda p: (-len(p), p)))
-            pattern = re.compile(rf"(?<![\w-])(?:{alternatives})(?![\w-])", re.IGNORECASE)
-        _FORMS[key] = (pattern, written) if pattern is not None else None
-    return _FORMS[key]
+    vocab = load_templates().vocab
+    cat = catalogue if catalogue is not None else Catalogue.load()
+    nouns = [w for table in (vocab.words.get("shape", {}), vocab.words.get("category", {})) for ws in table.values()
+             for w in ws] + [a.shape for a in cat.assets.values()]
+    phrases = {w for table in vocab.words.values() for ws in table.values() for w in ws}
+    phrases |= set(nouns) | {vocab.plural(w) for w in nouns}
+    phrases |= {w for forms in vocab.facts.values() for ws in forms.values() for w in ws}
+    return WrittenForms(phrases)
+
+
+@lru_cache(maxsize=1)
+def _default_forms() -> WrittenForms:
+    return written_forms()
 
 
 PERCEPTORS = ("oracle", "name-only", "gcmp:CKPT")

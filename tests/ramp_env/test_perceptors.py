@@ -81,7 +81,7 @@ def test_every_query_the_planner_asks_is_in_the_engines_language(suite, env):
 
 
 def test_model_query_is_the_engines_written_form(suite):
-    from ramp_lite.perceptors import model_query
+    from ramp_lite.perceptors import model_query, written_forms
 
     assert model_query("The red block.") == "the red block"
     assert model_query("  the   bowl ") == "the bowl"
@@ -94,4 +94,4 @@ def test_model_query_is_the_engines_written_form(suite):
     assert model_query("something i can eat") == "something I can eat"
     assert model_query("the letter vase") == "the letter vase"
     assert model_query("the letter r") == "the letter r"  # not a built-in shape
-    assert model_query("the letter r", suite.catalogue) == "the letter R"  # the suite's asset
+    assert model_query("the letter r", written_forms(suite.catalogue)) == "the letter R"  # the suite's asset
