@@ -306,18 +306,21 @@ def _pool_fills(names: list[str], kinds: dict[str, str], pools: dict[str, list[s
     """The i-th fill gives the k-th slot of a kind the (i + k)-th value of that kind's pool, and a
     slot with values of its own (`own`: the program's `fills`) the (i + k)-th of those, k counting
     the slots that share them."""
-    pool = {n: own.get(n) or pools.get(kinds[n]) for n in names}
-    if not names or any(v is None for v in pool.values()):
+    # each slot's values, under a key shared by the slots that share them
+    pool = {n: (("own", tuple(own[n])), own[n]) if n in own else (("kind", kinds[n]), pools.get(kinds[n]))
+            for n in names}
+    if not names or any(values is None for _, values in pool.values()):
         return ()
-    count = max(len(v) for v in pool.values())
+    count = max(len(values) for _, values in pool.values())
     fills = []
     for i in range(count):
-        seen: dict[int, int] = {}
+        seen: dict[tuple, int] = {}
         fill = {}
         for name in names:
-            k = seen.get(id(pool[name]), 0)
-            seen[id(pool[name])] = k + 1
-            fill[name] = pool[name][(i + k) % len(pool[name])]
+            key, values = pool[name]
+            k = seen.get(key, 0)
+            seen[key] = k + 1
+            fill[name] = values[(i + k) % len(values)]
         fills.append(fill)
     return tuple(fills)
 
@@ -353,8 +356,7 @@ def _program(entry: dict, pools: dict[str, list[str]], where: str) -> Program:
         raise GcmpError(f"{where} ({pid}): 'fills' must map slot names to non-empty lists of values")
     if set(own) - set(names):
         raise GcmpError(f"{where} ({pid}): 'fills' names '{sorted(set(own) - set(names))[0]}', which no template has")
-    shared: dict[tuple, list[str]] = {}  # slots given the same list share it, like a kind's pool
-    own = {str(k): shared.setdefault(tuple(str(x) for x in v), [str(x) for x in v]) for k, v in own.items()}
+    own = {str(k): [str(x) for x in v] for k, v in own.items()}
     fills = () if distractor else _pool_fills(names, kinds, pools, own)
     example = {str(k): str(v) for k, v in (entry.get("example") or {}).items()} or (fills[0] if fills else {})
     if set(names) - set(example):

@@ -7,8 +7,8 @@ of the program (the literal first argument of `detect` / `locate`, the reference
 oracle's answer (the ground truth resolved by the data engine's expression programs): a hit
 is IoU >= 0.5 with one of the objects the oracle returns. Queries the oracle answers with
 no object are counted apart. Each miss records what was expected and what the top box was
-(another object, named; a box on no object; no answer), the error table of `perception.md`. `write_perception` writes `perception.json` and
-`perception.md`.
+(another object, named; a box on no object; no answer), the error table of `perception.md`.
+`write_perception` writes `perception.json` and `perception.md`.
 """
 
 from __future__ import annotations
@@ -57,7 +57,7 @@ def _hit(predicted, truth) -> bool:
 
 
 def describe(obj) -> str:
-    """An object as the engine would name it plainly: color, texture (unless plain), shape."""
+    """An object by its attribute values: color, texture (unless plain), shape ("yellow swirl letter E")."""
     texture = "" if obj.texture in ("", "plain") else " " + obj.texture.replace("_", " ")
     return f"{obj.color}{texture} {obj.shape}"
 

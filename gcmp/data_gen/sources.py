@@ -90,7 +90,7 @@ class RandomScenes:
 
         self.cfg, self.catalogue = cfg, catalogue
         self.own = own_assets(cfg)
-        self._pools: dict[int, Any] = {}  # per split's rules: its pool restricted to `own`
+        self._pools: dict[int, tuple[Any, Any]] = {}  # id(rules) -> (rules, its pool restricted to `own`)
         self.renderer = SceneRenderer(cfg.render, catalogue)
 
     @staticmethod
@@ -101,9 +101,10 @@ class RandomScenes:
     def render(self, rng: np.random.Generator, rules: Any):
         from gcmp.data_gen.scene import sample_scene
 
-        pool = self._pools.get(id(rules))
-        if pool is None:
-            pool = self._pools[id(rules)] = random_pool(rules.pool, self.own)
+        cached = self._pools.get(id(rules))
+        if cached is None or cached[0] is not rules:  # holding `rules` keeps its id from being reused
+            cached = self._pools[id(rules)] = (rules, random_pool(rules.pool, self.own))
+        pool = cached[1]
         return self.renderer.render(sample_scene(self.cfg.scene, self.catalogue, pool, rng))
 
     def close(self) -> None:

@@ -58,7 +58,7 @@ def test_owned_cells_move_the_pointer_labels_only_where_a_cell_was_taken(tiny_ar
             if owned_cell(dense[pair.row], box, pair.width, pair.height, grid) != centre_cell(box, pair.width,
                                                                                              pair.height, grid):
                 assert b["pointer_cells"] != a["pointer_cells"]
-    assert moved < len(pairs)  # most centre cells are their object's own
+    assert 0 < moved < len(pairs)  # the test data has taken centre cells (11 of 51 pairs); most are their own
     out = tmp_path / "run"
     assert main(tiny_args(out, "model.pointer.enabled=true", "model.pointer.anchors=true",
                           "model.pointer.owned_cells=true")) == 0
