@@ -8,9 +8,12 @@ Trains `configs/train/tiny_cpu.yaml` with `gcmp-train` (each run its own process
 
 and prints the largest weight difference of B, C and D against A (0 = bit-identical), then
 the same comparison for single ops on fixed inputs, run with 1 and 2 threads (which of them
-split their sums by thread). Ends with one JSON line.
+split their sums by thread), and how many distinct answers 2-thread ops give in 20 calls on
+the same input (an op that adds in the order its threads arrive gives several). Ends with
+one JSON line. 20 steps hid a race that showed from step 21 on the quick start's data
+(docs/model.md): take 60 or more.
 
-    python bench/determinism.py --data DATA [--steps 20] [--out DIR]
+    python bench/determinism.py --data DATA [--steps 60] [--out DIR]
 """
 
 from __future__ import annotations
@@ -83,10 +86,29 @@ def _ops(threads: int) -> dict:
     return {k: v.detach().clone() for k, v in out.items()}
 
 
+def _repeats(calls: int = 20) -> dict:
+    """Distinct answers of 2-thread ops over `calls` calls on one input (1 = reproducible)."""
+    import torch
+
+    torch.set_num_threads(2)
+    g = torch.Generator().manual_seed(0)
+    features, upstream = torch.randn(1, 64, 96, generator=g), torch.randn(16, 64, 96, generator=g)
+    index = torch.zeros(16, dtype=torch.long)  # 16 prompts about one image, as in a batch
+
+    def grad(pick) -> bytes:
+        leaf = features.clone().requires_grad_()
+        pick(leaf).backward(upstream)
+        return leaf.grad.numpy().tobytes()
+
+    ops = {"features[index] backward": lambda x: x[index],  # accumulating index_put_: atomic adds
+           "index_select backward": lambda x: x.index_select(0, index)}  # what GCMP uses
+    return {name: len({grad(pick) for _ in range(calls)}) for name, pick in ops.items()}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", type=Path, required=True, help="a dataset folder (gcmp-data generate)")
-    parser.add_argument("--steps", type=int, default=20)
+    parser.add_argument("--steps", type=int, default=60)
     parser.add_argument("--out", type=Path, default=None, help="where the runs go (default: a temporary folder)")
     args = parser.parse_args()
 
@@ -108,14 +130,19 @@ def main() -> None:
         }
     one, two = _ops(1), _ops(2)
     ops = {k: (one[k].double() - two[k].double()).abs().max().item() for k in one}
+    repeats = _repeats()
     print(f"tiny_cpu, {args.steps} steps, default {default} threads: largest weight difference vs run A")
     for name, value in diffs.items():
         print(f"  {name:28s} {value:.3g}")
     print("single ops, 1 vs 2 threads: largest difference")
     for name, value in ops.items():
         print(f"  {name:28s} {value:.3g}")
+    print("2-thread ops, distinct answers in 20 calls on one input")
+    for name, value in repeats.items():
+        print(f"  {name:28s} {value}")
     print(json.dumps({"bench": "determinism", "steps": args.steps, "default_threads": default,
-                      "weights_max_diff": diffs, "ops_1_vs_2_threads_max_diff": ops}))
+                      "weights_max_diff": diffs, "ops_1_vs_2_threads_max_diff": ops,
+                      "ops_2_threads_distinct_answers": repeats}))
 
 
 if __name__ == "__main__":

@@ -296,7 +296,11 @@ class GCMP(nn.Module):
                 raise ValueError("give pixel_values or vision_features")
             vision_features = self.encode_images(pixel_values)
         if image_index is not None:  # several prompts about one image: encode it once
-            vision_features = vision_features[image_index]
+            # index_select, not `features[image_index]`: on CPU with 2+ threads the latter's backward
+            # (an accumulating index_put_) adds the prompts' gradients with atomic adds in the order
+            # they arrive, so two runs of the same config and seed drifted apart in the last bits
+            # from the first batch whose prompts about one image were split between threads
+            vision_features = vision_features.index_select(0, image_index)
         embed = self.lm.get_input_embeddings()
         text = embed(input_ids)
         image = self.projector(vision_features.to(text.dtype))
