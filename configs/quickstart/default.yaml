@@ -10,7 +10,7 @@ num_scenes: 4000             # 2,800 random + 1,200 suite scenes; a suite scene 
 data_overrides: [render.width=128, render.height=128]
 workers: 2
 train_config: configs/train/tiny_cpu.yaml
-train_overrides: [max_steps=2400]   # of tiny_cpu's 9,000 (full.yaml): about 14 minutes at 0.34 s a step
+train_overrides: [max_steps=2400]   # of tiny_cpu's 9,000 (full.yaml): 7.6 to 12.3 minutes on the 2-core machines measured
 eval_limit: 300
 eval_batch_size: 32
 eval_num_beams: 1

@@ -4,8 +4,9 @@
 # the training mix, 2,400 steps; data 207 s, training 740 s, evaluation 128 s, ramp_lite 284 s
 # over 53 task-levels, from its OUT/.stages/<stage>.json and OUT/logs/ramp.log). While it runs, the
 # quick start rescales what is left by how fast the finished stages went against these, so a
-# shared or faster machine corrects itself. tests/quickstart checks that the default's estimate
-# stays within 25 minutes.
+# shared or faster machine corrects itself (the machine of 2026-12-18 ran the same job in 13 min
+# 34 s: data 96 s, training 455 s, evaluation 88 s, ramp_lite 173 s; these stay the slower fit).
+# tests/quickstart checks that the default's estimate stays within 25 minutes.
 command: 1.8            # start-up of one sub-command (interpreter and library imports)
 ramp_command: 6.0       # start-up of one `ramp-lite` command (also SentenceBERT, the simulator)
 scene: 0.1              # one scene of the mix (random 128x128, suite 224x224) with its expressions, per worker
