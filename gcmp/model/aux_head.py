@@ -46,6 +46,11 @@ class AuxConfig:
       "swirly" for `swirl`).
     category: also classify the object's category (classes `categories`; tied to the
       templates' word for it, e.g. "tool"), which knowledge expressions name.
+    centre_cells: also label each object's centre cell (the cell a pointer names it by), as the
+      pointer's dense targets do. Without it an object smaller than a cell whose box holds no cell
+      centre gets no label anywhere, and its centre cell is taught "background": a quarter of the
+      task suite's objects (about 13 px at the tiny recipe's 128 px, 16 px cells) and a seventh of
+      the random scenes'.
     """
 
     enabled: bool = False
@@ -59,6 +64,7 @@ class AuxConfig:
     textures: list[str] = field(default_factory=list)
     category: bool = False
     categories: list[str] = field(default_factory=list)
+    centre_cells: bool = False
 
     def extra_vocabs(self) -> list[tuple[str, list[str]]]:
         """The optional label columns after colour and shape: (object field, classes), in order."""
@@ -144,6 +150,16 @@ def cell_geometry(width: float, height: float, grid: tuple[int, int]) -> tuple[t
     return cx.reshape(-1), cy.reshape(-1), cw, ch
 
 
+def centre_cell(box: Sequence[float], width: float, height: float, grid: tuple[int, int]) -> int:
+    """Row-major index of the cell holding the centre of pixel box `box`."""
+    gh, gw = grid
+    x = (float(box[0]) + float(box[2])) / 2
+    y = (float(box[1]) + float(box[3])) / 2
+    col = min(gw - 1, max(0, int(x / (width / gw))))
+    row = min(gh - 1, max(0, int(y / (height / gh))))
+    return row * gw + col
+
+
 def mirror_cells(labels: torch.Tensor, grid: tuple[int, int]) -> torch.Tensor:
     """Per-cell values (gh*gw, C) of the left-right mirrored image (cell columns reversed)."""
     gh, gw = grid
@@ -166,13 +182,15 @@ def patch_labels(
     colors: Sequence[str],
     shapes: Sequence[str],
     extra: Sequence[tuple[str, Sequence[str]]] = (),
+    centre_cells: bool = False,
 ) -> torch.Tensor:
     """(gh*gw, 2 + len(extra)) long tensor of [colour class, shape class, extra classes...] per
     patch, row-major; `extra` = (object field, classes) pairs such as ("texture", [...]).
 
-    A patch takes the referable object whose bbox contains the patch centre (smallest box
-    wins); classes are 1 + index in the vocabulary, 0 background, -100 for a value missing
-    from the vocabulary.
+    A patch takes the referable object whose bbox contains the patch centre (with
+    `centre_cells`, also the object's centre cell, as `gcmp.model.pointer_head.dense_targets`
+    paints; smallest box wins); classes are 1 + index in the vocabulary, 0 background, -100
+    for a value missing from the vocabulary.
     """
     cx, cy, _, _ = cell_geometry(width, height, grid)
     cx, cy = cx.numpy(), cy.numpy()  # numpy: a scene's few small ops, no torch overhead
@@ -182,6 +200,8 @@ def patch_labels(
     for obj in visible_largest_first(objects):
         x1, y1, x2, y2 = (float(v) for v in obj["bbox"])
         inside = (cx >= x1) & (cx <= x2) & (cy >= y1) & (cy <= y2)
+        if centre_cells:
+            inside[centre_cell(obj["bbox"], width, height, grid)] = True
         labels[inside] = [table.get(obj.get(key), IGNORE) for key, table in ids]
     return torch.from_numpy(labels)
 

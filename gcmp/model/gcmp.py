@@ -54,7 +54,7 @@ from gcmp.model.vision import VisionConfig, VisionEncoder, create_timm_model
 
 FORMAT_VERSION = 1
 CONFIG_FILE = "config.json"
-LOSS_TERMS = ("aux_loss", "pointer_loss", "refine_loss")  # added to the LM loss when a model has them
+LOSS_TERMS = ("aux_loss", "pointer_loss", "refine_loss", "crop_loss")  # added to the LM loss when a model has them
 
 
 @dataclass
@@ -82,6 +82,9 @@ class GCMPConfig:
     def validate(self) -> None:
         if self.max_prompt_tokens <= 0 or self.max_target_tokens <= 0:
             raise config_error("model.max_prompt_tokens", "token limits must be positive")
+        if self.pointer.crops and not (self.aux.enabled and self.aux.tie_words and self.aux.centre_cells):
+            raise config_error("model.pointer.crops", "names the crops' objects with the aux head's word-tied "
+                               "classes at their centre cells: needs model.aux.enabled, tie_words and centre_cells")
 
 
 @dataclass

@@ -25,7 +25,9 @@ from transformers.modeling_outputs import Seq2SeqLMOutput
 
 from gcmp.model.box_codec import BoxCodec
 from gcmp.model.gcmp import GCMP, Prediction
-from gcmp.model.pointer_head import PointerHead, read_boxes
+from gcmp.model.aux_head import WordTiedClassifier
+from gcmp.model.pointer_head import CENTRE, MASK, PointerHead, cell_boxes, read_boxes
+from gcmp.model.refine import jitter_boxes
 
 
 def first_prompts(image_index: torch.Tensor | None, num_images: int, device: torch.device) -> torch.Tensor:
@@ -45,6 +47,11 @@ class PointerGCMP(GCMP):
     def __init__(self, config, vision, projector, lm, tokenizer):
         super().__init__(config, vision, projector, lm, tokenizer)
         self.pointer_head = PointerHead(lm.config.d_model, config.pointer)
+        if config.pointer.crops:  # the crops' own word-tied colour and shape classes (`PointerConfig.crops`)
+            dim, embedding = lm.config.d_model, lm.get_input_embeddings()
+            self.pointer_head.attach_crop_classes(
+                WordTiedClassifier(dim, [self._word_ids(c) for c in config.aux.colors], embedding),
+                WordTiedClassifier(dim, [self._word_ids(s) for s in config.aux.shapes], embedding))
 
     @property
     def pointer_offset(self) -> int:
@@ -79,20 +86,71 @@ class PointerGCMP(GCMP):
             raise ValueError("a pointer GCMP's forward needs labels (use predict to decode)")
         embeds, mask = self.encoder_inputs(input_ids, attention_mask, pixel_values, vision_features, image_index)
         enc, bias = self._encode(embeds, mask, attention_mask)
+        cfg, head = self.config.pointer, self.pointer_head
+        dense = head.dense_outputs(self._dense_inputs(enc, embeds)) if dense_targets is not None else None
+        first = None if pixel_values is None else first_prompts(image_index, len(pixel_values), enc.device)
+        crop_loss = None
+        if head.crop_classes is not None and dense is not None and first is not None and aux_labels is not None:
+            crops, crop_labels = self._training_crops(dense[first], dense_targets[first], aux_labels[first])
+            crop_bias, z = self._crop_bias(pixel_values, crops, image_index, embeds, enc, attention_mask)
+            bias = bias + crop_bias
+            crop_loss = cfg.crop_weight * head.crop_loss(z, crop_labels)
         start = torch.full_like(labels[:, :1], self.base_lm.config.decoder_start_token_id)
         decoder_ids = torch.cat([start, labels[:, :-1]], 1)
         states = self._decode_states(decoder_ids, enc, mask)
         logits = self._joint_logits(states, enc[:, : self.vision.num_tokens], bias, decoder_ids)
         out = Seq2SeqLMOutput(logits=logits, encoder_last_hidden_state=enc)
-        if dense_targets is not None:
-            cfg, head = self.config.pointer, self.pointer_head
-            dense = head.dense_outputs(self._dense_inputs(enc, embeds))
+        if dense is not None:
             out["pointer_loss"] = head.dense_loss(dense, dense_targets, cfg.box_weight, cfg.centre_weight)
-            if head.refiner is not None and pixel_values is not None:
-                first = first_prompts(image_index, len(pixel_values), dense.device)
+            if head.refiner is not None and first is not None:
                 out["refine_loss"] = cfg.refine_weight * head.refine_loss(
                     pixel_values, dense[first], dense_targets[first], self.vision.grid)
+        if crop_loss is not None:
+            out["crop_loss"] = crop_loss
         return self._add_losses(out, labels, embeds, aux_labels)
+
+    # ---- object-centred crops (`model.pointer.crops`) -------------------------------------------
+    def _training_crops(self, dense: torch.Tensor, targets: torch.Tensor, aux_labels: torch.Tensor):
+        """The training proposals of images with dense outputs (I, N, 7), targets (I, N, 8) and aux
+        labels (I, N, C): every object's centre cell with its true box jittered, then the
+        `crop_proposals` likeliest other cells of the centre map with their (detached) boxes, as
+        (image, cell, box) tensors, and their [colour, shape] labels (K, 2)."""
+        grid, m = self.vision.grid, min(self.config.pointer.crop_proposals, dense.shape[1])
+        is_centre = (targets[..., CENTRE] > 0) & (targets[..., MASK] > 0)
+        true_image, true_cell = is_centre.nonzero(as_tuple=True)
+        truth = cell_boxes(targets[true_image, true_cell][:, 2:8], true_cell, 1.0, 1.0, grid)[:, :4]
+        scores = dense[..., 0].detach().masked_fill(is_centre, float("-inf"))
+        top = scores.topk(m, dim=1).indices  # (I, m)
+        top_image = torch.arange(len(dense), device=dense.device).repeat_interleave(m)
+        top_cell = top.flatten()
+        coarse = cell_boxes(dense[top_image, top_cell][:, 1:7].detach(), top_cell, 1.0, 1.0, grid)[:, :4]
+        image = torch.cat([true_image, top_image])
+        cell = torch.cat([true_cell, top_cell])
+        boxes = torch.cat([jitter_boxes(truth), coarse]).clamp(0.0, 1.0)
+        return (image, cell, boxes), aux_labels[image, cell][:, :2]
+
+    def _crop_bias(self, pixel_values: torch.Tensor, crops, image_index: torch.Tensor | None,
+                   embeds: torch.Tensor, enc: torch.Tensor, prompt_mask: torch.Tensor):
+        """The crops' word-match terms (B, H, N) and embeddings (K, D) of proposals `crops`
+        (image, cell, box) on `pixel_values` (prompt b is about image `image_index[b]`)."""
+        n = self.vision.num_tokens
+        if image_index is None:
+            image_index = torch.arange(len(embeds), device=embeds.device)
+        image, cell, boxes = crops
+        return self.pointer_head.crop_match(pixel_values, image, boxes, cell, image_index, embeds[:, n:],
+                                            enc[:, n:], prompt_mask, n)
+
+    def _prediction_crops(self, pixel_values: torch.Tensor, dense: torch.Tensor):
+        """The prediction proposals of images with dense outputs (I, N, 7) (CPU): the
+        `crop_proposals` likeliest cells of each centre map with their refined boxes."""
+        m = min(self.config.pointer.crop_proposals, dense.shape[1])
+        top = dense[..., 0].topk(m, dim=1).indices.tolist()
+        read = self._read_boxes(pixel_values, dense, top)
+        device = pixel_values.device
+        image = torch.arange(len(dense), device=device).repeat_interleave(m)
+        cell = torch.tensor(top, device=device).flatten()
+        boxes = torch.tensor([b for r in read for b in r[0]], device=device)
+        return image, cell, boxes
 
     # ---- the pointer decoder ------------------------------------------------------------------
     def _encode(self, embeds: torch.Tensor, mask: torch.Tensor, prompt_mask: torch.Tensor):
@@ -155,6 +213,9 @@ class PointerGCMP(GCMP):
         embeds, mask = self.encoder_inputs(prompts["input_ids"], prompts["attention_mask"], pixel_values, None)
         enc, bias = self._encode(embeds, mask, prompts["attention_mask"])
         dense = self.pointer_head.dense_outputs(self._dense_inputs(enc, embeds)).cpu()
+        if self.pointer_head.crop_classes is not None:
+            crops = self._prediction_crops(pixel_values, dense)
+            bias = bias + self._crop_bias(pixel_values, crops, None, embeds, enc, prompts["attention_mask"])[0]
         cells, words = self._decode_pointers(enc, mask, bias, max_new_tokens)
         read = self._read_boxes(pixel_values, dense, [[c for c, _ in pointed] for pointed in cells])
         preds = []

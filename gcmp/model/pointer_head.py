@@ -31,7 +31,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from gcmp.config import config_error
-from gcmp.model.aux_head import cell_geometry, mirror_cells, visible_largest_first
+from gcmp.model.aux_head import cell_geometry, centre_cell, mirror_cells, visible_largest_first
 from gcmp.model.refine import BoxRefiner, jitter_boxes
 
 RELATIVE_FEATURES = 8  # see PointerHead.relative_logits
@@ -85,6 +85,19 @@ class PointerConfig:
       cell. Without it the pointer target is the centre cell, whose box target may be another
       object's: the smaller object wins a shared cell, so a zone with a line inside it, or a bowl
       holding something, is pointed at where the dense head learns the line's or the content's box.
+    crops: an object-centred second look for the word match (needs `refine`, `word_match` and the
+      aux head's word-tied classes with `model.aux.centre_cells`). The per-patch word match compares
+      the words with a 16 px patch, which holds a quarter of a small object at best: a linear probe
+      of the trained tiny model's patch tokens names no shape better than the most common class.
+      With `crops`, proposal cells (training: every object's centre cell, its true box jittered,
+      plus the `crop_proposals` likeliest cells of the dense centre map with their own boxes;
+      prediction: those likeliest cells with their refined boxes) get an embedding of the pixels
+      around their box (the refiner's CNN, `gcmp.model.refine.BoxRefiner.embed`), trained to name
+      the colour and shape of the object at the cell against those words' embeddings
+      (`crop_loss`, weight `crop_weight`), and each word-match head adds its gated cosine of the
+      crop embedding with the prompt's words at those cells (scale learned, from 1).
+    crop_proposals: how many of the likeliest centre-map cells get a crop (see `crops`).
+    crop_weight: weight of the crops' colour and shape cross-entropy (logged as `crop_loss`).
     """
 
     enabled: bool = False
@@ -101,6 +114,9 @@ class PointerConfig:
     anchors: bool = False
     relative: bool = False
     owned_cells: bool = False
+    crops: bool = False
+    crop_proposals: int = 8
+    crop_weight: float = 1.0
 
     def validate(self) -> None:
         if self.box_weight < 0 or self.centre_weight < 0 or self.refine_weight < 0:
@@ -112,6 +128,12 @@ class PointerConfig:
         if self.word_match_heads < 1 or (self.word_match_heads > 1 and not self.step_gate):
             raise config_error("model.pointer.word_match_heads",
                                f"must be 1, or more with model.pointer.step_gate (got {self.word_match_heads})")
+        if self.crops and not (self.refine and self.word_match):
+            raise config_error("model.pointer.crops", "embeds the refiner's crops for the word match: needs "
+                               "model.pointer.refine and model.pointer.word_match")
+        if self.crop_proposals < 1 or self.crop_weight < 0:
+            raise config_error("model.pointer.crop_proposals", f"needs crop_proposals >= 1 and crop_weight >= 0 "
+                               f"(got {self.crop_proposals}, {self.crop_weight})")
 
 
 class PointerHead(nn.Module):
@@ -133,7 +155,9 @@ class PointerHead(nn.Module):
         if self.step_gate is not None:
             nn.init.zeros_(self.step_gate.weight)
             nn.init.constant_(self.step_gate.bias, 3.0)  # sigmoid(3) = 0.95: the plain word match at first
-        self.refiner = BoxRefiner() if cfg.refine else None
+        self.refiner = BoxRefiner(embed_dim=dim if cfg.crops else 0) if cfg.refine else None
+        self.crop_scale = nn.Parameter(torch.tensor(1.0)) if cfg.crops else None
+        self.crop_classes: nn.ModuleList | None = None  # colour, shape (`attach_crop_classes`)
         self.relative = nn.Linear(dim, RELATIVE_FEATURES) if cfg.relative else None
         if self.relative is not None:  # start without a position term
             nn.init.zeros_(self.relative.weight)
@@ -202,6 +226,35 @@ class PointerHead(nn.Module):
         sim = F.normalize(image_tokens.float(), dim=-1) @ F.normalize(text_embeds.float(), dim=-1).transpose(1, 2)
         return self.word_scale * (sim @ gate).transpose(1, 2)  # (B, N, L) @ (B, L, H) -> (B, H, N)
 
+    def attach_crop_classes(self, color: nn.Module, shape: nn.Module) -> None:
+        """The classifiers that name a crop's colour and shape (`PointerConfig.crops`): word-tied
+        classifiers of their own, built by the model from the aux head's vocabularies."""
+        self.crop_classes = nn.ModuleList([color, shape])
+
+    def crop_match(self, pixel_values: torch.Tensor, crop_image: torch.Tensor, boxes: torch.Tensor,
+                   cells: torch.Tensor, image_index: torch.Tensor, text_embeds: torch.Tensor,
+                   text_states: torch.Tensor, text_mask: torch.Tensor, num_cells: int):
+        """The crops' word-match terms (B, H, N) (zero outside the proposal cells) and the crop
+        embeddings (K, D). Proposal k: normalised box `boxes[k]` on image `crop_image[k]` of
+        `pixel_values`, at cell `cells[k]` (one cell holds one proposal per image); prompt b is
+        about image `image_index[b]` (see `PointerConfig.crops`)."""
+        z = self.refiner.embed(pixel_values, crop_image, boxes)  # (K, D)
+        gate = torch.sigmoid(self.word_gate(text_states.float())) * text_mask.float()[..., None]  # (B, L, H)
+        z_of = torch.zeros(len(pixel_values), num_cells, z.shape[1], device=z.device)
+        z_of = z_of.index_put((crop_image, cells), z)  # (I, N, D); distinct (image, cell) pairs: no sums
+        has = torch.zeros(len(pixel_values), num_cells, device=z.device).index_put((crop_image, cells),
+                                                                                   torch.ones_like(cells, dtype=z.dtype))
+        z_b, has_b = z_of.index_select(0, image_index), has.index_select(0, image_index)  # per prompt
+        sim = F.normalize(z_b, dim=-1) @ F.normalize(text_embeds.float(), dim=-1).transpose(1, 2)  # (B, N, L)
+        bias = self.crop_scale * (sim @ gate).transpose(1, 2) * has_b[:, None, :]
+        return bias, z
+
+    def crop_loss(self, z: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
+        """Cross-entropy of the crop embeddings' (K, D) colour and shape against `labels` (K, 2)
+        (aux classes, 0 background, -100 ignored)."""
+        return sum(F.cross_entropy(head(z), labels[:, i], ignore_index=-100)
+                   for i, head in enumerate(self.crop_classes))
+
     def embeddings(self, patches: torch.Tensor, cells: torch.Tensor, anchor: torch.Tensor | None = None) -> torch.Tensor:
         """Decoder input embeddings (B, T, D) of pointer tokens `cells` (B, T) (values clamped to range);
         where `anchor` (B, T) is true, of anchor pointers (the same plus the anchor role vector)."""
@@ -266,16 +319,6 @@ def sorted_corners(boxes: torch.Tensor) -> torch.Tensor:
     """(K, 4) boxes with x1 <= x2 and y1 <= y2 (a regressed box may come out crossed)."""
     lo, hi = torch.minimum(boxes[:, :2], boxes[:, 2:4]), torch.maximum(boxes[:, :2], boxes[:, 2:4])
     return torch.cat([lo, hi], 1)
-
-
-def centre_cell(box: Sequence[float], width: float, height: float, grid: tuple[int, int]) -> int:
-    """Row-major index of the cell holding the centre of pixel box `box`."""
-    gh, gw = grid
-    x = (float(box[0]) + float(box[2])) / 2
-    y = (float(box[1]) + float(box[3])) / 2
-    col = min(gw - 1, max(0, int(x / (width / gw))))
-    row = min(gh - 1, max(0, int(y / (height / gh))))
-    return row * gw + col
 
 
 def _cell(box, width, height, grid, dense) -> int:

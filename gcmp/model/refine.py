@@ -29,10 +29,12 @@ class BoxRefiner(nn.Module):
         context: the crop is the box enlarged this many times around its centre.
         min_side: the crop's side is at least this (normalised image units).
         channels: widths of the CNN's conv layers (each after the first halves the resolution).
+        embed_dim: with a positive width, `embed` maps the CNN's features of a crop to a vector of
+            it (`gcmp.model.pointer_head.PointerConfig.crops`).
     """
 
     def __init__(self, size: int = 32, context: float = 2.0, min_side: float = 0.125,
-                 channels: tuple[int, ...] = (16, 32, 64, 64)):
+                 channels: tuple[int, ...] = (16, 32, 64, 64), embed_dim: int = 0):
         super().__init__()
         self.size, self.context, self.min_side = size, context, min_side
         layers: list[nn.Module] = []
@@ -45,12 +47,24 @@ class BoxRefiner(nn.Module):
         self.fc = nn.Sequential(nn.Flatten(), nn.Linear(c_in * side * side, 128), nn.GELU(), nn.Linear(128, 6))
         nn.init.zeros_(self.fc[-1].weight)  # start as the identity: refined = coarse
         nn.init.zeros_(self.fc[-1].bias)
+        self.embedding = nn.Sequential(nn.Flatten(), nn.Linear(c_in * side * side, embed_dim)) if embed_dim else None
 
     def regions(self, boxes: torch.Tensor) -> torch.Tensor:
         """(K, 4) crop regions of normalised boxes (K, 4): enlarged by `context`, at least `min_side`."""
         centre = (boxes[:, :2] + boxes[:, 2:]) / 2
         side = ((boxes[:, 2:] - boxes[:, :2]).abs() * self.context).clamp(min=self.min_side, max=1.0)
         return torch.cat([centre - side / 2, centre + side / 2], 1)
+
+    def crops(self, pixel_values: torch.Tensor, image_index: torch.Tensor, region: torch.Tensor) -> torch.Tensor:
+        """(K, 3, size, size) RoI-aligned crops of normalised `region`s (K, 4) on `pixel_values[image_index]`."""
+        h, w = pixel_values.shape[-2:]
+        scale = torch.tensor([w, h, w, h], dtype=region.dtype, device=region.device)
+        rois = torch.cat([image_index[:, None].to(region.dtype), region * scale], 1)
+        return roi_align(pixel_values.float(), rois, self.size, spatial_scale=1.0, sampling_ratio=2, aligned=True)
+
+    def embed(self, pixel_values: torch.Tensor, image_index: torch.Tensor, boxes: torch.Tensor) -> torch.Tensor:
+        """(K, embed_dim) embeddings of the crops around normalised `boxes` (K, 4) (the same crops as `forward`)."""
+        return self.embedding(self.cnn(self.crops(pixel_values, image_index, self.regions(boxes.detach().float()))))
 
     def forward(self, pixel_values: torch.Tensor, image_index: torch.Tensor, boxes: torch.Tensor,
                 points: torch.Tensor | None = None) -> torch.Tensor:
@@ -60,10 +74,7 @@ class BoxRefiner(nn.Module):
         if points is None:
             points = (boxes[:, :2] + boxes[:, 2:]) / 2
         region = self.regions(boxes)
-        h, w = pixel_values.shape[-2:]
-        scale = torch.tensor([w, h, w, h], dtype=region.dtype, device=region.device)
-        rois = torch.cat([image_index[:, None].to(region.dtype), region * scale], 1)
-        crops = roi_align(pixel_values.float(), rois, self.size, spatial_scale=1.0, sampling_ratio=2, aligned=True)
+        crops = self.crops(pixel_values, image_index, region)
         origin, extent = region[:, :2].repeat(1, 3), (region[:, 2:] - region[:, :2]).repeat(1, 3)
         coarse = (torch.cat([boxes, points.detach().float()], 1) - origin) / extent  # in crop units
         return origin + (coarse + self.fc(self.cnn(crops))) * extent

@@ -191,6 +191,7 @@ class Trainer:
         aux = cfg.model.aux
         aux_labels = SceneTargets(self.train_ds, functools.partial(
             patch_labels, grid=grid, colors=aux.colors, shapes=aux.shapes, extra=aux.extra_vocabs(),
+            centre_cells=aux.centre_cells,
         )) if aux.enabled else None
         self.pointer_grid = grid if pointer else None
         self.owned_cells = bool(pointer and cfg.model.pointer.owned_cells)
@@ -392,7 +393,8 @@ class Trainer:
                             "samples_per_cpu_s": window_micro * bs / max(cpu, 1e-9)}
                     last.update({f"lr_{g['name']}": g["lr"] for g in self.optimizer.param_groups})
                     refine = pointer and cfg.model.pointer.refine
-                    for key, enabled in zip(LOSS_TERMS, (cfg.model.aux.enabled, pointer, refine)):
+                    crops = refine and cfg.model.pointer.crops
+                    for key, enabled in zip(LOSS_TERMS, (cfg.model.aux.enabled, pointer, refine, crops)):
                         if enabled:
                             last[key] = acc.reduce(window_aux[key] / window_micro, reduction="mean").item()
                             window_aux[key].zero_()

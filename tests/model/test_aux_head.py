@@ -35,6 +35,15 @@ def test_patch_labels_rasterise_boxes_smallest_on_top():
     assert labels[:, 2].tolist() == [2, 2, IGNORE, 1]
 
 
+def test_centre_cells_label_an_object_smaller_than_a_cell():
+    # a 3x5 px object in the top-right 8 px cell of a 16x16 image: its box holds no cell centre
+    objects = [_obj("red", "block", [0, 0, 16, 16]), _obj("blue", "ball", [13, 1, 16, 6])]
+    plain = patch_labels(objects, 16, 16, (2, 2), ["red", "blue"], ["block", "ball"])
+    assert plain.tolist() == [[1, 1], [1, 1], [1, 1], [1, 1]]  # the ball is labelled nowhere
+    labels = patch_labels(objects, 16, 16, (2, 2), ["red", "blue"], ["block", "ball"], centre_cells=True)
+    assert labels.tolist() == [[1, 1], [2, 2], [1, 1], [1, 1]]  # its centre cell, the smaller object on top
+
+
 def test_texture_and_category_classes_are_tied_to_the_templates_words(tiny_config, tokenizer, images):
     torch.manual_seed(0)
     model = GCMP.build(tiny_config(**AUX, **{"aux.tie_words": True, "aux.texture": True, "aux.textures": ["plain", "swirl"],

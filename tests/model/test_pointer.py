@@ -315,3 +315,86 @@ def test_the_models_loss_is_the_training_objective(tiny_config, tokenizer, image
     enc = text.tokenize_prompts(["the red block", "x"], "box")
     plain = text(**enc, labels=labels.masked_fill(labels == tokenizer.pad_token_id, -100), pixel_values=pixels)
     assert torch.equal(plain.loss, plain.lm_loss)
+
+
+CROPS = {**POINTER, "pointer.refine": True, "pointer.word_match": True, "pointer.crops": True,
+         "pointer.crop_proposals": 3, "aux.enabled": True, "aux.tie_words": True, "aux.centre_cells": True,
+         "aux.colors": ["red", "blue"], "aux.shapes": ["block"]}
+
+
+def test_crops_name_their_objects_and_join_the_word_match_at_their_cells(tiny_config, tokenizer, images, tmp_path):
+    """`model.pointer.crops`: proposals = object centre cells + the likeliest others; their crop term
+    is zero at every other cell, `crop_loss` trains the refiner's CNN and the crop classes, and
+    prediction adds the term (saved and loaded with the pointer head)."""
+    from gcmp.model.aux_head import patch_labels
+
+    torch.manual_seed(0)
+    model = GCMP.build(tiny_config(**CROPS), tokenizer)
+    grid, n = model.vision.grid, model.vision.num_tokens
+    collate = Collator(tokenizer, 32, 32, pointer_offset=model.pointer_offset)
+    pixels = model.preprocess(images[:2])
+    objects = [{**_obj([1, 1, 20, 20]), "color": "red", "shape": "block"},
+               {**_obj([30, 10, 50, 30]), "color": "blue", "shape": "block"}]
+    cells = pointer_cells([objects[0]["bbox"]], 60, 40, grid)
+    batch = collate([{"prompt": "box: the red block", "target": "", "pointer_cells": cells, "pixel_values": pixels[0]},
+                     {"prompt": "box: the blue block", "target": "",
+                      "pointer_cells": pointer_cells([objects[1]["bbox"]], 60, 40, grid), "pixel_values": pixels[1]}])
+    dense = torch.stack([dense_targets(objects, 60, 40, grid)] * 2)
+    aux = torch.stack([patch_labels(objects, 60, 40, grid, ["red", "blue"], ["block"], centre_cells=True)] * 2)
+    out = model(**batch, dense_targets=dense, aux_labels=aux)
+    assert torch.isfinite(out.crop_loss) and out.crop_loss > 0
+    w = model.config.aux.weight
+    assert torch.allclose(out.loss, out.lm_loss + w * out.aux_loss + out.pointer_loss + out.refine_loss + out.crop_loss)
+    out.loss.backward()
+    head = model.pointer_head
+    assert head.refiner.embedding[1].weight.grad.abs().sum() > 0 and head.crop_scale.grad != 0
+    assert all(c.background.grad.abs().sum() > 0 for c in head.crop_classes)
+
+    with torch.no_grad():  # the crop term lives at the proposal cells only: 2 centre cells + 3 likeliest
+        out_dense = head.dense_outputs(torch.randn(2, n, model.lm.config.d_model))
+        (image, cell, boxes), labels = model._training_crops(out_dense, dense, aux)
+        centres = {(0, centre_cell(o["bbox"], 60, 40, grid)) for o in objects}
+        assert centres <= set(zip(image.tolist(), cell.tolist())) and len(cell) == 2 * 2 + 2 * 3
+        assert labels[:2].tolist() == [[1, 1], [2, 1]]  # the true centre cells name their objects
+        embeds, mask = model.encoder_inputs(batch["input_ids"], batch["attention_mask"], pixels, None)
+        enc, _ = model._encode(embeds, mask, batch["attention_mask"])
+        bias, _ = model._crop_bias(pixels, (image, cell, boxes), None, embeds, enc, batch["attention_mask"])
+    proposed = torch.zeros(2, n, dtype=torch.bool)
+    proposed[image, cell] = True
+    assert bool((bias.abs().sum(1)[~proposed] == 0).all()) and bool((bias.abs().sum(1)[proposed] > 0).all())
+
+    def pointer_bias(m, scale):  # the word-match terms prediction decodes with, at crop scale `scale`
+        seen = []
+        decode = m._decode_pointers
+        m._decode_pointers = lambda enc, mask, bias, limit: seen.append(bias) or decode(enc, mask, bias, limit)
+        with torch.no_grad():
+            m.pointer_head.crop_scale.fill_(scale)
+        m.predict(images[:1], ["the red block"], mode="box")
+        del m._decode_pointers
+        return seen[0]
+
+    model.eval()
+    plain, louder = pointer_bias(model, 0.0), pointer_bias(model, 40.0)
+    cells = model._prediction_crops(model.preprocess(images[:1]), head.dense_outputs(
+        model._dense_inputs(*_encoded(model, images[:1], "box: the red block"))).detach())[1]
+    changed = (louder - plain).abs().sum(1)[0] > 0
+    assert changed.nonzero().flatten().tolist() == sorted(cells.tolist())  # the 3 likeliest cells only
+    model.save_pretrained(tmp_path / "m")
+    assert torch.equal(pointer_bias(GCMP.from_pretrained(tmp_path / "m"), 40.0), louder)
+
+
+def _encoded(model, images, prompt):
+    """(encoder outputs, input embeddings) of one prompt per image."""
+    enc = model.tokenize_prompts([prompt.split(": ", 1)[1]] * len(images), prompt.split(":")[0])
+    with torch.no_grad():
+        embeds, mask = model.encoder_inputs(enc["input_ids"], enc["attention_mask"], model.preprocess(images), None)
+        return model._encode(embeds, mask, enc["attention_mask"])[0], embeds
+
+
+def test_crops_config_needs_the_refiner_word_match_and_the_aux_classes(tiny_config):
+    with pytest.raises(ConfigError, match="model.pointer.crops"):
+        tiny_config(**{**CROPS, "pointer.refine": False})
+    with pytest.raises(ConfigError, match="model.pointer.crops"):
+        tiny_config(**{**CROPS, "aux.centre_cells": False})
+    with pytest.raises(ConfigError, match="model.pointer.crop_proposals"):
+        tiny_config(**{**CROPS, "pointer.crop_proposals": 0})
