@@ -30,6 +30,12 @@ class VisionConfig:
     layer: which block/stage to take tokens from (negative counts from the end).
     model_kwargs: keyword overrides passed to `timm.create_model` (img_size, depth, embed_dim, ...).
     freeze: keep the encoder frozen (eval mode, no gradients).
+    conv_stem: widths of 3x3 stride-2 convolutions (each followed by a GELU, then a 1x1 convolution
+      to the embedding width) that replace a ViT's linear patch embedding, one per halving of the
+      patch size (4 for 16 px patches): the "early convolutions" of Xiao et al. (2021). A patch
+      embedding reads each 16 px square on its own, so an object of one patch's size that
+      straddles four of them is split; the convolutions see it whole wherever it lies. Empty
+      (the default): timm's patch embedding. Only for an encoder trained from scratch.
     """
 
     name: str = "vit_tiny_patch16_224"
@@ -38,15 +44,35 @@ class VisionConfig:
     layer: int = -2
     model_kwargs: dict[str, Any] = field(default_factory=dict)
     freeze: bool = True
+    conv_stem: list[int] = field(default_factory=list)
 
     def validate(self) -> None:
         if self.pretrained and self.checkpoint_path:
             raise config_error("model.vision.checkpoint_path", "set either pretrained or checkpoint_path, not both")
+        if self.conv_stem and (self.pretrained or self.checkpoint_path):
+            raise config_error("model.vision.conv_stem", "replaces the pretrained patch embedding: only for an "
+                               "encoder trained from scratch (pretrained: false, no checkpoint_path)")
+        if any(int(c) < 1 for c in self.conv_stem):
+            raise config_error("model.vision.conv_stem", f"widths must be positive, got {list(self.conv_stem)}")
 
     @property
     def is_reference(self) -> bool:
         """Whether the weights can be re-created from this config alone (frozen and loaded from a source)."""
         return self.freeze and (self.pretrained or bool(self.checkpoint_path))
+
+
+def conv_stem(widths, patch_size: tuple[int, int], embed_dim: int) -> nn.Sequential:
+    """3x3 stride-2 convolutions of `widths` (GELU after each) and a 1x1 one to `embed_dim`: a drop-in
+    for a ViT patch embedding's projection of `patch_size` (square, 2 ** len(widths))."""
+    if patch_size[0] != patch_size[1] or 2 ** len(widths) != patch_size[0]:
+        raise config_error("model.vision.conv_stem", f"needs one width per halving of the patch size {patch_size[0]} "
+                           f"(log2: {patch_size[0].bit_length() - 1}), got {len(widths)}: {list(widths)}")
+    layers: list[nn.Module] = []
+    c_in = 3
+    for width in widths:
+        layers += [nn.Conv2d(c_in, int(width), 3, stride=2, padding=1), nn.GELU()]
+        c_in = int(width)
+    return nn.Sequential(*layers, nn.Conv2d(c_in, embed_dim, 1))
 
 
 def create_timm_model(cfg: VisionConfig, load_weights: bool = True) -> nn.Module:
@@ -80,6 +106,11 @@ class VisionEncoder(nn.Module):
         super().__init__()
         self.cfg = cfg
         self.model = model if model is not None else create_timm_model(cfg)
+        if cfg.conv_stem:
+            proj = getattr(getattr(self.model, "patch_embed", None), "proj", None)
+            if not isinstance(proj, nn.Conv2d):
+                raise config_error("model.vision.conv_stem", f"'{cfg.name}' has no patch embedding to replace")
+            self.model.patch_embed.proj = conv_stem(cfg.conv_stem, tuple(proj.stride), proj.out_channels)
         if not hasattr(self.model, "forward_intermediates"):
             raise GcmpError(f"vision encoder '{cfg.name}' has no forward_intermediates in this timm version")
         info = self.model.feature_info

@@ -196,3 +196,33 @@ def test_image_index_encodes_shared_images_once_with_the_same_result(tiny_model,
         shared = model(**enc, labels=labels, pixel_values=pixels, image_index=torch.tensor([0, 1, 0]))
         full = model(**enc, labels=labels, pixel_values=pixels[[0, 1, 0]])
     assert torch.allclose(shared.logits, full.logits, atol=1e-5)
+
+
+def test_conv_stem_replaces_the_patch_embedding_and_round_trips(tiny_config, tokenizer, images, tmp_path):
+    torch.manual_seed(0)
+    model = GCMP.build(tiny_config(**{"vision.conv_stem": [8, 16, 16]}), tokenizer).eval()
+    proj = model.vision.model.patch_embed.proj
+    assert [m.stride for m in proj if isinstance(m, torch.nn.Conv2d)] == [(2, 2)] * 3 + [(1, 1)]
+    assert model.vision(model.preprocess(images)).shape == (3, 16, 32)  # the 4x4 grid of 8 px patches, as before
+    batch = _batch(model, images, ["the red block"] * 3)
+    model(**batch).loss.backward()
+    assert proj[0].weight.grad.abs().sum() > 0  # the stem trains with the encoder
+    model.zero_grad()
+    model.save_pretrained(tmp_path / "m")
+    loaded = GCMP.from_pretrained(tmp_path / "m")
+    assert isinstance(loaded.vision.model.patch_embed.proj, torch.nn.Sequential)
+    with torch.no_grad():
+        assert torch.equal(model(**batch).logits, loaded(**batch).logits)
+
+
+@pytest.mark.parametrize("vision, message", [
+    ({"conv_stem": [8, 16]}, "one width per halving of the patch size 8"),
+    ({"conv_stem": [8, 0, 16]}, "widths must be positive"),
+    ({"conv_stem": [8, 16, 16], "pretrained": True}, "only for an encoder trained from scratch"),
+])
+def test_bad_conv_stem_is_an_error_naming_the_key(tiny_config, tokenizer, vision, message):
+    from gcmp.config import ConfigError
+
+    with pytest.raises(ConfigError, match=message) as err:
+        GCMP.build(tiny_config(**{f"vision.{k}": v for k, v in vision.items()}), tokenizer)
+    assert "model.vision.conv_stem" in str(err.value)
