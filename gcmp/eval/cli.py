@@ -4,6 +4,7 @@
     gcmp-eval baseline --kind name-only --data DIR --split test --out preds.jsonl
     gcmp-eval score    --predictions preds.jsonl --data DIR --split test --out metrics.json
     gcmp-eval report   --metrics a.json b.json --names gcmp name-only --out report/
+    gcmp-eval stages   --checkpoint CKPT --data DIR --split train --out stages.json
 """
 
 from __future__ import annotations
@@ -86,6 +87,22 @@ def _report(args: argparse.Namespace) -> None:
     print(f"report -> {path}")
 
 
+def _stages(args: argparse.Namespace) -> None:
+    from gcmp.eval.predict import _device
+    from gcmp.eval.stages import pointer_stages, stages_markdown
+    from gcmp.io import atomic_write_text
+    from gcmp.model import GCMP
+
+    model = GCMP.from_pretrained(args.checkpoint).to(_device(args.device))
+    report = pointer_stages(model, args.data, args.split, shapes=args.shapes, per_shape=args.per_shape,
+                            batch_size=args.batch_size)
+    report = {"checkpoint": str(args.checkpoint), "data": str(args.data), **report}
+    atomic_write_json(args.out, report, indent=2)
+    table = stages_markdown(report)
+    atomic_write_text(Path(args.out).with_suffix(".md"), table)
+    print(table + f"-> {args.out}")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The `gcmp-eval` argument parser."""
     parser = argparse.ArgumentParser(prog="gcmp-eval", description=__doc__.splitlines()[0])
@@ -131,13 +148,24 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--predictions", nargs="+", default=None, help="prediction files, one per metrics file")
     p.add_argument("--examples-per-type", type=int, default=3)
     p.set_defaults(run=_report)
+
+    p = sub.add_parser("stages", help="where a pointer GCMP's single-target answers go wrong, per target shape")
+    p.add_argument("--checkpoint", required=True)
+    p.add_argument("--data", required=True)
+    p.add_argument("--split", default="train")
+    p.add_argument("--out", required=True, help="JSON file (a Markdown table is written beside it, .md)")
+    p.add_argument("--shapes", nargs="+", default=None, help="only these target shapes (default: all)")
+    p.add_argument("--per-shape", type=int, default=100, help="at most N expressions per shape, in dataset order")
+    p.add_argument("--batch-size", type=int, default=32)
+    p.add_argument("--device", default="auto", help="auto (CUDA when available), cpu or cuda[:N]")
+    p.set_defaults(run=_stages)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of `gcmp-eval`; returns the exit code."""
     args = build_parser().parse_args(argv)
-    if args.command in ("predict", "score", "baseline") and Path(args.out).is_dir():
+    if args.command in ("predict", "score", "baseline", "stages") and Path(args.out).is_dir():
         raise GcmpError(f"--out {args.out} is a folder; give the path of the file to write")
     args.run(args)
     return 0

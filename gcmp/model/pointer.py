@@ -19,12 +19,14 @@ pixels around it), then written in the `BoxCodec` format, so callers see the sam
 
 from __future__ import annotations
 
+from typing import Sequence
+
 import numpy as np
 import torch
 from transformers.modeling_outputs import Seq2SeqLMOutput
 
 from gcmp.model.box_codec import BoxCodec
-from gcmp.model.gcmp import GCMP, Prediction
+from gcmp.model.gcmp import GCMP, Prediction, _to_pil
 from gcmp.model.aux_head import WordTiedClassifier
 from gcmp.model.pointer_head import CENTRE, MASK, PointerHead, cell_boxes, read_boxes
 from gcmp.model.refine import jitter_boxes
@@ -208,15 +210,7 @@ class PointerGCMP(GCMP):
         """Greedy decoding over words + pointers (`num_beams` does not apply); boxes/points read
         from the pointed cells' dense outputs. A box's score is its pointer's probability at the
         step it was chosen."""
-        pixel_values = self.preprocess(pils).to(self.device)
-        prompts = self.tokenize_prompts(exprs, mode).to(self.device)
-        embeds, mask = self.encoder_inputs(prompts["input_ids"], prompts["attention_mask"], pixel_values, None)
-        enc, bias = self._encode(embeds, mask, prompts["attention_mask"])
-        dense = self.pointer_head.dense_outputs(self._dense_inputs(enc, embeds)).cpu()
-        if self.pointer_head.crop_classes is not None:
-            crops = self._prediction_crops(pixel_values, dense)
-            bias = bias + self._crop_bias(pixel_values, crops, None, embeds, enc, prompts["attention_mask"])[0]
-        cells, words = self._decode_pointers(enc, mask, bias, max_new_tokens)
+        pixel_values, dense, cells, words = self._pointer_pass(pils, exprs, mode, max_new_tokens)
         read = self._read_boxes(pixel_values, dense, [[c for c, _ in pointed] for pointed in cells])
         preds = []
         for pil, (boxes, points), pointed, said in zip(pils, read, cells, words):
@@ -229,6 +223,45 @@ class PointerGCMP(GCMP):
             preds.append(Prediction(boxes=boxes if mode == "box" else [], scores=[p for _, p in pointed],
                                     raw_text=text, points=points if mode == "point" else []))
         return preds
+
+    def _pointer_pass(self, pils, exprs, mode, max_new_tokens):
+        """Model inputs and greedy pointers of a batch: pixel values, dense outputs (B, N, 7) (CPU)
+        and `_decode_pointers`' (cells, words)."""
+        pixel_values = self.preprocess(pils).to(self.device)
+        prompts = self.tokenize_prompts(exprs, mode).to(self.device)
+        embeds, mask = self.encoder_inputs(prompts["input_ids"], prompts["attention_mask"], pixel_values, None)
+        enc, bias = self._encode(embeds, mask, prompts["attention_mask"])
+        dense = self.pointer_head.dense_outputs(self._dense_inputs(enc, embeds)).cpu()
+        if self.pointer_head.crop_classes is not None:
+            crops = self._prediction_crops(pixel_values, dense)
+            bias = bias + self._crop_bias(pixel_values, crops, None, embeds, enc, prompts["attention_mask"])[0]
+        cells, words = self._decode_pointers(enc, mask, bias, max_new_tokens)
+        return pixel_values, dense, cells, words
+
+    @torch.no_grad()
+    def pointer_readout(self, images, expressions: Sequence[str], cells: Sequence[int],
+                        max_new_tokens: int = 16) -> list[dict]:
+        """What the pointer does with each expression and what it could have answered: per (image,
+        expression, cell) triple, `pointed` (the target cells it points at, in order), `boxes`
+        (the answer's boxes, pixels of the image, one per pointed cell, as `predict` gives them)
+        and `box_at_cell` (the box read and refined at `cells[i]`, the cell it should point at;
+        `gcmp.eval.stages`). Images as for `predict`."""
+        was_training = self.training
+        self.eval()
+        try:
+            pils = [_to_pil(im) for im in images]
+            pixel_values, dense, pointed, _ = self._pointer_pass(pils, list(expressions), "box", max_new_tokens)
+            answers = self._read_boxes(pixel_values, dense, [[c for c, _ in p] for p in pointed])
+            at_cell = self._read_boxes(pixel_values, dense, [[int(c)] for c in cells])
+        finally:
+            self.train(was_training)
+
+        def pixels(box, pil):
+            return [box[0] * pil.width, box[1] * pil.height, box[2] * pil.width, box[3] * pil.height]
+
+        return [{"pointed": [c for c, _ in p], "boxes": [pixels(b, pil) for b in answer[0]],
+                 "box_at_cell": pixels(own[0][0], pil)}
+                for pil, p, answer, own in zip(pils, pointed, answers, at_cell)]
 
     def _decode_pointers(self, enc: torch.Tensor, mask: torch.Tensor, bias: torch.Tensor | None,
                          max_new_tokens: int) -> tuple[list[list[tuple[int, float]]], list[list[int]]]:

@@ -1,13 +1,34 @@
-"""Fixtures: a small synthetic dataset in the real format, built once per test session."""
+"""Fixtures: a small synthetic dataset in the real format and an untrained tiny GCMP saved for real,
+built once per test session."""
 
 from __future__ import annotations
 
-import pytest
+from pathlib import Path
 
+import pytest
+import yaml
+
+from gcmp.config import from_dict
+from gcmp.data_gen.reader import iter_refs
 from gcmp.data_gen.synthetic import make_synthetic_dataset
+
+TINY_CONFIG = Path(__file__).resolve().parents[2] / "configs" / "train" / "tiny_cpu.yaml"
 
 
 @pytest.fixture(scope="session")
 def dataset_dir(tmp_path_factory):
     """60 synthetic scenes over every split (10 per split), seed 0."""
     return make_synthetic_dataset(tmp_path_factory.mktemp("eval_data") / "ds", num_scenes=60, seed=0)
+
+
+@pytest.fixture(scope="session")
+def checkpoint(dataset_dir, tmp_path_factory):
+    """An untrained GCMP of the tiny_cpu shape (pointer head, refiner) saved with save_pretrained."""
+    from gcmp.model import GCMP, GCMPConfig
+    from gcmp.model.tokenizer import build_tokenizer
+
+    config = from_dict(GCMPConfig, yaml.safe_load(TINY_CONFIG.read_text())["model"])
+    tokenizer = build_tokenizer(r.text for r in iter_refs(dataset_dir, "train"))
+    path = tmp_path_factory.mktemp("ckpt") / "tiny"
+    GCMP.build(config, tokenizer).save_pretrained(path)
+    return path

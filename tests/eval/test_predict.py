@@ -3,33 +3,16 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import pytest
-import yaml
 
-from gcmp.config import from_dict
-from gcmp.data_gen.reader import iter_refs
 from gcmp.eval.bench_perception import main as bench_main
 from gcmp.eval.bench_perception import parse_perceptors
 from gcmp.eval.cli import main
 from gcmp.eval.predictions import read_predictions
 from gcmp.eval.references import load_truth
 from gcmp.errors import GcmpError
-from gcmp.model import GCMP, GCMPConfig
-from gcmp.model.tokenizer import build_tokenizer
 
-TINY_CONFIG = Path(__file__).resolve().parents[2] / "configs" / "train" / "tiny_cpu.yaml"
-
-
-@pytest.fixture(scope="module")
-def checkpoint(dataset_dir, tmp_path_factory):
-    """An untrained tiny GCMP (the tiny_cpu model shape) saved with save_pretrained."""
-    config = from_dict(GCMPConfig, yaml.safe_load(TINY_CONFIG.read_text())["model"])
-    tokenizer = build_tokenizer(r.text for r in iter_refs(dataset_dir, "train"))
-    path = tmp_path_factory.mktemp("ckpt") / "tiny"
-    GCMP.build(config, tokenizer).save_pretrained(path)
-    return path
 
 
 @pytest.mark.slow

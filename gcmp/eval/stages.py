@@ -1,0 +1,121 @@
+"""Where a pointer GCMP's answers go wrong, per target shape (`gcmp-eval stages`).
+
+A pointer model answers in three steps (docs/model.md): the decoder points at a cell, the dense
+head reads a box there, the refiner corrects it from the pixels. Top-1 accuracy mixes them. For
+each single-target expression of a split this reads them apart, against the cell training
+points the target at (its centre cell, or with `model.pointer.owned_cells` the cell it owns):
+
+- `hit`: the answer's first box has IoU >= 0.5 with the target (what `predict` is scored on);
+- `pointed`: the first target pointer is at that cell;
+- `box_at_cell`: the box read and refined at that cell hits, wherever the pointer went;
+- `cell_taken`: the dense box target of that cell is another object's (the smaller object wins
+  a shared cell, `gcmp.model.pointer_head.dense_targets`), so training teaches another box there.
+
+A shape whose `box_at_cell` is low is not read right even where it is pointed at; one whose
+`pointed` is low is not found; `cell_taken` says how much of that the targets themselves cause.
+"""
+
+from __future__ import annotations
+
+import os
+from collections import defaultdict
+from typing import Any, Sequence
+
+import torch
+from tqdm.auto import tqdm
+
+from gcmp.data_gen.reader import load_split
+from gcmp.errors import GcmpError
+from gcmp.eval.metrics import box_iou
+from gcmp.model.pointer_head import cell_boxes, dense_targets, pointer_cells
+
+HIT_IOU = 0.5
+STAGES = ("hit", "pointed", "box_at_cell", "cell_taken")
+COLUMNS = ["scene_id", "image", "width", "height", "objects", "expressions"]
+
+
+def target_cell(objects: Sequence[dict[str, Any]], target: dict[str, Any], width: float, height: float,
+                grid: tuple[int, int], owned: bool = False) -> tuple[int, bool]:
+    """The cell training points `target` at among a scene's `objects`, and whether that cell's
+    dense box target is another object's (IoU < 0.99 with the target's own box)."""
+    dense = dense_targets(objects, width, height, grid, owned=owned)
+    cell = pointer_cells([target["bbox"]], width, height, grid, dense if owned else None)[0]
+    box = cell_boxes(dense[[cell], 2:8], torch.tensor([cell]), width, height, grid)[0, :4]
+    return cell, float(box_iou([box.tolist()], [target["bbox"]]).max()) < 0.99
+
+
+def _hits(box, target_box) -> bool:
+    return box is not None and float(box_iou([box], [target_box]).max()) >= HIT_IOU
+
+
+def pointer_stages(model, data_dir: str | os.PathLike, split: str = "train", shapes: Sequence[str] | None = None,
+                   per_shape: int | None = 100, batch_size: int = 32, progress: bool = True) -> dict[str, Any]:
+    """Per target shape and in all, the share of single-target expressions of `split` at each
+    stage (`STAGES`), in dataset order, at most `per_shape` per shape (None: all); with
+    `shapes`, those shapes only. Returns {"split", "per_shape", "shapes": {shape: {"n", stage:
+    share}}, "all": {...}, "expressions": [per-expression records]}."""
+    if not hasattr(model, "pointer_readout"):
+        raise GcmpError("gcmp-eval stages reads a pointer GCMP's steps: this checkpoint has no pointer "
+                        "head (model.pointer.enabled is false)")
+    if per_shape is not None and per_shape < 1:
+        raise GcmpError(f"--per-shape must be >= 1, got {per_shape}")
+    grid, owned = model.vision.grid, bool(model.config.pointer.owned_cells)
+    wanted = set(shapes) if shapes else None
+    counts: dict[str, int] = defaultdict(int)
+    todo = []  # (row index, expression index, text, target, cell, taken)
+    ds = load_split(data_dir, split, columns=COLUMNS)
+    for row_index, row in enumerate(ds.select_columns(["width", "height", "objects", "expressions"])):
+        objects = {o["id"]: o for o in row["objects"]}
+        for k, expr in enumerate(row["expressions"]):
+            if len(expr["target_ids"]) != 1:
+                continue
+            target = objects[expr["target_ids"][0]]
+            shape = target["shape"]
+            if (wanted is not None and shape not in wanted) or (per_shape is not None and counts[shape] >= per_shape):
+                continue
+            counts[shape] += 1
+            cell, taken = target_cell(row["objects"], target, row["width"], row["height"], grid, owned)
+            todo.append((row_index, k, expr["text"], target, cell, taken))
+    if wanted is not None and not todo:
+        raise GcmpError(f"split {split} has no single-target expression about {', '.join(sorted(wanted))}")
+    records = []
+    for start in tqdm(range(0, len(todo), batch_size), desc="stages", unit="batch", disable=not progress):
+        batch = todo[start:start + batch_size]
+        images = [ds[r]["image"] for r, *_ in batch]
+        readout = model.pointer_readout(images, [t for _, _, t, *_ in batch], [c for *_, c, _ in batch])
+        for (r, k, text, target, cell, taken), got in zip(batch, readout):
+            pointed = got["pointed"]
+            records.append({"scene_id": ds[r]["scene_id"], "expression_index": k, "text": text,
+                            "shape": target["shape"], "cell": cell, "pointed_cells": pointed,
+                            "box": got["boxes"][0] if got["boxes"] else None, "truth": list(target["bbox"]),
+                            "hit": _hits(got["boxes"][0] if got["boxes"] else None, target["bbox"]),
+                            "pointed": bool(pointed) and pointed[0] == cell,
+                            "box_at_cell": _hits(got["box_at_cell"], target["bbox"]), "cell_taken": taken})
+    return summarise(records, split, per_shape)
+
+
+def summarise(records: list[dict[str, Any]], split: str, per_shape: int | None) -> dict[str, Any]:
+    """Shares of each stage per shape and in all, from per-expression records."""
+    def shares(rows):
+        return {"n": len(rows), **{s: sum(r[s] for r in rows) / len(rows) for s in STAGES}}
+
+    by_shape: dict[str, list] = defaultdict(list)
+    for r in records:
+        by_shape[r["shape"]].append(r)
+    return {"split": split, "per_shape": per_shape,
+            "shapes": {shape: shares(rows) for shape, rows in sorted(by_shape.items())},
+            "all": shares(records) if records else {"n": 0}, "expressions": records}
+
+
+def stages_markdown(report: dict[str, Any]) -> str:
+    """The per-shape table of `pointer_stages`, worst `hit` first."""
+    lines = [f"Pointer stages on `{report['split']}` (single-target expressions, at most "
+             f"{report['per_shape'] or 'all'} per shape; hit: IoU >= {HIT_IOU})", "",
+             "| shape | n | hit % | pointed at its cell % | box read at its cell hits % | its cell taken % |",
+             "|---|---:|---:|---:|---:|---:|"]
+    rows = sorted(report["shapes"].items(), key=lambda kv: (kv[1]["hit"], kv[0]))
+    for shape, row in rows + [("**all**", report["all"])]:
+        if not row["n"]:
+            continue
+        lines.append(f"| {shape} | {row['n']} | " + " | ".join(f"{100 * row[s]:.1f}" for s in STAGES) + " |")
+    return "\n".join(lines) + "\n"
