@@ -35,10 +35,12 @@ COLUMNS = ["scene_id", "image", "width", "height", "objects", "expressions"]
 
 
 def target_cell(objects: Sequence[dict[str, Any]], target: dict[str, Any], width: float, height: float,
-                grid: tuple[int, int], owned: bool = False) -> tuple[int, bool]:
+                grid: tuple[int, int], owned: bool = False, dense: torch.Tensor | None = None) -> tuple[int, bool]:
     """The cell training points `target` at among a scene's `objects`, and whether that cell's
-    dense box target is another object's (IoU < 0.99 with the target's own box)."""
-    dense = dense_targets(objects, width, height, grid, owned=owned)
+    dense box target is another object's (IoU < 0.99 with the target's own box). `dense`: the
+    scene's `dense_targets` when already computed (the same `owned`)."""
+    if dense is None:
+        dense = dense_targets(objects, width, height, grid, owned=owned)
     cell = pointer_cells([target["bbox"]], width, height, grid, dense if owned else None)[0]
     box = cell_boxes(dense[[cell], 2:8], torch.tensor([cell]), width, height, grid)[0, :4]
     return cell, float(box_iou([box.tolist()], [target["bbox"]]).max()) < 0.99
@@ -62,10 +64,11 @@ def pointer_stages(model, data_dir: str | os.PathLike, split: str = "train", sha
     grid, owned = model.vision.grid, bool(model.config.pointer.owned_cells)
     wanted = set(shapes) if shapes else None
     counts: dict[str, int] = defaultdict(int)
-    todo = []  # (row index, expression index, text, target, cell, taken)
+    todo = []  # (row index, scene id, expression index, text, target, cell, taken)
     ds = load_split(data_dir, split, columns=COLUMNS)
-    for row_index, row in enumerate(ds.select_columns(["width", "height", "objects", "expressions"])):
+    for row_index, row in enumerate(ds.select_columns(["scene_id", "width", "height", "objects", "expressions"])):
         objects = {o["id"]: o for o in row["objects"]}
+        dense = None  # the scene's dense targets, once, for its first expression asked about
         for k, expr in enumerate(row["expressions"]):
             if len(expr["target_ids"]) != 1:
                 continue
@@ -74,21 +77,24 @@ def pointer_stages(model, data_dir: str | os.PathLike, split: str = "train", sha
             if (wanted is not None and shape not in wanted) or (per_shape is not None and counts[shape] >= per_shape):
                 continue
             counts[shape] += 1
-            cell, taken = target_cell(row["objects"], target, row["width"], row["height"], grid, owned)
-            todo.append((row_index, k, expr["text"], target, cell, taken))
+            if dense is None:
+                dense = dense_targets(row["objects"], row["width"], row["height"], grid, owned=owned)
+            cell, taken = target_cell(row["objects"], target, row["width"], row["height"], grid, owned, dense)
+            todo.append((row_index, row["scene_id"], k, expr["text"], target, cell, taken))
     if wanted is not None and not todo:
         raise GcmpError(f"split {split} has no single-target expression about {', '.join(sorted(wanted))}")
     records = []
     for start in tqdm(range(0, len(todo), batch_size), desc="stages", unit="batch", disable=not progress):
         batch = todo[start:start + batch_size]
-        images = [ds[r]["image"] for r, *_ in batch]
-        readout = model.pointer_readout(images, [t for _, _, t, *_ in batch], [c for *_, c, _ in batch])
-        for (r, k, text, target, cell, taken), got in zip(batch, readout):
-            pointed = got["pointed"]
-            records.append({"scene_id": ds[r]["scene_id"], "expression_index": k, "text": text,
+        rows = sorted({r for r, *_ in batch})
+        decoded = dict(zip(rows, ds.select_columns(["image"]).select(rows)["image"]))  # each scene once
+        readout = model.pointer_readout([decoded[r] for r, *_ in batch], [item[3] for item in batch],
+                                        [item[5] for item in batch])
+        for (_, scene_id, k, text, target, cell, taken), got in zip(batch, readout):
+            pointed, box = got["pointed"], (got["boxes"][0] if got["boxes"] else None)
+            records.append({"scene_id": scene_id, "expression_index": k, "text": text,
                             "shape": target["shape"], "cell": cell, "pointed_cells": pointed,
-                            "box": got["boxes"][0] if got["boxes"] else None, "truth": list(target["bbox"]),
-                            "hit": _hits(got["boxes"][0] if got["boxes"] else None, target["bbox"]),
+                            "box": box, "truth": list(target["bbox"]), "hit": _hits(box, target["bbox"]),
                             "pointed": bool(pointed) and pointed[0] == cell,
                             "box_at_cell": _hits(got["box_at_cell"], target["bbox"]), "cell_taken": taken})
     return summarise(records, split, per_shape)

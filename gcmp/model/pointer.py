@@ -41,6 +41,12 @@ def first_prompts(image_index: torch.Tensor | None, num_images: int, device: tor
     return first.scatter_reduce(0, image_index, prompts, reduce="amin")
 
 
+def _pixels(box, image) -> list[float]:
+    """Normalised box [x1, y1, x2, y2] in pixels of PIL `image`."""
+    x1, y1, x2, y2 = box
+    return [x1 * image.width, y1 * image.height, x2 * image.width, y2 * image.height]
+
+
 class PointerGCMP(GCMP):
     """A GCMP whose boxes are pointers over the image patches (`model.pointer`, see the module docstring)."""
 
@@ -215,7 +221,7 @@ class PointerGCMP(GCMP):
         preds = []
         for pil, (boxes, points), pointed, said in zip(pils, read, cells, words):
             w, h = pil.width, pil.height
-            boxes = [[x1 * w, y1 * h, x2 * w, y2 * h] for x1, y1, x2, y2 in boxes]
+            boxes = [_pixels(b, pil) for b in boxes]
             points = [[x * w, y * h] for x, y in points]
             targets = boxes if mode == "box" else points
             text = BoxCodec.encode(targets, w, h, mode) if targets else \
@@ -255,12 +261,8 @@ class PointerGCMP(GCMP):
             at_cell = self._read_boxes(pixel_values, dense, [[int(c)] for c in cells])
         finally:
             self.train(was_training)
-
-        def pixels(box, pil):
-            return [box[0] * pil.width, box[1] * pil.height, box[2] * pil.width, box[3] * pil.height]
-
-        return [{"pointed": [c for c, _ in p], "boxes": [pixels(b, pil) for b in answer[0]],
-                 "box_at_cell": pixels(own[0][0], pil)}
+        return [{"pointed": [c for c, _ in p], "boxes": [_pixels(b, pil) for b in answer[0]],
+                 "box_at_cell": _pixels(own[0][0], pil)}
                 for pil, p, answer, own in zip(pils, pointed, answers, at_cell)]
 
     def _decode_pointers(self, enc: torch.Tensor, mask: torch.Tensor, bias: torch.Tensor | None,

@@ -24,11 +24,14 @@ def dataset_dir(tmp_path_factory):
 @pytest.fixture(scope="session")
 def checkpoint(dataset_dir, tmp_path_factory):
     """An untrained GCMP of the tiny_cpu shape (pointer head, refiner) saved with save_pretrained."""
+    import torch
+
     from gcmp.model import GCMP, GCMPConfig
     from gcmp.model.tokenizer import build_tokenizer
 
     config = from_dict(GCMPConfig, yaml.safe_load(TINY_CONFIG.read_text())["model"])
     tokenizer = build_tokenizer(r.text for r in iter_refs(dataset_dir, "train"))
     path = tmp_path_factory.mktemp("ckpt") / "tiny"
+    torch.manual_seed(0)  # the same untrained weights whatever ran before
     GCMP.build(config, tokenizer).save_pretrained(path)
     return path

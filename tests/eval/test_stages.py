@@ -55,16 +55,16 @@ def test_stages_reads_the_answer_the_pointer_and_the_box_at_the_targets_cell(che
     model = GCMP.from_pretrained(checkpoint)
     by_scene = {row["scene_id"]: i for i, row in enumerate(rows)}
     images = load_split(dataset_dir, "test", columns=["scene_id", "image"])
-    sample = records[:6]
+    sample = [r for r in records if r["pointed_cells"]][:4] + [r for r in records if not r["pointed_cells"]][:2]
     pics = [images[by_scene[r["scene_id"]]]["image"] for r in sample]
     preds = model.predict(pics, [r["text"] for r in sample], mode="box", num_beams=1)
-    # approx: `predict` runs these 6 in one batch, `stages` in batches of 4 (matmul bits, not pixels)
+    # approx: `predict` runs these in one batch, `stages` in batches of 4 (matmul bits, not pixels)
     for r, pred in zip(sample, preds):
         assert (r["box"] is None) == (not pred.boxes)
         if pred.boxes:
             assert r["box"] == pytest.approx(pred.boxes[0], abs=1e-3)
     pointed = [(r, pic) for r, pic in zip(sample, pics) if r["pointed_cells"]]
-    assert pointed, "the untrained model points at something for some of the six"
+    assert pointed, "the untrained model (seed 0) points at something for some expressions"
     readout = model.pointer_readout([p for _, p in pointed], [r["text"] for r, _ in pointed],
                                     [r["pointed_cells"][0] for r, _ in pointed])
     for (r, _), got in zip(pointed, readout):
