@@ -257,9 +257,16 @@ class GCMP(nn.Module):
         return {k: v for k, v in groups.items() if v}
 
     # ---- inputs ---------------------------------------------------------------------------
+    @property
+    def pixel_size(self) -> tuple[int, int]:
+        """(height, width) of the pixel values the model takes: the encoder's input size, or with
+        `model.pointer.crop_image_size` that size (the encoder reads them downsampled)."""
+        side = self.config.pointer.crop_image_size if self.config.pointer.enabled else 0
+        return (side, side) if side else self.vision.image_size
+
     def preprocess(self, images: Sequence[Any]) -> torch.Tensor:
-        """Images (PIL or HxWx3 uint8) resized to the encoder's size and normalised: (B, 3, S, S)."""
-        h, w = self.vision.image_size
+        """Images (PIL or HxWx3 uint8) resized to `pixel_size` and normalised: (B, 3, H, W)."""
+        h, w = self.pixel_size
         mean = torch.tensor(self.vision.mean).view(3, 1, 1)
         std = torch.tensor(self.vision.std).view(3, 1, 1)
         out = []
@@ -278,7 +285,11 @@ class GCMP(nn.Module):
         )
 
     def encode_images(self, pixel_values: torch.Tensor) -> torch.Tensor:
-        """Vision tokens (B, N, C) before the projector (what the feature cache stores)."""
+        """Vision tokens (B, N, C) before the projector (what the feature cache stores); pixel values
+        larger than the encoder's input (`pixel_size`) are downsampled to it (antialiased bilinear)."""
+        if tuple(pixel_values.shape[-2:]) != tuple(self.vision.image_size):
+            pixel_values = F.interpolate(pixel_values, size=self.vision.image_size, mode="bilinear",
+                                         antialias=True, align_corners=False)
         return self.vision(pixel_values)
 
     def encoder_inputs(

@@ -99,9 +99,12 @@ class PointerGCMP(GCMP):
         first = None if pixel_values is None else first_prompts(image_index, len(pixel_values), enc.device)
         crop_loss = None
         if head.crop_classes is not None and dense is not None and first is not None and aux_labels is not None:
-            crops, crop_labels = self._training_crops(dense[first], dense_targets[first], aux_labels[first])
+            crops, crop_labels, extra = self._training_crops(dense[first], dense_targets[first], aux_labels[first])
             crop_bias, z = self._crop_bias(pixel_values, crops, image_index, embeds, enc, attention_mask)
             bias = bias + crop_bias
+            if extra is not None:  # `crop_jitters`: more copies of the true boxes, for the classes only
+                z = torch.cat([z, head.refiner.embed(pixel_values, extra[0], extra[1])])
+                crop_labels = torch.cat([crop_labels, extra[2]])
             crop_loss = cfg.crop_weight * head.crop_loss(z, crop_labels)
         start = torch.full_like(labels[:, :1], self.base_lm.config.decoder_start_token_id)
         decoder_ids = torch.cat([start, labels[:, :-1]], 1)
@@ -122,7 +125,8 @@ class PointerGCMP(GCMP):
         """The training proposals of images with dense outputs (I, N, 7), targets (I, N, 8) and aux
         labels (I, N, C): every object's centre cell with its true box jittered, then the
         `crop_proposals` likeliest other cells of the centre map with their (detached) boxes, as
-        (image, cell, box) tensors, and their [colour, shape] labels (K, 2)."""
+        (image, cell, box) tensors, and their [colour, shape] labels (K, 2); then, with
+        `crop_jitters` > 1, the other jittered copies of the true boxes as (image, box, labels), else None."""
         grid, m = self.vision.grid, min(self.config.pointer.crop_proposals, dense.shape[1])
         is_centre = (targets[..., CENTRE] > 0) & (targets[..., MASK] > 0)
         true_image, true_cell = is_centre.nonzero(as_tuple=True)
@@ -135,7 +139,12 @@ class PointerGCMP(GCMP):
         image = torch.cat([true_image, top_image])
         cell = torch.cat([true_cell, top_cell])
         boxes = torch.cat([jitter_boxes(truth), coarse]).clamp(0.0, 1.0)
-        return (image, cell, boxes), aux_labels[image, cell][:, :2]
+        extra = None
+        copies = self.config.pointer.crop_jitters - 1
+        if copies > 0 and len(truth):
+            extra = (true_image.repeat(copies), jitter_boxes(truth.repeat(copies, 1)).clamp(0.0, 1.0),
+                     aux_labels[true_image, true_cell][:, :2].repeat(copies, 1))
+        return (image, cell, boxes), aux_labels[image, cell][:, :2], extra
 
     def _crop_bias(self, pixel_values: torch.Tensor, crops, image_index: torch.Tensor | None,
                    embeds: torch.Tensor, enc: torch.Tensor, prompt_mask: torch.Tensor):
@@ -264,6 +273,38 @@ class PointerGCMP(GCMP):
         return [{"pointed": [c for c, _ in p], "boxes": [_pixels(b, pil) for b in answer[0]],
                  "box_at_cell": _pixels(own[0][0], pil)}
                 for pil, p, answer, own in zip(pils, pointed, answers, at_cell)]
+
+    @torch.no_grad()
+    def object_classes(self, images, expressions: Sequence[str], cells: Sequence[int],
+                       boxes: Sequence[Sequence[float]]) -> list[dict]:
+        """What the model's class heads name per (image, expression, cell, box) (`gcmp.eval.stages`):
+        `aux`, the aux head's [colour, shape] classes at cell `cells[i]` (None without the aux head),
+        and `crop`, the crops' [colour, shape] classes for the pixel box `boxes[i]` of the image
+        (None without `model.pointer.crops`); classes as in `model.aux` (0: background)."""
+        was_training = self.training
+        self.eval()
+        try:
+            pils = [_to_pil(im) for im in images]
+            pixel_values = self.preprocess(pils).to(self.device)
+            prompts = self.tokenize_prompts(list(expressions), "box").to(self.device)
+            embeds, mask = self.encoder_inputs(prompts["input_ids"], prompts["attention_mask"], pixel_values, None)
+            index = torch.arange(len(pils), device=self.device)
+            aux = crop = None
+            if self.aux_head is not None:
+                tokens = embeds
+                if self.config.aux.on == "encoder":
+                    tokens = self._encode(embeds, mask, prompts["attention_mask"])[0]
+                tokens = tokens[index, torch.tensor(list(cells), device=self.device)].float()
+                aux = torch.stack([self.aux_head.color(tokens).argmax(-1), self.aux_head.shape(tokens).argmax(-1)], 1)
+            if self.pointer_head.crop_classes is not None:
+                scale = torch.tensor([[p.width, p.height, p.width, p.height] for p in pils], device=self.device)
+                norm = (torch.tensor([list(map(float, b)) for b in boxes], device=self.device) / scale).clamp(0, 1)
+                z = self.pointer_head.refiner.embed(pixel_values, index, norm)
+                crop = torch.stack([head(z).argmax(-1) for head in self.pointer_head.crop_classes], 1)
+        finally:
+            self.train(was_training)
+        return [{"aux": None if aux is None else aux[i].tolist(), "crop": None if crop is None else crop[i].tolist()}
+                for i in range(len(pils))]
 
     def _decode_pointers(self, enc: torch.Tensor, mask: torch.Tensor, bias: torch.Tensor | None,
                          max_new_tokens: int) -> tuple[list[list[tuple[int, float]]], list[list[int]]]:

@@ -98,6 +98,16 @@ class PointerConfig:
       crop embedding with the prompt's words at those cells (scale learned, from 1).
     crop_proposals: how many of the likeliest centre-map cells get a crop (see `crops`).
     crop_weight: weight of the crops' colour and shape cross-entropy (logged as `crop_loss`).
+    crop_image_size: with a positive side in pixels, the model takes its images at that size: the
+      refiner (and `crops`) read them there, the vision encoder downsampled to its own input. The
+      task suite renders at 224 px and the tiny encoder reads 128 px, where its objects are about
+      13 px: a standalone classifier of the refiner's CNN names 60% of the suite's held-out shapes
+      from 128 px crops and 72% from 224 px ones after the same 1,000 steps. 0: the encoder's size.
+    crop_jitters: in training, each object's true box is cropped this many times, each jittered
+      on its own; the first copy joins the word match, the others only train the crops' colour and
+      shape classes. Shape is learned from the number of crops seen: a standalone classifier of the
+      refiner's CNN on the quick start's crops names 43% of the suite's held-out shapes after 80k
+      crops and 71% after 160k, and one copy per object gives about 50k in the quick start.
     """
 
     enabled: bool = False
@@ -117,6 +127,8 @@ class PointerConfig:
     crops: bool = False
     crop_proposals: int = 8
     crop_weight: float = 1.0
+    crop_jitters: int = 1
+    crop_image_size: int = 0
 
     def validate(self) -> None:
         if self.box_weight < 0 or self.centre_weight < 0 or self.refine_weight < 0:
@@ -131,6 +143,11 @@ class PointerConfig:
         if self.crops and not (self.refine and self.word_match):
             raise config_error("model.pointer.crops", "embeds the refiner's crops for the word match: needs "
                                "model.pointer.refine and model.pointer.word_match")
+        if self.crop_image_size < 0 or (self.crop_image_size and not self.refine):
+            raise config_error("model.pointer.crop_image_size", "must be 0, or a side in pixels with "
+                               f"model.pointer.refine (got {self.crop_image_size})")
+        if self.crop_jitters < 1:
+            raise config_error("model.pointer.crop_jitters", f"must be >= 1, got {self.crop_jitters}")
         if self.crop_proposals < 1 or self.crop_weight < 0:
             raise config_error("model.pointer.crop_proposals", f"needs crop_proposals >= 1 and crop_weight >= 0 "
                                f"(got {self.crop_proposals}, {self.crop_weight})")

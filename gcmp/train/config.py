@@ -64,6 +64,11 @@ class OptimConfig:
     warmup_steps: linear warmup (optimizer steps) before the cosine decay.
     min_lr_ratio: the cosine decays to this fraction of each group's learning rate.
     max_grad_norm: gradient clipping norm (0 = off).
+    lr_refiner: with a value, the pointer head's box refiner (its CNN, which `model.pointer.crops`
+      also embeds the crops with) and the crops' colour and shape classes train in a parameter group
+      of their own at this learning rate; null: they are part of the projector's group. A
+      standalone classifier of the refiner's CNN on the quick start's crops names 43% of the
+      suite's held-out shapes after 1,000 steps at 1e-3 and 60% at 3e-3.
     """
 
     lr_projector: float = 3e-5
@@ -75,10 +80,13 @@ class OptimConfig:
     warmup_steps: int = 0
     min_lr_ratio: float = 0.0
     max_grad_norm: float = 1.0
+    lr_refiner: float | None = None
 
     def validate(self) -> None:
-        for key in ("lr_projector", "lr_lora", "lr_lm", "lr_vision", "weight_decay", "max_grad_norm"):
+        for key in ("lr_projector", "lr_lora", "lr_lm", "lr_vision", "weight_decay", "max_grad_norm", "lr_refiner"):
             value = getattr(self, key)
+            if value is None and key == "lr_refiner":
+                continue
             if not (value >= 0 and math.isfinite(value)):
                 raise config_error(f"optim.{key}", f"must be a finite number >= 0, got {value}")
         for i, beta in enumerate(self.betas):

@@ -52,6 +52,22 @@ def resolve_mixed_precision(value: str) -> str:
     return "bf16" if torch.cuda.is_available() and torch.cuda.is_bf16_supported() else "no"
 
 
+def split_refiner(parts: dict[str, list], model) -> dict[str, list]:
+    """`parts` (`GCMP.parameter_groups`) with the pointer head's box refiner and crop classes moved
+    out of the projector's group into a `refiner` group (`optim.lr_refiner`); unchanged when the
+    model has neither."""
+    head = getattr(model, "pointer_head", None)
+    mine = [] if head is None or head.refiner is None else list(head.refiner.parameters())
+    if head is not None and head.crop_classes is not None:
+        mine += list(head.crop_classes.parameters())
+    if not mine:
+        return parts
+    ids = {id(p) for p in mine}
+    out = {name: [p for p in ps if id(p) not in ids] for name, ps in parts.items()}
+    out["refiner"] = [p for p in mine if p.requires_grad]
+    return {name: ps for name, ps in out.items() if ps}
+
+
 def cosine_with_warmup(warmup: int, total: int, min_ratio: float):
     """LR multiplier at optimizer step s: linear warmup, then cosine down to `min_ratio`."""
 
@@ -175,7 +191,10 @@ class Trainer:
 
         lrs = {"vision": cfg.optim.lr_vision, "projector": cfg.optim.lr_projector,
                "lora": cfg.optim.lr_lora, "lm": cfg.optim.lr_lm}
-        groups = [{"params": ps, "lr": lrs[name], "name": name} for name, ps in model.parameter_groups().items()]
+        parts = model.parameter_groups()
+        if cfg.optim.lr_refiner is not None:
+            parts, lrs["refiner"] = split_refiner(parts, model), cfg.optim.lr_refiner
+        groups = [{"params": ps, "lr": lrs[name], "name": name} for name, ps in parts.items()]
         if not groups:
             raise GcmpError("nothing to train: every part of the model is frozen")
         optimizer = torch.optim.AdamW(groups, betas=tuple(cfg.optim.betas), weight_decay=cfg.optim.weight_decay)

@@ -352,7 +352,8 @@ def test_crops_name_their_objects_and_join_the_word_match_at_their_cells(tiny_co
 
     with torch.no_grad():  # the crop term lives at the proposal cells only: 2 centre cells + 3 likeliest
         out_dense = head.dense_outputs(torch.randn(2, n, model.lm.config.d_model))
-        (image, cell, boxes), labels = model._training_crops(out_dense, dense, aux)
+        (image, cell, boxes), labels, extra = model._training_crops(out_dense, dense, aux)
+        assert extra is None  # one copy per object by default
         centres = {(0, centre_cell(o["bbox"], 60, 40, grid)) for o in objects}
         assert centres <= set(zip(image.tolist(), cell.tolist())) and len(cell) == 2 * 2 + 2 * 3
         assert labels[:2].tolist() == [[1, 1], [2, 1]]  # the true centre cells name their objects
@@ -381,6 +382,107 @@ def test_crops_name_their_objects_and_join_the_word_match_at_their_cells(tiny_co
     assert changed.nonzero().flatten().tolist() == sorted(cells.tolist())  # the 3 likeliest cells only
     model.save_pretrained(tmp_path / "m")
     assert torch.equal(pointer_bias(GCMP.from_pretrained(tmp_path / "m"), 40.0), louder)
+
+
+def test_crop_jitters_add_copies_of_the_true_boxes_to_the_crop_loss_only(tiny_config, tokenizer, images):
+    """`model.pointer.crop_jitters`: J - 1 more jittered copies of each object's true box, labelled as
+    its centre cell, train the crop classes; the word match keeps one crop per proposal cell."""
+    from gcmp.model.aux_head import patch_labels
+    from gcmp.model.pointer_head import BOX
+
+    grid_objects = [{**_obj([1, 1, 20, 20]), "color": "red", "shape": "block"},
+                    {**_obj([30, 10, 50, 30]), "color": "blue", "shape": "block"}]
+    losses, biases = {}, {}
+    for jitters in (1, 3):
+        torch.manual_seed(0)
+        model = GCMP.build(tiny_config(**{**CROPS, "pointer.crop_jitters": jitters}), tokenizer)
+        grid, n = model.vision.grid, model.vision.num_tokens
+        dense = torch.stack([dense_targets(grid_objects, 60, 40, grid)] * 2)
+        aux = torch.stack([patch_labels(grid_objects, 60, 40, grid, ["red", "blue"], ["block"], centre_cells=True)] * 2)
+        torch.manual_seed(1)
+        out_dense = model.pointer_head.dense_outputs(torch.randn(2, n, model.lm.config.d_model)).detach()
+        torch.manual_seed(2)
+        (image, cell, boxes), labels, extra = model._training_crops(out_dense, dense, aux)
+        biases[jitters] = (image, cell, boxes)
+        if jitters == 3:
+            extra_image, extra_boxes, extra_labels = extra
+            assert extra_image.tolist() == [0, 0, 1, 1] * 2  # two more copies of the 4 true boxes
+            assert extra_labels.tolist() == [[1, 1], [2, 1]] * 4
+            truth = torch.tensor([o["bbox"] for o in grid_objects]) / torch.tensor([60.0, 40.0, 60.0, 40.0])
+            centres = (extra_boxes[:, :2] + extra_boxes[:, 2:]) / 2
+            assert ((centres - ((truth[:, :2] + truth[:, 2:]) / 2).repeat(4, 1)).abs() < 0.2).all()
+            assert not torch.equal(extra_boxes[:4], extra_boxes[4:])  # each copy jittered on its own
+        collate = Collator(tokenizer, 32, 32, pointer_offset=model.pointer_offset)
+        pixels = model.preprocess(images[:2])
+        batch = collate([{"prompt": "box: the red block", "target": "", "pixel_values": pixels[0],
+                          "pointer_cells": pointer_cells([grid_objects[0]["bbox"]], 60, 40, grid)}] * 2)
+        torch.manual_seed(3)
+        losses[jitters] = model(**batch, dense_targets=dense, aux_labels=aux).crop_loss
+    assert dense[0, :, BOX].abs().sum() > 0
+    assert torch.equal(biases[1][1], biases[3][1])  # the same proposal cells for the word match
+    assert not torch.equal(losses[1], losses[3])  # the copies are in the crop loss
+
+
+def test_crop_jitters_must_be_positive(tiny_config):
+    with pytest.raises(ConfigError, match="model.pointer.crop_jitters"):
+        tiny_config(**{**CROPS, "pointer.crop_jitters": 0})
+
+
+def test_crop_image_size_gives_the_refiner_the_larger_image_and_the_encoder_its_own(tiny_config, tokenizer, images,
+                                                                                   tmp_path):
+    """`model.pointer.crop_image_size`: `preprocess` gives pixels at that side, the encoder reads
+    them downsampled to its input (the same tokens as from pixels made at that size and
+    downsampled), the refiner crops the large ones; predict and a saved copy answer the same."""
+    import torch.nn.functional as F
+
+    torch.manual_seed(0)
+    model = GCMP.build(tiny_config(**{**CROPS, "pointer.crop_image_size": 96}), tokenizer).eval()
+    small = model.vision.image_size
+    pixels = model.preprocess(images[:2])
+    assert tuple(pixels.shape[-2:]) == model.pixel_size == (96, 96) != tuple(small)
+    with torch.no_grad():
+        down = F.interpolate(pixels, size=small, mode="bilinear", antialias=True, align_corners=False)
+        assert torch.equal(model.encode_images(pixels), model.vision(down))
+        boxes = torch.tensor([[0.1, 0.1, 0.5, 0.6]])
+        sharp = model.pointer_head.refiner.embed(pixels[:1], torch.tensor([0]), boxes)
+        blurred = model.pointer_head.refiner.embed(F.interpolate(down[:1], size=(96, 96), mode="bilinear"),
+                                                   torch.tensor([0]), boxes)
+    assert not torch.equal(sharp, blurred)  # the crops see the 96 px detail
+    first = model.predict(images[:1], ["the red block"], mode="box")[0]
+    assert all(0 <= v <= 60 for b in first.boxes for v in b)
+    model.save_pretrained(tmp_path / "m")
+    again = GCMP.from_pretrained(tmp_path / "m").predict(images[:1], ["the red block"], mode="box")[0]
+    assert (again.boxes, again.scores) == (first.boxes, first.scores)
+    plain = GCMP.build(tiny_config(**CROPS), tokenizer)
+    assert plain.pixel_size == tuple(small) and tuple(plain.preprocess(images[:1]).shape[-2:]) == tuple(small)
+    with pytest.raises(ConfigError, match="model.pointer.crop_image_size"):
+        tiny_config(**{**POINTER, "pointer.crop_image_size": 96})  # nothing reads the larger image
+
+
+def test_object_classes_name_the_cell_by_the_aux_head_and_the_box_by_the_crops(tiny_config, tokenizer, images):
+    """`object_classes` (read by `gcmp-eval stages`): the aux head's classes at the cell asked and
+    the crops' classes of the pixel box asked, as those heads compute them."""
+    torch.manual_seed(0)
+    model = GCMP.build(tiny_config(**CROPS), tokenizer).eval()
+    pixel_boxes = [[5.0, 4.0, 30.0, 28.0], [20.0, 10.0, 58.0, 38.0]]
+    got = model.object_classes(images[:2], ["the red block", "the blue block"], [3, 20], pixel_boxes)
+    pixels = model.preprocess(images[:2])
+    with torch.no_grad():
+        z = model.pointer_head.refiner.embed(pixels, torch.arange(2), torch.tensor(pixel_boxes) / torch.tensor([60.0, 40.0] * 2))
+        crop = [[int(head(z)[i].argmax()) for head in model.pointer_head.crop_classes] for i in range(2)]
+        enc = model.tokenize_prompts(["the red block", "the blue block"], "box")
+        embeds, _ = model.encoder_inputs(enc["input_ids"], enc["attention_mask"], pixels, None)
+        tokens = embeds[torch.arange(2), torch.tensor([3, 20])].float()
+        aux = [[int(model.aux_head.color(tokens)[i].argmax()), int(model.aux_head.shape(tokens)[i].argmax())]
+               for i in range(2)]
+    assert [g["crop"] for g in got] == crop and [g["aux"] for g in got] == aux
+    moved = model.object_classes(images[:2], ["the red block", "the blue block"], [3, 20],
+                                 [[0.0, 0.0, 8.0, 8.0], [40.0, 20.0, 60.0, 40.0]])
+    with torch.no_grad():
+        z2 = model.pointer_head.refiner.embed(pixels, torch.arange(2), torch.tensor([[0.0, 0.0, 8 / 60, 0.2], [40 / 60, 0.5, 1.0, 1.0]]))
+    assert not torch.equal(z, z2) and [g["aux"] for g in moved] == aux  # the crop follows the box, the aux the cell
+    plain = GCMP.build(tiny_config(**POINTER), tokenizer)
+    assert plain.object_classes(images[:1], ["x"], [0], [[0.0, 0.0, 9.0, 9.0]]) == [{"aux": None, "crop": None}]
 
 
 def _encoded(model, images, prompt):

@@ -63,3 +63,32 @@ def test_owned_cells_move_the_pointer_labels_only_where_a_cell_was_taken(tiny_ar
     assert main(tiny_args(out, "model.pointer.enabled=true", "model.pointer.anchors=true",
                           "model.pointer.owned_cells=true")) == 0
     assert GCMP.from_pretrained(out / "final").config.pointer.owned_cells is True
+
+
+def test_lr_refiner_trains_the_refiner_and_crop_classes_in_their_own_group(tiny_args, tmp_path, capsys):
+    """`optim.lr_refiner`: the refiner's CNN and the crops' classes get a `refiner` group at that
+    learning rate (same schedule), and only they are in it; null keeps them in the projector's."""
+    import pytest
+
+    from gcmp.errors import run_cli
+    from gcmp.train.loop import split_refiner
+
+    out = tmp_path / "run"
+    crops = ("model.pointer.enabled=true", "model.pointer.refine=true", "model.pointer.word_match=true",
+             "model.pointer.crops=true", "model.aux.enabled=true", "model.aux.tie_words=true",
+             "model.aux.centre_cells=true")
+    assert main(tiny_args(out, *crops, "max_steps=2", "eval.val_samples=0", "optim.warmup_steps=0",
+                          "optim.lr_projector=1.0e-3", "optim.lr_refiner=4.0e-3")) == 0
+    row = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()][0]
+    assert row["lr_refiner"] == pytest.approx(4 * row["lr_projector"])
+    model = GCMP.from_pretrained(out / "final")
+    head = model.pointer_head
+    parts = split_refiner(model.parameter_groups(), model)
+    mine = {id(p) for p in head.refiner.parameters()} | {id(p) for p in head.crop_classes.parameters()}
+    assert {id(p) for p in parts["refiner"]} == mine
+    assert not mine & {id(p) for name, ps in parts.items() if name != "refiner" for p in ps}
+    assert sum(len(ps) for ps in parts.values()) == sum(len(ps) for ps in model.parameter_groups().values())
+    assert any(p is head.key.weight for p in parts["projector"])
+    assert run_cli(main, tiny_args(tmp_path / "bad", *crops, "optim.lr_refiner=-1.0")) == 2
+    assert "optim.lr_refiner" in capsys.readouterr().err
+    assert not (tmp_path / "bad" / "final").exists()
