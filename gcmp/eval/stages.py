@@ -9,7 +9,10 @@ points the target at (its centre cell, or with `model.pointer.owned_cells` the c
 - `pointed`: the first target pointer is at that cell;
 - `box_at_cell`: the box read and refined at that cell hits, wherever the pointer went;
 - `cell_taken`: the dense box target of that cell is another object's (the smaller object wins
-  a shared cell, `gcmp.model.pointer_head.dense_targets`), so training teaches another box there.
+  a shared cell, `gcmp.model.pointer_head.dense_targets`), so training teaches another box there;
+- `aux_shape` / `crop_shape`: the aux head's shape class at that cell / the crops' shape class for
+  the target's true box (`model.pointer.crops`) names the target's shape (None when the model has
+  no such head), what the pointer's word match can find it by.
 
 A shape whose `box_at_cell` is low is not read right even where it is pointed at; one whose
 `pointed` is low is not found; `cell_taken` says how much of that the targets themselves cause.
@@ -30,7 +33,7 @@ from gcmp.eval.metrics import box_iou
 from gcmp.model.pointer_head import cell_boxes, dense_targets, pointer_cells
 
 HIT_IOU = 0.5
-STAGES = ("hit", "pointed", "box_at_cell", "cell_taken")
+STAGES = ("hit", "pointed", "box_at_cell", "cell_taken", "aux_shape", "crop_shape")
 COLUMNS = ["scene_id", "image", "width", "height", "objects", "expressions"]
 
 
@@ -88,22 +91,37 @@ def pointer_stages(model, data_dir: str | os.PathLike, split: str = "train", sha
         batch = todo[start:start + batch_size]
         rows = sorted({r for r, *_ in batch})
         decoded = dict(zip(rows, ds.select_columns(["image"]).select(rows)["image"]))  # each scene once
-        readout = model.pointer_readout([decoded[r] for r, *_ in batch], [item[3] for item in batch],
-                                        [item[5] for item in batch])
-        for (_, scene_id, k, text, target, cell, taken), got in zip(batch, readout):
+        pictures, texts, cells = [decoded[r] for r, *_ in batch], [item[3] for item in batch], [item[5] for item in batch]
+        readout = model.pointer_readout(pictures, texts, cells)
+        classes = model.object_classes(pictures, texts, cells, [item[4]["bbox"] for item in batch])
+        for (_, scene_id, k, text, target, cell, taken), got, named in zip(batch, readout, classes):
+            shape = shape_class(model, target["shape"])
             pointed, box = got["pointed"], (got["boxes"][0] if got["boxes"] else None)
             records.append({"scene_id": scene_id, "expression_index": k, "text": text,
                             "shape": target["shape"], "cell": cell, "pointed_cells": pointed,
                             "box": box, "truth": list(target["bbox"]), "hit": _hits(box, target["bbox"]),
                             "pointed": bool(pointed) and pointed[0] == cell,
-                            "box_at_cell": _hits(got["box_at_cell"], target["bbox"]), "cell_taken": taken})
+                            "box_at_cell": _hits(got["box_at_cell"], target["bbox"]), "cell_taken": taken,
+                            **{f"{head}_shape": None if named[head] is None else named[head][1] == shape
+                               for head in ("aux", "crop")}})
     return summarise(records, split, per_shape)
 
 
+def shape_class(model, shape: str) -> int:
+    """The aux vocabulary's class of `shape` (1 + its index; -1 when the model has no such class)."""
+    shapes = list(model.config.aux.shapes)
+    return shapes.index(shape) + 1 if shape in shapes else -1
+
+
 def summarise(records: list[dict[str, Any]], split: str, per_shape: int | None) -> dict[str, Any]:
-    """Shares of each stage per shape and in all, from per-expression records."""
+    """Shares of each stage per shape and in all, from per-expression records (a stage a record
+    has as None, a head the model lacks, is left out of its share; None when no record has it)."""
+    def share(rows, stage):
+        known = [r[stage] for r in rows if r.get(stage) is not None]
+        return sum(known) / len(known) if known else None
+
     def shares(rows):
-        return {"n": len(rows), **{s: sum(r[s] for r in rows) / len(rows) for s in STAGES}}
+        return {"n": len(rows), **{s: share(rows, s) for s in STAGES}}
 
     by_shape: dict[str, list] = defaultdict(list)
     for r in records:
@@ -117,11 +135,13 @@ def stages_markdown(report: dict[str, Any]) -> str:
     """The per-shape table of `pointer_stages`, worst `hit` first."""
     lines = [f"Pointer stages on `{report['split']}` (single-target expressions, at most "
              f"{report['per_shape'] or 'all'} per shape; hit: IoU >= {HIT_IOU})", "",
-             "| shape | n | hit % | pointed at its cell % | box read at its cell hits % | its cell taken % |",
-             "|---|---:|---:|---:|---:|---:|"]
+             "| shape | n | hit % | pointed at its cell % | box read at its cell hits % | its cell taken % "
+             "| aux head names its shape % | crops name its shape % |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|"]
     rows = sorted(report["shapes"].items(), key=lambda kv: (kv[1]["hit"], kv[0]))
     for shape, row in rows + [("**all**", report["all"])]:
         if not row["n"]:
             continue
-        lines.append(f"| {shape} | {row['n']} | " + " | ".join(f"{100 * row[s]:.1f}" for s in STAGES) + " |")
+        lines.append(f"| {shape} | {row['n']} | " + " | ".join(
+            "-" if row[s] is None else f"{100 * row[s]:.1f}" for s in STAGES) + " |")
     return "\n".join(lines) + "\n"

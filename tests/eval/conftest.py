@@ -23,13 +23,19 @@ def dataset_dir(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def checkpoint(dataset_dir, tmp_path_factory):
-    """An untrained GCMP of the tiny_cpu shape (pointer head, refiner) saved with save_pretrained."""
+    """An untrained GCMP of the tiny_cpu shape (pointer head, refiner, aux head with the training
+    split's colours and shapes) saved with save_pretrained."""
     import torch
 
     from gcmp.model import GCMP, GCMPConfig
     from gcmp.model.tokenizer import build_tokenizer
 
+    from gcmp.data_gen.reader import load_split
+    from gcmp.train.data import object_values
+
     config = from_dict(GCMPConfig, yaml.safe_load(TINY_CONFIG.read_text())["model"])
+    train = load_split(dataset_dir, "train", columns=["objects"])
+    config.aux.colors, config.aux.shapes = object_values(train, "color"), object_values(train, "shape")  # as training fills them
     tokenizer = build_tokenizer(r.text for r in iter_refs(dataset_dir, "train"))
     path = tmp_path_factory.mktemp("ckpt") / "tiny"
     torch.manual_seed(0)  # the same untrained weights whatever ran before

@@ -78,6 +78,23 @@ def test_stages_reads_the_answer_the_pointer_and_the_box_at_the_targets_cell(che
     table = out.with_suffix(".md").read_text()
     assert "| **all** | %d |" % len(records) in table and "its cell taken %" in table
 
+    # The aux head's shape class at the target's cell, read as the head reads the image tokens;
+    # tiny_cpu has no crops, so that column is left out ("-"), not counted as misses.
+    assert all(isinstance(r["aux_shape"], bool) and r["crop_shape"] is None for r in records)
+    assert report["all"]["crop_shape"] is None and table.rstrip().endswith("| - |")
+    assert report["all"]["aux_shape"] == sum(r["aux_shape"] for r in records) / len(records)
+    import torch
+
+    from gcmp.eval.stages import shape_class
+
+    assert model.config.aux.shapes and all(shape_class(model, r["shape"]) > 0 for r in sample)
+    with torch.no_grad():
+        prompts = model.tokenize_prompts([r["text"] for r in sample], "box")
+        embeds, _ = model.encoder_inputs(prompts["input_ids"], prompts["attention_mask"], model.preprocess(pics), None)
+        tokens = embeds[torch.arange(len(sample)), torch.tensor([r["cell"] for r in sample])]
+        named = model.aux_head.shape(tokens.float()).argmax(-1).tolist()
+    assert [r["aux_shape"] for r in sample] == [c == shape_class(model, r["shape"]) for c, r in zip(named, sample)]
+
 
 @pytest.mark.slow
 def test_stages_refuses_a_model_without_a_pointer_and_an_absent_shape(checkpoint, dataset_dir, tmp_path,
