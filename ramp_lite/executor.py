@@ -12,6 +12,11 @@ rejected program leaves the scene untouched) and returns an `EpisodeResult` with
 and, on failure, a short reason (counted in reports), the full error and the actions that
 failed. A program that crashes its process, hangs inside one C call or exhausts its memory is
 a failed episode like any other.
+
+Every perception call a program makes is scored as it is made, against the oracle on the same
+observation (`EnvAPI.queries`, `EpisodeResult.queries`): the queries a program builds at run time,
+the later frames and the whole answer of `detect_same` and several-target queries, none of which
+`ramp-lite perceive` (literal queries, top box, first frame) can see.
 """
 
 from __future__ import annotations
@@ -22,7 +27,7 @@ from dataclasses import asdict, dataclass, field
 from gcmp.errors import GcmpError
 from ramp_lite.api import Box, Point
 from ramp_lite.env import TabletopEnv
-from ramp_lite.perceptors import Perceptor
+from ramp_lite.perceptors import OraclePerceptor, Perceptor
 from ramp_lite.sandbox import (ProgramCrashed, ProgramFailed, SandboxLimit, SandboxLimits, SandboxViolation,
                                run_program)
 from ramp_lite.tasks import Episode, Suite
@@ -30,6 +35,8 @@ from ramp_lite.tasks import Episode, Suite
 SAME_ATTRIBUTES = {"shape": "shape", "color": "color", "colour": "color", "texture": "texture", "pattern": "texture",
                    "profile": "profile"}
 _SAME_IOU = 0.7  # a box this close to the reference's box is the reference itself
+HIT_IOU = 0.5  # a perception call's box is on a wanted object (as `ramp_lite.perception_check`)
+_ORACLE = OraclePerceptor()
 
 
 class NoTarget(GcmpError):
@@ -50,17 +57,24 @@ class EnvAPI:
     def __init__(self, env: TabletopEnv, perceptor: Perceptor):
         self.env, self.perceptor = env, perceptor
         self.failures: list[str] = []  # actions the environment reported as failed, in order
+        self.queries: list[dict] = []  # each perception call, scored against the oracle (`score_query`)
 
     def detect(self, query: str) -> list[Box]:
-        return self.perceptor.detect(_text(query, "detect"), self.env.observe())
+        obs = self.env.observe()
+        boxes = self.perceptor.detect(_text(query, "detect"), obs)
+        self.queries.append(score_query("detect", query, boxes, _truth(query, obs)))
+        return boxes
 
     def locate(self, query: str) -> Point | None:
         obs = self.env.observe()
         locate = getattr(self.perceptor, "locate", None)
         if locate is not None:
-            return locate(_text(query, "locate"), obs)
-        boxes = self.perceptor.detect(_text(query, "locate"), obs)
-        return boxes[0].center if boxes else None
+            point = locate(_text(query, "locate"), obs)
+        else:
+            boxes = self.perceptor.detect(_text(query, "locate"), obs)
+            point = boxes[0].center if boxes else None
+        self.queries.append(score_query("locate", query, point, _truth(query, obs)))
+        return point
 
     def detect_same(self, attribute: str, reference_query: str) -> list[Box]:
         attr = SAME_ATTRIBUTES.get(str(attribute).lower())
@@ -70,10 +84,12 @@ class EnvAPI:
         if not ref.lower().startswith("the "):
             ref = "the " + ref
         obs = self.env.observe()
-        boxes = self.perceptor.detect(f"all objects with the same {attr} as {ref}", obs)
-        reference = self.perceptor.detect(ref, obs)
-        if reference:
-            boxes = [b for b in boxes if _iou(b, reference[0]) < _SAME_IOU]
+        query = f"all objects with the same {attr} as {ref}"
+        boxes = _without_reference(self.perceptor.detect(query, obs), self.perceptor.detect(ref, obs))
+        truth = _truth(query, obs)
+        if truth is not None:
+            truth = _without_reference(truth, _truth(ref, obs) or [])
+        self.queries.append(score_query("detect_same", query, boxes, truth))
         return boxes
 
     def pick_place(self, pick: Box | Point, place: Box | Point, yaw: float | None = None) -> bool:
@@ -103,6 +119,46 @@ class EnvAPI:
 
     def get_image(self):
         return self.env.get_image()
+
+
+def _without_reference(boxes: list[Box], reference: list[Box]) -> list[Box]:
+    """`boxes` less the reference object's (`detect_same` answers the others)."""
+    return [b for b in boxes if _iou(b, reference[0]) < _SAME_IOU] if reference else boxes
+
+
+def _truth(query: str, obs) -> list[Box] | None:
+    """The oracle's boxes for `query` on `obs`; None where the oracle does not understand it."""
+    try:
+        return _ORACLE.detect(query, obs) if isinstance(query, str) else None
+    except Exception:  # a query the expression engine cannot parse must not fail the episode it is scored in
+        return None
+
+
+def score_query(call: str, query: str, answer: list[Box] | Point | None, truth: list[Box] | None) -> dict:
+    """One perception call against the oracle's `truth` (None: not understood; []: no object):
+    `top_hit`, the first box (for `locate` the point) on one of the wanted objects (IoU >= 0.5; the
+    point inside its box), as `ramp-lite perceive` scores; `complete`, the answer is exactly the
+    wanted objects (each matched by its own box, none more; for `locate`, the top hit). Both None
+    where the oracle has no answer to compare with (`truth` None or empty)."""
+    record = {"call": call, "query": str(query), "wanted": None if truth is None else len(truth),
+              "got": (0 if answer is None else 1) if not isinstance(answer, list) else len(answer),
+              "top_hit": None, "complete": None}
+    if not truth:
+        return record
+    if isinstance(answer, Point) or answer is None:
+        hit = answer is not None and any(b.x1 <= answer.x <= b.x2 and b.y1 <= answer.y <= b.y2 for b in truth)
+        record.update(top_hit=hit, complete=hit)
+        return record
+    record["top_hit"] = bool(answer) and max(_iou(answer[0], t) for t in truth) >= HIT_IOU
+    unmatched = list(truth)
+    for box in answer:  # each box on a wanted object of its own
+        best = max(range(len(unmatched)), key=lambda i: _iou(box, unmatched[i]), default=None)
+        if best is None or _iou(box, unmatched[best]) < HIT_IOU:
+            record["complete"] = False
+            return record
+        unmatched.pop(best)
+    record["complete"] = not unmatched
+    return record
 
 
 def _where(target: Box | Point) -> str:
@@ -141,6 +197,7 @@ class EpisodeResult:
     steps: int = 0
     seconds: float = 0.0
     api_failures: list[str] = field(default_factory=list)  # actions the environment reported as failed
+    queries: list[dict] = field(default_factory=list)  # each perception call scored (`score_query`)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -169,6 +226,7 @@ def execute(suite: Suite, env: TabletopEnv, perceptor: Perceptor, episode: Episo
         result.success, result.reason = suite.check(env, episode)
         result.error = result.reason
     result.api_failures = list(api.failures)
+    result.queries = list(api.queries)
     result.steps, result.seconds = env.steps, time.monotonic() - start
     return result
 

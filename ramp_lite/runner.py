@@ -278,8 +278,20 @@ def summarize(played: Sequence[Played]) -> dict:
             "levels": levels,
             "level_average": sum(v["average"] for v in levels.values()) / len(levels),
             "failures": dict(Counter(p.result.reason for p in rows if not p.result.success).most_common()),
+            "queries": query_rates(q for p in rows for q in p.result.queries),
         }
     return summary
+
+
+def query_rates(records) -> dict:
+    """The perception calls of the episodes (`ramp_lite.executor.score_query` records): how many were
+    asked, how many the oracle answers with an object, and of those the share whose top box hit
+    and whose whole answer was right (None when none was answerable)."""
+    records = list(records)
+    scored = [q for q in records if q["top_hit"] is not None]
+    return {"asked": len(records), "answerable": len(scored),
+            "top_hit": _rate(q["top_hit"] for q in scored) if scored else None,
+            "complete": _rate(q["complete"] for q in scored) if scored else None}
 
 
 def _mean(values) -> float | None:
@@ -328,6 +340,11 @@ def results_markdown(summary: dict, title: str, perceptor: str = "-", planner: s
                                                        for v in variants) + " |")
     lines.append("| programs run per episode | " + " | ".join(f"{summary[v]['attempts']:.2f}"
                                                              for v in variants) + " |")
+    if all(summary[v].get("queries", {}).get("answerable") for v in variants):
+        lines.append("| perception calls, top box right (all calls, at run time) | " + " | ".join(
+            pct(summary[v]["queries"]["top_hit"]) for v in variants) + " |")
+        lines.append("| perception calls, whole answer right | " + " | ".join(
+            pct(summary[v]["queries"]["complete"]) for v in variants) + " |")
     lines += ["", "## Failure reasons", "", "| reason | " + " | ".join(variants) + " |", "|---|" + "---:|" * len(variants)]
     reasons = list(dict.fromkeys(r for v in variants for r in summary[v]["failures"]))
     for r in reasons:

@@ -99,3 +99,59 @@ def test_prompt_demonstrations_make_runnable_code(suite, env, planner):
     demos = planner.retrieve(episode.plain).demonstrations
     code = TemplateGenerator().generate(Prompt(instruction=episode.plain, demonstrations=demos))
     assert execute(suite, env, OraclePerceptor(), episode, code).success
+
+
+class _Answers:
+    """A perceptor that answers `detect_same`'s query with `boxes(oracle answer)`, the rest as the oracle."""
+
+    name = "answers"
+
+    def __init__(self, boxes):
+        self.boxes = boxes
+
+    def detect(self, query, obs):
+        truth = OraclePerceptor().detect(query, obs)
+        return self.boxes(truth) if query.startswith("all objects with the same") else truth
+
+
+def test_every_perception_call_is_scored_against_the_oracle_as_it_is_made(suite, env):
+    """`EpisodeResult.queries`: each detect / locate / detect_same call, with the query the program
+    built at run time, its top box and its whole answer against the oracle on that frame."""
+    from ramp_lite.api import Box
+
+    episode = suite.episode("same_color", 0)
+    ref, container = episode.slots["ref"], episode.slots["container"]
+    code = (f'c = locate("the " + "{container}")\nfor obj in detect_same("color", "{ref}"):\n'
+            f'    pick_place(obj, c)\n')
+    result = execute(suite, env, OraclePerceptor(), episode, code)
+    calls = [(q["call"], q["query"]) for q in result.queries]
+    assert calls == [("locate", f"the {container}"), ("detect_same", f"all objects with the same color as the {ref}")]
+    assert [(q["top_hit"], q["complete"]) for q in result.queries] == [(True, True), (True, True)]
+    assert result.queries[1]["wanted"] == len(episode.goal.into) == result.queries[1]["got"]
+    assert result.to_dict()["queries"] == result.queries
+
+    far = Box(0.0, 0.0, 2.0, 2.0)
+    for answer, expected in [(lambda t: [], (False, False)),  # no answer
+                             (lambda t: t + [far], (True, False)),  # every wanted object and one more
+                             (lambda t: t[1:] + t[:1], (True, True)),  # the same set in another order
+                             (lambda t: [far] + t, (False, False))]:  # the top box on nothing
+        got = execute(suite, env, _Answers(answer), episode, f'x = detect_same("color", "{ref}")\n').queries
+        assert (got[0]["top_hit"], got[0]["complete"]) == expected
+
+
+def test_run_summary_counts_the_scored_calls():
+    from ramp_lite.api import Box, Point
+    from ramp_lite.executor import score_query
+    from ramp_lite.runner import query_rates
+
+    box = Box(10.0, 10.0, 20.0, 20.0)
+    assert score_query("detect", "q", [box], None)["top_hit"] is None  # the oracle did not understand it
+    assert score_query("detect", "q", [box], [])["complete"] is None  # nothing to find
+    assert score_query("locate", "q", Point(15.0, 12.0), [box])["complete"] is True
+    assert score_query("locate", "q", Point(25.0, 12.0), [box])["top_hit"] is False
+    assert score_query("locate", "q", None, [box])["top_hit"] is False
+
+    records = [{"top_hit": True, "complete": False}, {"top_hit": True, "complete": True},
+               {"top_hit": False, "complete": False}, {"top_hit": None, "complete": None}]
+    assert query_rates(records) == {"asked": 4, "answerable": 3, "top_hit": 2 / 3, "complete": 1 / 3}
+    assert query_rates([]) == {"asked": 0, "answerable": 0, "top_hit": None, "complete": None}
