@@ -75,7 +75,8 @@ def loop_figures(qs: Path) -> dict:
         results = qs / "ramp" / name / "results.json"
         if results.is_file():
             summary = json.loads(results.read_text())["summary"]
-            entry["success"] = {v: {"average": s["average"], "tasks": {t: r["success"] for t, r in s["tasks"].items()},
+            entry["success"] = {v: {"average": s["average"], "calls": s.get("queries"),
+                                    "tasks": {t: r["success"] for t, r in s["tasks"].items()},
                                     "levels": {lv: {"average": r["average"], "episodes": r["episodes"]}
                                                for lv, r in s.get("levels", {}).items()}}
                                 for v, s in summary.items() if isinstance(s, dict) and "average" in s}
@@ -103,17 +104,21 @@ def markdown(fig: dict) -> str:
                 _pct(s[f"acc@0.5 {t}"]) for t in TYPES) + " | " + " | ".join(
                 f"{s[f'mAP@0.5 {g}']:.3f}" if s[f"mAP@0.5 {g}"] is not None else "-" for g in ("simple", "complex"))
                 + " |")
-    lines += ["", "| perceptor | suite queries hit % | success plain % | success enriched % |", "|---|---:|---:|---:|"]
+    lines += ["", "| perceptor | suite queries hit % | run-time calls, top box / whole answer right % (plain) "
+              "| success plain % | success enriched % |", "|---|---:|---:|---:|---:|"]
     for name in names:
         e = fig["perceptors"][name]
         p = e.get("perceive")
         hit = "-" if p is None else f"{_pct(p['hit_rate'])} ({p['hits']}/{p['answerable']})"
         succ = e.get("success", {})
-        lines.append(f"| {name} | {hit} | {_pct(succ.get('plain', {}).get('average'))} | "
+        calls = succ.get("plain", {}).get("calls") or {}
+        at_run = f"{_pct(calls['top_hit'])} / {_pct(calls['complete'])} (n={calls['answerable']})" \
+            if calls.get("answerable") else "-"
+        lines.append(f"| {name} | {hit} | {at_run} | {_pct(succ.get('plain', {}).get('average'))} | "
                      f"{_pct(succ.get('enriched', {}).get('average'))} |")
     if "oracle_success" in fig:
         o = fig["oracle_success"]
-        lines.append(f"| oracle | 100 (by construction) | {_pct(o.get('plain'))} | {_pct(o.get('enriched'))} |")
+        lines.append(f"| oracle | 100 (by construction) | 100 | {_pct(o.get('plain'))} | {_pct(o.get('enriched'))} |")
     levels = sorted({lv for n in names for lv in fig["perceptors"][n].get("success", {}).get("plain", {})
                      .get("levels", {})})
     if levels:

@@ -139,6 +139,9 @@ def test_bench_loop_reads_the_finished_quick_start(smoke):
     assert "| perceptor | " + " | ".join(sorted(levels)) + " |" in text
     rate = gcmp["perceive"]["hit_rate"]
     assert f"| gcmp | {'-' if rate is None else f'{100 * rate:.1f}'} (" in text
+    calls = gcmp["success"]["plain"]["calls"]  # every perception call of the gcmp run, scored at run time
+    assert calls["asked"] > 0 and calls["answerable"] > 0
+    assert f"{100 * calls['top_hit']:.1f} / {100 * calls['complete']:.1f} (n={calls['answerable']})" in text
     assert "Stage times: data" in text and "oracle" in text
     bad = subprocess.run([sys.executable, str(script), str(smoke.out / "nope")], capture_output=True, text=True)
     assert bad.returncode == 2 and "not a quick start folder" in bad.stderr
