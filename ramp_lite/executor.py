@@ -35,7 +35,7 @@ from ramp_lite.tasks import Episode, Suite
 SAME_ATTRIBUTES = {"shape": "shape", "color": "color", "colour": "color", "texture": "texture", "pattern": "texture",
                    "profile": "profile"}
 _SAME_IOU = 0.7  # a box this close to the reference's box is the reference itself
-HIT_IOU = 0.5  # a perception call's box is on a wanted object (as `ramp_lite.perception_check`)
+HIT_IOU = 0.5  # a perception call's box is on a wanted object (also `ramp-lite perceive`'s hit)
 _ORACLE = OraclePerceptor()
 
 
@@ -129,7 +129,7 @@ def _without_reference(boxes: list[Box], reference: list[Box]) -> list[Box]:
 def _truth(query: str, obs) -> list[Box] | None:
     """The oracle's boxes for `query` on `obs`; None where the oracle does not understand it."""
     try:
-        return _ORACLE.detect(query, obs) if isinstance(query, str) else None
+        return _ORACLE.detect(query, obs)
     except Exception:  # a query the expression engine cannot parse must not fail the episode it is scored in
         return None
 

@@ -20,12 +20,12 @@ from typing import Callable, Sequence
 from gcmp.eval.metrics import box_iou
 from gcmp.io import atomic_write_json, atomic_write_text
 from ramp_lite.env import TabletopEnv
+from ramp_lite.executor import HIT_IOU, score_query
 from ramp_lite.generators import GenerationError
 from ramp_lite.perceptors import OraclePerceptor, Perceptor
 from ramp_lite.planner import Planner
 from ramp_lite.tasks import VARIANTS, Suite, check_variants
 
-HIT_IOU = 0.5
 _QUERY_ARG = {"detect": 0, "locate": 0, "detect_same": 1}  # which argument is an object query
 
 
@@ -46,14 +46,6 @@ def program_queries(code: str) -> list[str]:
         if isinstance(arg, ast.Constant) and isinstance(arg.value, str) and arg.value not in out:
             out.append(arg.value)
     return out
-
-
-def _hit(predicted, truth) -> bool:
-    if not predicted or not truth:
-        return False
-    top = predicted[0]
-    iou = box_iou([[top.x1, top.y1, top.x2, top.y2]], [[b.x1, b.y1, b.x2, b.y2] for b in truth])
-    return bool(iou.max() >= HIT_IOU)
 
 
 def describe(obj) -> str:
@@ -114,7 +106,7 @@ def check_perception(suite: Suite, env: TabletopEnv, planner: Planner, perceptor
                     continue
                 row["answerable"] += 1
                 predicted = perceptor.detect(query, obs)
-                if _hit(predicted, truth):
+                if score_query("detect", query, predicted, truth)["top_hit"]:
                     row["hits"] += 1
                 else:
                     row["failed"].append({"seed": seed + k, "query": query, **_miss(predicted, truth, obs.graph)})

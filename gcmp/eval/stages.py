@@ -92,9 +92,8 @@ def pointer_stages(model, data_dir: str | os.PathLike, split: str = "train", sha
         rows = sorted({r for r, *_ in batch})
         decoded = dict(zip(rows, ds.select_columns(["image"]).select(rows)["image"]))  # each scene once
         pictures, texts, cells = [decoded[r] for r, *_ in batch], [item[3] for item in batch], [item[5] for item in batch]
-        readout = model.pointer_readout(pictures, texts, cells)
-        classes = model.object_classes(pictures, texts, cells, [item[4]["bbox"] for item in batch])
-        for (_, scene_id, k, text, target, cell, taken), got, named in zip(batch, readout, classes):
+        readout = model.pointer_readout(pictures, texts, cells, [item[4]["bbox"] for item in batch])
+        for (_, scene_id, k, text, target, cell, taken), got in zip(batch, readout):
             shape = shape_class(model, target["shape"])
             pointed, box = got["pointed"], (got["boxes"][0] if got["boxes"] else None)
             records.append({"scene_id": scene_id, "expression_index": k, "text": text,
@@ -102,7 +101,7 @@ def pointer_stages(model, data_dir: str | os.PathLike, split: str = "train", sha
                             "box": box, "truth": list(target["bbox"]), "hit": _hits(box, target["bbox"]),
                             "pointed": bool(pointed) and pointed[0] == cell,
                             "box_at_cell": _hits(got["box_at_cell"], target["bbox"]), "cell_taken": taken,
-                            **{f"{head}_shape": None if named[head] is None else named[head][1] == shape
+                            **{f"{head}_shape": None if got[head] is None else got[head][1] == shape
                                for head in ("aux", "crop")}})
     return summarise(records, split, per_shape)
 

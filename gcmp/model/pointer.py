@@ -225,7 +225,7 @@ class PointerGCMP(GCMP):
         """Greedy decoding over words + pointers (`num_beams` does not apply); boxes/points read
         from the pointed cells' dense outputs. A box's score is its pointer's probability at the
         step it was chosen."""
-        pixel_values, dense, cells, words = self._pointer_pass(pils, exprs, mode, max_new_tokens)
+        pixel_values, dense, cells, words, _, _ = self._pointer_pass(pils, exprs, mode, max_new_tokens)
         read = self._read_boxes(pixel_values, dense, [[c for c, _ in pointed] for pointed in cells])
         preds = []
         for pil, (boxes, points), pointed, said in zip(pils, read, cells, words):
@@ -240,8 +240,8 @@ class PointerGCMP(GCMP):
         return preds
 
     def _pointer_pass(self, pils, exprs, mode, max_new_tokens):
-        """Model inputs and greedy pointers of a batch: pixel values, dense outputs (B, N, 7) (CPU)
-        and `_decode_pointers`' (cells, words)."""
+        """Model inputs and greedy pointers of a batch: pixel values, dense outputs (B, N, 7) (CPU),
+        `_decode_pointers`' (cells, words), and the LM encoder's input embeddings and outputs."""
         pixel_values = self.preprocess(pils).to(self.device)
         prompts = self.tokenize_prompts(exprs, mode).to(self.device)
         embeds, mask = self.encoder_inputs(prompts["input_ids"], prompts["attention_mask"], pixel_values, None)
@@ -251,60 +251,51 @@ class PointerGCMP(GCMP):
             crops = self._prediction_crops(pixel_values, dense)
             bias = bias + self._crop_bias(pixel_values, crops, None, embeds, enc, prompts["attention_mask"])[0]
         cells, words = self._decode_pointers(enc, mask, bias, max_new_tokens)
-        return pixel_values, dense, cells, words
+        return pixel_values, dense, cells, words, embeds, enc
 
     @torch.no_grad()
     def pointer_readout(self, images, expressions: Sequence[str], cells: Sequence[int],
-                        max_new_tokens: int = 16) -> list[dict]:
+                        boxes: Sequence[Sequence[float]] | None = None, max_new_tokens: int = 16) -> list[dict]:
         """What the pointer does with each expression and what it could have answered: per (image,
         expression, cell) triple, `pointed` (the target cells it points at, in order), `boxes`
-        (the answer's boxes, pixels of the image, one per pointed cell, as `predict` gives them)
-        and `box_at_cell` (the box read and refined at `cells[i]`, the cell it should point at;
-        `gcmp.eval.stages`). Images as for `predict`."""
+        (the answer's boxes, pixels of the image, one per pointed cell, as `predict` gives them),
+        `box_at_cell` (the box read and refined at `cells[i]`, the cell it should point at), `aux`
+        (the aux head's [colour, shape] classes at that cell; None without the aux head) and
+        `crop` (the crops' [colour, shape] classes for the pixel box `boxes[i]`; None without
+        `model.pointer.crops` or `boxes`); classes as in `model.aux` (0: background);
+        `gcmp.eval.stages`. Images as for `predict`."""
         was_training = self.training
         self.eval()
         try:
             pils = [_to_pil(im) for im in images]
-            pixel_values, dense, pointed, _ = self._pointer_pass(pils, list(expressions), "box", max_new_tokens)
+            pixel_values, dense, pointed, _, embeds, enc = self._pointer_pass(pils, list(expressions), "box",
+                                                                               max_new_tokens)
             answers = self._read_boxes(pixel_values, dense, [[c for c, _ in p] for p in pointed])
             at_cell = self._read_boxes(pixel_values, dense, [[int(c)] for c in cells])
+            aux, crop = self._classes_at(pils, pixel_values, enc if self.config.aux.on == "encoder" else embeds,
+                                         cells, boxes)
         finally:
             self.train(was_training)
         return [{"pointed": [c for c, _ in p], "boxes": [_pixels(b, pil) for b in answer[0]],
-                 "box_at_cell": _pixels(own[0][0], pil)}
-                for pil, p, answer, own in zip(pils, pointed, answers, at_cell)]
+                 "box_at_cell": _pixels(own[0][0], pil), "aux": None if aux is None else aux[i],
+                 "crop": None if crop is None else crop[i]}
+                for i, (pil, p, answer, own) in enumerate(zip(pils, pointed, answers, at_cell))]
 
-    @torch.no_grad()
-    def object_classes(self, images, expressions: Sequence[str], cells: Sequence[int],
-                       boxes: Sequence[Sequence[float]]) -> list[dict]:
-        """What the model's class heads name per (image, expression, cell, box) (`gcmp.eval.stages`):
-        `aux`, the aux head's [colour, shape] classes at cell `cells[i]` (None without the aux head),
-        and `crop`, the crops' [colour, shape] classes for the pixel box `boxes[i]` of the image
-        (None without `model.pointer.crops`); classes as in `model.aux` (0: background)."""
-        was_training = self.training
-        self.eval()
-        try:
-            pils = [_to_pil(im) for im in images]
-            pixel_values = self.preprocess(pils).to(self.device)
-            prompts = self.tokenize_prompts(list(expressions), "box").to(self.device)
-            embeds, mask = self.encoder_inputs(prompts["input_ids"], prompts["attention_mask"], pixel_values, None)
-            index = torch.arange(len(pils), device=self.device)
-            aux = crop = None
-            if self.aux_head is not None:
-                tokens = embeds
-                if self.config.aux.on == "encoder":
-                    tokens = self._encode(embeds, mask, prompts["attention_mask"])[0]
-                tokens = tokens[index, torch.tensor(list(cells), device=self.device)].float()
-                aux = torch.stack([self.aux_head.color(tokens).argmax(-1), self.aux_head.shape(tokens).argmax(-1)], 1)
-            if self.pointer_head.crop_classes is not None:
-                scale = torch.tensor([[p.width, p.height, p.width, p.height] for p in pils], device=self.device)
-                norm = (torch.tensor([list(map(float, b)) for b in boxes], device=self.device) / scale).clamp(0, 1)
-                z = self.pointer_head.refiner.embed(pixel_values, index, norm)
-                crop = torch.stack([head(z).argmax(-1) for head in self.pointer_head.crop_classes], 1)
-        finally:
-            self.train(was_training)
-        return [{"aux": None if aux is None else aux[i].tolist(), "crop": None if crop is None else crop[i].tolist()}
-                for i in range(len(pils))]
+    def _classes_at(self, pils, pixel_values: torch.Tensor, tokens: torch.Tensor, cells: Sequence[int],
+                    boxes: Sequence[Sequence[float]] | None):
+        """`pointer_readout`'s aux classes at `cells` of the image `tokens` (B, N + L, D) the aux head
+        reads, and crop classes for the pixel `boxes` of `pils` (each a list per expression or None)."""
+        index = torch.arange(len(pils), device=pixel_values.device)
+        aux = crop = None
+        if self.aux_head is not None:
+            at = tokens[index, torch.tensor(list(cells), device=tokens.device)].float()
+            aux = torch.stack([self.aux_head.color(at).argmax(-1), self.aux_head.shape(at).argmax(-1)], 1).tolist()
+        if self.pointer_head.crop_classes is not None and boxes is not None:
+            scale = torch.tensor([[p.width, p.height, p.width, p.height] for p in pils], device=pixel_values.device)
+            norm = (torch.tensor([list(map(float, b)) for b in boxes], device=pixel_values.device) / scale).clamp(0, 1)
+            z = self.pointer_head.refiner.embed(pixel_values, index, norm)
+            crop = torch.stack([head(z).argmax(-1) for head in self.pointer_head.crop_classes], 1).tolist()
+        return aux, crop
 
     def _decode_pointers(self, enc: torch.Tensor, mask: torch.Tensor, bias: torch.Tensor | None,
                          max_new_tokens: int) -> tuple[list[list[tuple[int, float]]], list[list[int]]]:

@@ -459,30 +459,32 @@ def test_crop_image_size_gives_the_refiner_the_larger_image_and_the_encoder_its_
         tiny_config(**{**POINTER, "pointer.crop_image_size": 96})  # nothing reads the larger image
 
 
-def test_object_classes_name_the_cell_by_the_aux_head_and_the_box_by_the_crops(tiny_config, tokenizer, images):
-    """`object_classes` (read by `gcmp-eval stages`): the aux head's classes at the cell asked and
-    the crops' classes of the pixel box asked, as those heads compute them."""
+def test_pointer_readout_names_the_cell_by_the_aux_head_and_the_box_by_the_crops(tiny_config, tokenizer, images):
+    """`pointer_readout`'s classes (read by `gcmp-eval stages`): the aux head's at the cell asked and
+    the crops' of the pixel box asked, as those heads compute them."""
     torch.manual_seed(0)
     model = GCMP.build(tiny_config(**CROPS), tokenizer).eval()
     pixel_boxes = [[5.0, 4.0, 30.0, 28.0], [20.0, 10.0, 58.0, 38.0]]
-    got = model.object_classes(images[:2], ["the red block", "the blue block"], [3, 20], pixel_boxes)
+    got = model.pointer_readout(images[:2], ["the red block", "the blue block"], [3, 12], pixel_boxes)
     pixels = model.preprocess(images[:2])
     with torch.no_grad():
         z = model.pointer_head.refiner.embed(pixels, torch.arange(2), torch.tensor(pixel_boxes) / torch.tensor([60.0, 40.0] * 2))
         crop = [[int(head(z)[i].argmax()) for head in model.pointer_head.crop_classes] for i in range(2)]
         enc = model.tokenize_prompts(["the red block", "the blue block"], "box")
         embeds, _ = model.encoder_inputs(enc["input_ids"], enc["attention_mask"], pixels, None)
-        tokens = embeds[torch.arange(2), torch.tensor([3, 20])].float()
+        tokens = embeds[torch.arange(2), torch.tensor([3, 12])].float()
         aux = [[int(model.aux_head.color(tokens)[i].argmax()), int(model.aux_head.shape(tokens)[i].argmax())]
                for i in range(2)]
     assert [g["crop"] for g in got] == crop and [g["aux"] for g in got] == aux
-    moved = model.object_classes(images[:2], ["the red block", "the blue block"], [3, 20],
-                                 [[0.0, 0.0, 8.0, 8.0], [40.0, 20.0, 60.0, 40.0]])
+    moved = model.pointer_readout(images[:2], ["the red block", "the blue block"], [3, 12],
+                                  [[0.0, 0.0, 8.0, 8.0], [40.0, 20.0, 60.0, 40.0]])
     with torch.no_grad():
         z2 = model.pointer_head.refiner.embed(pixels, torch.arange(2), torch.tensor([[0.0, 0.0, 8 / 60, 0.2], [40 / 60, 0.5, 1.0, 1.0]]))
     assert not torch.equal(z, z2) and [g["aux"] for g in moved] == aux  # the crop follows the box, the aux the cell
     plain = GCMP.build(tiny_config(**POINTER), tokenizer)
-    assert plain.object_classes(images[:1], ["x"], [0], [[0.0, 0.0, 9.0, 9.0]]) == [{"aux": None, "crop": None}]
+    assert [(g["aux"], g["crop"]) for g in plain.pointer_readout(images[:1], ["x"], [0], [[0.0, 0.0, 9.0, 9.0]])] == \
+        [(None, None)]
+    assert model.pointer_readout(images[:1], ["the red block"], [3])[0]["crop"] is None  # no boxes asked
 
 
 def _encoded(model, images, prompt):
