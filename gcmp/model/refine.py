@@ -64,7 +64,11 @@ class BoxRefiner(nn.Module):
 
     def embed(self, pixel_values: torch.Tensor, image_index: torch.Tensor, boxes: torch.Tensor) -> torch.Tensor:
         """(K, embed_dim) embeddings of the crops around normalised `boxes` (K, 4) (the same crops as `forward`)."""
-        return self.embedding(self.cnn(self.crops(pixel_values, image_index, self.regions(boxes.detach().float()))))
+        return self.embed_crops(self.crops(pixel_values, image_index, self.regions(boxes.detach().float())))
+
+    def embed_crops(self, crops: torch.Tensor) -> torch.Tensor:
+        """(K, embed_dim) embeddings of `crops` (K, 3, size, size) as `crops` cuts them."""
+        return self.embedding(self.cnn(crops))
 
     def forward(self, pixel_values: torch.Tensor, image_index: torch.Tensor, boxes: torch.Tensor,
                 points: torch.Tensor | None = None) -> torch.Tensor:
@@ -90,11 +94,14 @@ class BoxRefiner(nn.Module):
         return ((refined - targets) / extent).abs().mean()
 
 
-def jitter_boxes(boxes: torch.Tensor, shift: float = 0.15, scale: float = 0.2) -> torch.Tensor:
-    """Normalised boxes (K, 4) moved by N(0, `shift`) of their size and resized by exp(N(0, `scale`))."""
+def jitter_boxes(boxes: torch.Tensor, shift: float = 0.15, scale: float = 0.2,
+                 generator: torch.Generator | None = None) -> torch.Tensor:
+    """Normalised boxes (K, 4) moved by N(0, `shift`) of their size and resized by exp(N(0, `scale`))
+    (noise from `generator`, default torch's global one)."""
     centre = (boxes[:, :2] + boxes[:, 2:]) / 2
     size = (boxes[:, 2:] - boxes[:, :2]).clamp(min=1e-3)
-    noise = torch.randn(len(boxes), 4, device=boxes.device)
+    noise = torch.randn(len(boxes), 4, generator=generator).to(boxes.device) if generator is not None \
+        else torch.randn(len(boxes), 4, device=boxes.device)
     centre = centre + noise[:, :2] * shift * size
     size = size * torch.exp(noise[:, 2:] * scale)
     return torch.cat([centre - size / 2, centre + size / 2], 1)

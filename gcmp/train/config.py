@@ -99,6 +99,39 @@ class OptimConfig:
 
 
 @dataclass
+class CropPretrainConfig:
+    """Args (`gcmp.train.crop_pretrain`: the crops' CNN and colour/shape classes trained alone before
+    the main loop; needs `model.pointer.crops`):
+    steps: optimizer steps (0: none).
+    batch: crops per step.
+    copies: crops per object in a pool, each of its true box jittered on its own.
+    chunk: training scenes per pool of crops (float16 crops of 6 KB: about 100 KB a scene at copies 4,
+      so 4096 scenes hold about 420 MB).
+    epochs: shuffled passes over each pool before the next is cut.
+    lr: AdamW learning rate (warmup over the first 5% of the steps, then a cosine to 0).
+    weight_decay: AdamW weight decay.
+    """
+
+    steps: int = 0
+    batch: int = 128
+    copies: int = 4
+    chunk: int = 4096
+    epochs: int = 4
+    lr: float = 3e-3
+    weight_decay: float = 0.01
+
+    def validate(self) -> None:
+        for key in ("steps", "batch", "copies", "chunk", "epochs"):
+            value, least = getattr(self, key), 0 if key == "steps" else 1
+            if not isinstance(value, int) or value < least:
+                raise config_error(f"crop_pretrain.{key}", f"must be an integer >= {least}, got {value}")
+        for key in ("lr", "weight_decay"):
+            value = getattr(self, key)
+            if not (value >= 0 and math.isfinite(value)):
+                raise config_error(f"crop_pretrain.{key}", f"must be a finite number >= 0, got {value}")
+
+
+@dataclass
 class EvalConfig:
     """Args:
     every: run validation every this many optimizer steps (0 = only at the end).
@@ -169,6 +202,7 @@ class TrainConfig:
       bit-reproducible without it.
     checkpoint_every: save the full training state every this many optimizer steps (0 = never).
     keep_checkpoints: how many step checkpoints to keep (oldest deleted first).
+    crop_pretrain: the crops' classes trained alone before step 1 (`CropPretrainConfig`).
     model: the GCMP model.
 
     `--resume` refuses a config that differs from the run's OUTPUT_DIR/config.yaml except in
@@ -195,6 +229,7 @@ class TrainConfig:
     model: GCMPConfig = field(default_factory=GCMPConfig)
     data: DataConfig = field(default_factory=DataConfig)
     optim: OptimConfig = field(default_factory=OptimConfig)
+    crop_pretrain: CropPretrainConfig = field(default_factory=CropPretrainConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
     tracking: TrackingConfig = field(default_factory=TrackingConfig)
 
@@ -221,5 +256,8 @@ class TrainConfig:
         if self.cache_vision_features and self.model.pointer.enabled and self.model.pointer.refine:
             raise config_error("model.pointer.refine", "reads the images, which the feature cache does not keep "
                                "(cache_vision_features: true)")
+        if self.crop_pretrain.steps and not (self.model.pointer.enabled and self.model.pointer.crops):
+            raise config_error("crop_pretrain.steps", "trains the crops' classes: needs model.pointer.crops "
+                               f"(got {self.crop_pretrain.steps} steps without them)")
         if self.cache_vision_features and self.data.hflip:
             raise config_error("data.hflip", "cannot mirror cached vision features (cache_vision_features: true)")

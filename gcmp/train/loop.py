@@ -24,7 +24,7 @@ from typing import Any, Sequence
 import numpy as np
 import torch
 from accelerate import Accelerator
-from accelerate.utils import set_seed
+from accelerate.utils import broadcast, set_seed
 from torch.optim.lr_scheduler import LambdaLR
 from torch.utils.data import DataLoader
 from torchvision.ops import box_iou
@@ -39,6 +39,7 @@ from gcmp.model.tokenizer import build_tokenizer, load_tokenizer
 from gcmp.train.cache import FeatureCache, cache_fingerprint
 from gcmp.train.checkpoint import keep_trainable_only, list_checkpoints, load_checkpoint, save_checkpoint, save_model
 from gcmp.train.config import TrainConfig
+from gcmp.train.crop_pretrain import crop_parameters, pretrain_crops
 from gcmp.train.data import Collator, PairDataset, SceneTargets, load_pairs, object_values
 from gcmp.train.run_folder import CONFIG_FILE, prepare_run
 
@@ -340,6 +341,19 @@ class Trainer:
         kept = [ln for ln in lines if json.loads(ln).get("step", 0) <= step]
         path.write_text("".join(ln + "\n" for ln in kept), encoding="utf-8")
 
+    def _pretrain_crops(self) -> dict[str, float]:
+        """`crop_pretrain` before step 1 (`gcmp.train.crop_pretrain`), logged at step 0; every process
+        then takes the main process's weights."""
+        cfg, acc = self.cfg, self.accelerator
+        summary = pretrain_crops(self.model_ref, self.train_ds, cfg.crop_pretrain, cfg.seed, acc.device,
+                                 progress=acc.is_local_main_process)
+        if acc.num_processes > 1:
+            with torch.no_grad():
+                for p in crop_parameters(self.model_ref):
+                    p.copy_(broadcast(p.detach().clone(), from_process=0))
+        self._log(summary, 0)
+        return summary
+
     # ---- the loop -----------------------------------------------------------------------------
     def run(self) -> dict[str, Any]:
         cfg, acc = self.cfg, self.accelerator
@@ -360,6 +374,9 @@ class Trainer:
             acc.init_trackers(cfg.tracking.project, config=_flat(to_dict(cfg)),
                               init_kwargs={"wandb": {"dir": str(self.out)}})
 
+        pretrained = {}
+        if step == 0 and cfg.crop_pretrain.steps:
+            pretrained = self._pretrain_crops()
         bs, ga = cfg.batch_size, self.ga
         pointer = cfg.model.pointer.enabled
         micro_per_epoch = self.steps_per_epoch * ga
@@ -369,7 +386,8 @@ class Trainer:
         window_aux = {k: torch.zeros((), device=acc.device) for k in LOSS_TERMS}
         window_micro, window_start, window_cpu = 0, time.perf_counter(), time.process_time()
         last: dict[str, Any] = {}
-        setup_s = time.perf_counter() - self.started  # data, tokenizer, model, caches: before the first step
+        # data, tokenizer, model, caches: before the first step (crop pretraining reported on its own)
+        setup_s = time.perf_counter() - self.started - pretrained.get("crop_pretrain_s", 0.0)
         self.model.train()
         while step < self.total_steps:
             self.dataset.set_epoch(epoch)
@@ -445,7 +463,7 @@ class Trainer:
         save_model(acc, self.model, final)
         if cfg.tracking.log_with:
             acc.end_training()
-        return {"steps": step, "final_dir": str(final), "setup_s": setup_s, **last}
+        return {"steps": step, "final_dir": str(final), "setup_s": setup_s, **pretrained, **last}
 
 
 def train(cfg: TrainConfig, resume: bool = False, overwrite: bool = False) -> dict[str, Any]:
