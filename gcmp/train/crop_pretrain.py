@@ -4,7 +4,7 @@ With `model.pointer.crops` the pointer finds a target by the colour and shape it
 (the crops' word-tied classes, `gcmp.model.pointer_head.PointerConfig.crops`). Inside the main
 loop those classes learn shape slowly: their loss is one term of one clipped gradient over the
 whole model, and after the quick start's 2,400 steps they name 58% of the suite's held-out
-shapes (docs/tiny_recipe.md). The same CNN and classes trained alone on the same crops name 90%
+shapes (docs/tiny_recipe.md). The same CNN and classes trained alone on the same crops name 82-88%
 after 2,000 steps of 128 crops. So, with `crop_pretrain.steps`, training starts with that:
 
     training scenes in a seeded order, `chunk` at a time -> the model's pixel values -> every
