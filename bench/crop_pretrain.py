@@ -1,11 +1,12 @@
 """Crop pretraining speed (`crop_pretrain`, `gcmp.train.crop_pretrain`): steps/s from pools of cut crops
 against cutting each step's crops from freshly read scenes.
 
-    python bench/crop_pretrain.py [--data DIR] [--steps 200] [--repeats 2] [--image-size 224]
+    python bench/crop_pretrain.py [--data DIR] [--steps 300] [--chunk 512] [--repeats 2] [--image-size 224]
 
 Both train the same tiny pointer model's crop CNN and classes on batches of 128 crops (4 jittered
-copies per object): `pools` is what `pretrain_crops` does (`chunk` scenes read, decoded,
-preprocessed and cut once, then `epochs` shuffled passes over the crops); the baseline reads 7
+copies per object): `pools` is what `pretrain_crops` does (`--chunk` scenes read, decoded,
+preprocessed and cut once, then 4 shuffled passes over the crops: about 270 steps a pool of 512
+quick-start scenes, so `--steps` should cover at least one); the baseline reads 7
 scenes per step (about 128 crops at 4.5 objects a scene), decodes and preprocesses them and cuts
 their crops before the step, as a loader over scenes would. Default data: 300 synthetic scenes (200 of them train)
 rendered at 128 px by `gcmp.data_gen.synthetic` (no MuJoCo needed); `--data` uses a dataset folder's
@@ -49,11 +50,11 @@ def _model(data_dir: Path, image_size: int):
     return GCMP.build(cfg.model, build_tokenizer(texts)), train
 
 
-def _pools(model, train, steps: int) -> float:
+def _pools(model, train, steps: int, chunk: int) -> float:
     from gcmp.train.config import CropPretrainConfig
     from gcmp.train.crop_pretrain import pretrain_crops
 
-    cfg = CropPretrainConfig(steps=steps, batch=128, copies=4)
+    cfg = CropPretrainConfig(steps=steps, batch=128, copies=4, chunk=chunk)
     return steps / pretrain_crops(model, train, cfg, seed=0, device=torch.device("cpu"), progress=False)["crop_pretrain_s"]
 
 
@@ -83,7 +84,8 @@ def _per_step(model, train, steps: int, scenes: int = 7) -> float:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", type=Path, default=None)
-    parser.add_argument("--steps", type=int, default=200)
+    parser.add_argument("--steps", type=int, default=300)
+    parser.add_argument("--chunk", type=int, default=512)
     parser.add_argument("--repeats", type=int, default=2)
     parser.add_argument("--image-size", type=int, default=224)
     args = parser.parse_args(argv)
@@ -97,16 +99,16 @@ def main(argv=None) -> int:
         model, train = _model(data, args.image_size)
         best = {"pools": 0.0, "per_step": 0.0}
         for _ in range(args.repeats):
-            best["pools"] = max(best["pools"], _pools(model, train, args.steps))
+            best["pools"] = max(best["pools"], _pools(model, train, args.steps, args.chunk))
             best["per_step"] = max(best["per_step"], _per_step(model, train, args.steps))
     ratio = best["pools"] / best["per_step"]
     print(f"crop pretraining, {args.steps} steps of 128 crops, {torch.get_num_threads()} threads, "
-          f"{len(train)} training scenes at {args.image_size} px")
+          f"{len(train)} training scenes at {args.image_size} px, pools of {args.chunk} scenes")
     print(f"  pools of cut crops (pretrain_crops): {best['pools']:.1f} steps/s")
     print(f"  crops cut from each step's scenes (baseline): {best['per_step']:.1f} steps/s")
     print(f"  ratio: {ratio:.2f}x")
     print(json.dumps({"bench": "crop_pretrain", "steps": args.steps, "threads": torch.get_num_threads(),
-                      "scenes": len(train), "image_size": args.image_size, "pools_steps_per_s": best["pools"],
+                      "scenes": len(train), "chunk": args.chunk, "image_size": args.image_size, "pools_steps_per_s": best["pools"],
                       "per_step_steps_per_s": best["per_step"], "ratio": ratio}))
     return 0
 
