@@ -338,7 +338,9 @@ class Trainer:
         if not self.accelerator.is_main_process or not path.is_file():
             return
         lines = [ln for ln in path.read_text(encoding="utf-8").splitlines() if ln.strip()]
-        kept = [ln for ln in lines if json.loads(ln).get("step", 0) <= step]
+        # from step 0 nothing is kept: the lines of a run killed before its first checkpoint
+        # (crop pretraining's at step 0 among them) are all written again
+        kept = [ln for ln in lines if json.loads(ln).get("step", 0) <= step] if step > 0 else []
         path.write_text("".join(ln + "\n" for ln in kept), encoding="utf-8")
 
     def _pretrain_crops(self) -> dict[str, float]:

@@ -75,6 +75,13 @@ def test_a_resumed_run_does_not_pretrain_again(tiny_args, tmp_path):
     assert all(torch.equal(v, _state(out / "final")[k]) for k, v in _state(ref / "final").items())
     steps = [json.loads(line)["step"] for line in (out / "metrics.jsonl").read_text().splitlines()]
     assert steps == [0, 1, 2, 3, 4]
+    # killed before its first checkpoint: the resume starts over and logs pretraining once
+    shutil.rmtree(out / "final")
+    shutil.rmtree(out / "checkpoints")
+    assert main(tiny_args(out, *common, "--resume")) == 0
+    steps = [json.loads(line)["step"] for line in (out / "metrics.jsonl").read_text().splitlines()]
+    assert steps == [0, 1, 2, 3, 4]
+    assert all(torch.equal(v, _state(out / "final")[k]) for k, v in _state(ref / "final").items())
 
 
 def test_bad_crop_pretraining_values_are_one_line_errors(tiny_args, tmp_path, capsys):
