@@ -31,10 +31,8 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from gcmp.model.aux_head import visible_largest_first
+from gcmp.model.aux_head import IGNORE, visible_largest_first
 from gcmp.model.refine import jitter_boxes
-
-IGNORE = -100
 
 
 def crop_parameters(model) -> list[torch.nn.Parameter]:
