@@ -64,8 +64,8 @@ MAY_BE_EMPTY = ("adverb",)
 KINDS = ("object", "objects", "relation", "direction", "attribute", "fact_np", "fact_vp", *PATTERNS)
 DEFAULT_KIND = "object"
 ARTICLES = ("the", "a", "an")
-# VIMA-Bench's words beyond the expression grammar's: compass and front/back sides, "profile" for shape.
-EXTRA_WORDS = {"direction": {"north", "south", "east", "west", "front", "back"}, "attribute": {"profile", "colour"}}
+# VIMA-Bench's words beyond the expression grammar's: compass and front/back sides.
+EXTRA_WORDS = {"direction": {"north", "south", "east", "west", "front", "back"}, "attribute": {"colour"}}
 _PATTERNS = {kind: re.compile(pattern) for kind, (pattern, _) in PATTERNS.items()}
 _SEPARATORS = ("and", ",")
 _MAX_CUTS = 8

@@ -3,10 +3,10 @@
 - `oracle`: the simulator's ground truth. The query is read by the data engine's
   expression engine (`gcmp.data_gen.expressions.resolve`) on the environment's
   scene graph; boxes come from the segmentation render. Every query the codebase's
-  programs ask is in the engine's language, so the data engine writes such
-  expressions (with computed answers) for training too, except one phrase read here:
-  "all objects with the same profile as the Y" (square or round outline seen from above,
-  after `ramp_lite/data/profiles.yaml`), which the engine's language lacks.
+  programs ask is in the engine's language (VIMA-Bench's "all objects with the same
+  profile as the Y" too: square or round outline seen from above,
+  `gcmp.data_gen.scene_graph.SceneObject.profile`), so the data engine writes such
+  expressions (with computed answers) for training too.
 - `name-only`: the closed-vocabulary baseline of gcmp's evaluation
   (`gcmp.eval.baselines.name_only`): every object whose color, texture, shape or
   category words occur in the query; no relations, no knowledge.
@@ -20,10 +20,7 @@ from __future__ import annotations
 
 import re
 from functools import lru_cache
-from importlib import resources
 from typing import Protocol
-
-import yaml
 
 from gcmp.data_gen.expressions import resolve
 from gcmp.data_gen.scene_graph import SceneGraph
@@ -31,14 +28,6 @@ from gcmp.errors import GcmpError
 from ramp_lite.api import Box, Point
 from ramp_lite.env import Observation
 
-_PROFILE_RE = re.compile(r"^(?:all |every )?(?:the )?(?:objects?|things?) (?:with|that (?:has|have|share)) the same "
-                         r"profile as (?P<anchor>.+)$")
-
-@lru_cache(maxsize=1)
-def square_profile_shapes() -> frozenset[str]:
-    """Shapes whose outline seen from above is square (`ramp_lite/data/profiles.yaml`); the rest are round."""
-    data = yaml.safe_load(resources.files("ramp_lite.data").joinpath("profiles.yaml").read_text())
-    return frozenset(str(s) for s in data["square"])
 
 
 class PerceptionError(GcmpError):
@@ -69,8 +58,6 @@ class OraclePerceptor:
         """Object ids `query` refers to on `graph`."""
         ids = resolve(query, graph)
         if ids is None:
-            ids = self._same_profile(query, graph)
-        if ids is None:
             raise PerceptionError(f"oracle perceptor: the query '{query}' is not understood")
         return [i for i in ids if graph.by_id(i).referable]
 
@@ -86,26 +73,6 @@ class OraclePerceptor:
                 return Point(*point)
         return None
 
-    @staticmethod
-    def _anchored(pattern: re.Pattern[str], query: str, graph: SceneGraph):
-        """(match, id of the one object its `anchor` group names or None) for a query of `pattern`;
-        None when the query has another form or the anchor is not understood."""
-        found = pattern.match(query.strip().lower().rstrip(".?!"))
-        if not found:
-            return None
-        anchors = resolve(found["anchor"], graph)
-        if anchors is None:
-            return None
-        return found, anchors[0] if len(anchors) == 1 else None
-
-    def _same_profile(self, query: str, graph: SceneGraph) -> list[int] | None:
-        anchored = self._anchored(_PROFILE_RE, query, graph)
-        if anchored is None or anchored[1] is None:
-            return None if anchored is None else []
-        anchor = anchored[1]
-        square = square_profile_shapes()
-        kind = graph.by_id(anchor).shape in square
-        return [o.id for o in graph.objects if o.id != anchor and (o.shape in square) == kind]
 
 class NameOnlyPerceptor:
     """Closed vocabulary: objects named by the query's attribute words (gcmp's evaluation baseline)."""

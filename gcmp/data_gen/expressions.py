@@ -54,7 +54,7 @@ _DESC_SUBSETS = (
     ("color", "texture"), ("color", "texture", "shape"),
 )
 _SIZE_SUBSETS = (("size", "shape"), ("size", "color", "shape"))
-_SAME_ATTRS = ("color", "shape", "texture")
+_SAME_ATTRS = ("color", "shape", "texture", "profile")
 _VOCAB_KINDS = ("color", "texture", "size", "shape")
 # Valid candidates collected before the balancer picks one: enough choice to balance
 # answers without running every candidate of a crowded scene.

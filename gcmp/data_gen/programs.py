@@ -11,7 +11,7 @@ name exactly one object (`anchors` of `middle_of`: a set).
     {"op": "count", "n": 2, "in": N}                        "the two Xs": exactly n
     {"op": "relate", "rel": "left_of", "anchor": A, "in": N}
     {"op": "nearest", "anchor": A, "in": N}
-    {"op": "same", "attr": "color", "anchor": A, "in": N}   excluding the anchor
+    {"op": "same", "attr": "color", "anchor": A, "in": N}   excluding the anchor (attr: SAME_ATTRS)
     {"op": "ordinal", "k": 2, "side": "left", "in": N}
     {"op": "between", "anchors": [A, B], "width": 0.5, "in": N}
     {"op": "middle", "in": N}                               the median of an odd set (by x)
@@ -46,6 +46,7 @@ Program = dict[str, Any]
 Ids = tuple[int, ...]
 
 FILTER_ATTRS = ("size", "color", "texture", "shape", "name", "category")
+SAME_ATTRS = FILTER_ATTRS + ("profile",)  # "profile": square or round outline, `SceneObject.profile`
 RELATIONS = ("left_of", "right_of", "in_front_of", "behind")
 SIDES = ("left", "right")
 STACK_XY = 0.03  # m: a stacked object's centre lies this close (x, y) to its support's ...
@@ -260,7 +261,7 @@ class _Executor:
 
     def op_same(self, node: Program) -> Ids:
         attr = node["attr"]
-        if attr not in FILTER_ATTRS:
+        if attr not in SAME_ATTRS:
             raise GcmpError(f"program 'same' on unknown attribute {attr!r}")
         a = self.anchor(node["anchor"])
         if a is None:

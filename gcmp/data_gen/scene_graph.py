@@ -20,9 +20,21 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
+from functools import lru_cache
+from importlib import resources
 from typing import Any
 
+import yaml
+
 from gcmp.errors import GcmpError
+
+
+@lru_cache(maxsize=1)
+def square_profile_shapes() -> frozenset[str]:
+    """Shapes whose outline seen from above is square (`gcmp/data_gen/assets/profiles.yaml`); the rest
+    are round (`SceneObject.profile`)."""
+    data = yaml.safe_load(resources.files("gcmp.data_gen").joinpath("assets/profiles.yaml").read_text())
+    return frozenset(str(s) for s in data["square"])
 
 
 @dataclass(frozen=True)
@@ -44,6 +56,11 @@ class SceneObject:
     point: tuple[float, float] | None
     visible_pixels: int
     referable: bool
+
+    @property
+    def profile(self) -> str:
+        """The outline seen from above, "square" or "round" (VIMA-Bench's profile; `square_profile_shapes`)."""
+        return "square" if self.shape in square_profile_shapes() else "round"
 
     @property
     def ground_depth(self) -> float:

@@ -132,10 +132,10 @@ def test_unknown_facts_are_not_asked(generated):
         assert "magnetic" not in e.program
 
 
-def _rates(engine, shared):
+def _rates(engine, shared, scenes=120):
     exprs = []
     balancer = Balancer() if shared else None
-    for index in range(120):
+    for index in range(scenes):
         g = random_graph(np.random.default_rng([1, index]))
         exprs += engine.generate(g, np.random.default_rng([2, index]), balancer=balancer)
     none = sum(not e.target_ids for e in exprs) / len(exprs)
@@ -150,8 +150,9 @@ def test_no_and_multi_target_rates_follow_the_config(no_rate, multi_rate):
     assert abs(none - no_rate) < 0.04, none
     # some random scenes have no two objects that share anything: multi falls a little short
     assert multi_rate - 0.08 < multi <= multi_rate + 0.04, multi
-    # a balancer shared across scenes makes that shortfall up in later scenes
-    none, multi = _rates(engine, shared=True)
+    # a balancer shared across scenes makes that shortfall up in later scenes; 240 scenes (about
+    # 1,900 draws) so that 0.03 is three standard deviations of a drawn rate of 0.2-0.3
+    none, multi = _rates(engine, shared=True, scenes=240)
     assert abs(none - no_rate) < 0.03 and abs(multi - multi_rate) < 0.03, (none, multi)
 
 

@@ -117,6 +117,9 @@ def test_same_attribute_excludes_the_anchor():
     assert both(texture, g) == []  # no other striped object: a no-target answer
     shape = {"op": "same", "attr": "shape", "anchor": the(color="red"), "in": SCENE}
     assert both(shape, g) == []
+    profile = {"op": "same", "attr": "profile", "anchor": the(shape="sphere"), "in": SCENE}
+    assert both(profile, g) == [2, 3]  # round like the sphere: the star and the cup, not the block
+    assert [o.profile for o in g.objects] == ["square", "round", "round", "round"]
 
 
 def test_ordinal_from_left_and_right():

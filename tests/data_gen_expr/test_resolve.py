@@ -50,6 +50,8 @@ SCENE = graph(
     ("the object nearest to the cup", [3]),
     ("the block in the middle of the purple objects", []),
     ("everything that has the same colour as the blue block", [2]),
+    ("all objects with the same profile as the red block", [1]),  # square outline: block, square, pallet
+    ("all things with the same profile as the cup", [3, 4, 5, 6, 7, 8]),  # round: the rest but the cup
     # no target: the words are known, nothing in the scene fits
     ("the purple star", []),
     ("something to drink from", [2]),

@@ -72,7 +72,10 @@ def test_same_attribute_only_as_an_anchor_that_has_it(generated, engine):
         if node["attr"] == "texture":
             assert g.by_id(anchor).texture != "plain", e
         assert engine.program_problem(e.program, g) is None
-    assert min(seen.values()) > 10, seen
+    assert min(seen[a] for a in ("color", "shape", "texture")) > 10, seen
+    # most objects are round: "the same profile as" a round one often keeps every other object
+    # (degenerate), so profile is asked less often, but it is asked
+    assert seen["profile"] > 5, seen
     g = graph(obj(0, "block", "red", 0.0, 0.0), obj(1, "cup", "blue", 0.2, 0.0))
     plain = {"op": "same", "attr": "texture", "in": {"op": "scene"},
              "anchor": {"op": "unique", "in": {"op": "filter", "where": {"shape": "cup"}, "in": {"op": "scene"}}}}

@@ -116,6 +116,7 @@ words:
     color: [color, colour]
     shape: [shape]
     texture: [texture, pattern]
+    profile: [profile]
   rel:
     left_of: [left of, to the left of, on the left side of]
     right_of: [right of, to the right of, on the right side of]
