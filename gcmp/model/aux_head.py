@@ -215,6 +215,22 @@ def spoken_word(kind: str, value: str) -> str:
     return words[0] if words else default_word(value)
 
 
+def spoken_forms(kind: str, value: str) -> list[str]:
+    """Every way the packaged templates say `value` of attribute `kind`, as written and lower-cased,
+    and for shapes their plurals too ("shape", "block" -> block, cube, blocks, cubes; "color",
+    "gray" -> gray, grey); a value they do not list (or lists under its name with "_" for " " and
+    "-": "L-block" is `L_block`) reads as its name. Unique, in that order."""
+    from gcmp.data_gen.templates import load_templates  # the data engine's lexicon
+
+    vocab = load_templates().vocab
+    table = vocab.words.get(kind, {})
+    words = table.get(value) or table.get(value.replace(" ", "_").replace("-", "_")) or [value]
+    forms = [f for w in words for f in (w, w.lower())]
+    if kind == "shape":
+        forms += [vocab.plural(f) for f in forms]
+    return list(dict.fromkeys(forms))
+
+
 def target_patch_labels(boxes: Sequence[Sequence[float]], width: float, height: float,
                         grid: tuple[int, int]) -> torch.Tensor:
     """(gh*gw,) long tensor: 1 for patches whose centre lies in one of `boxes`, else 0."""

@@ -27,8 +27,8 @@ from transformers.modeling_outputs import Seq2SeqLMOutput
 
 from gcmp.model.box_codec import BoxCodec
 from gcmp.model.gcmp import GCMP, Prediction, _to_pil
-from gcmp.model.aux_head import WordTiedClassifier
-from gcmp.model.pointer_head import CENTRE, MASK, PointerHead, cell_boxes, read_boxes
+from gcmp.model.aux_head import WordTiedClassifier, spoken_forms
+from gcmp.model.pointer_head import CENTRE, MASK, PointerHead, cell_boxes, mention_matrix, read_boxes
 from gcmp.model.refine import jitter_boxes
 
 
@@ -60,6 +60,19 @@ class PointerGCMP(GCMP):
             self.pointer_head.attach_crop_classes(
                 WordTiedClassifier(dim, [self._word_ids(c) for c in config.aux.colors], embedding),
                 WordTiedClassifier(dim, [self._word_ids(s) for s in config.aux.shapes], embedding))
+        self._mention_forms: list[list[int]] = []  # `crop_class_match`: token forms of each class
+        self._mention_classes: list[int] = []  # their columns of `PointerHead.class_log_odds`
+        if config.pointer.crop_class_match:
+            colors, shapes = config.aux.colors, config.aux.shapes
+            groups = [("color", colors, 1), ("shape", shapes, len(colors) + 2)]  # column 0 / len + 1: background
+            for kind, values, first in groups:
+                for k, value in enumerate(values):
+                    for form in spoken_forms(kind, value):
+                        ids = self._word_ids(form)
+                        if self.tokenizer.unk_token_id not in ids:
+                            self._mention_forms.append(ids)
+                            self._mention_classes.append(first + k)
+            self._mention_columns = len(colors) + len(shapes) + 2
 
     @property
     def pointer_offset(self) -> int:
@@ -100,7 +113,7 @@ class PointerGCMP(GCMP):
         crop_loss = None
         if head.crop_classes is not None and dense is not None and first is not None and aux_labels is not None:
             crops, crop_labels, extra = self._training_crops(dense[first], dense_targets[first], aux_labels[first])
-            crop_bias, z = self._crop_bias(pixel_values, crops, image_index, embeds, enc, attention_mask)
+            crop_bias, z = self._crop_bias(pixel_values, crops, image_index, embeds, enc, attention_mask, input_ids)
             bias = bias + crop_bias
             if extra is not None:  # `crop_jitters`: more copies of the true boxes, for the classes only
                 z = torch.cat([z, head.refiner.embed(pixel_values, extra[0], extra[1])])
@@ -147,15 +160,22 @@ class PointerGCMP(GCMP):
         return (image, cell, boxes), aux_labels[image, cell][:, :2], extra
 
     def _crop_bias(self, pixel_values: torch.Tensor, crops, image_index: torch.Tensor | None,
-                   embeds: torch.Tensor, enc: torch.Tensor, prompt_mask: torch.Tensor):
+                   embeds: torch.Tensor, enc: torch.Tensor, prompt_mask: torch.Tensor, input_ids: torch.Tensor):
         """The crops' word-match terms (B, H, N) and embeddings (K, D) of proposals `crops`
-        (image, cell, box) on `pixel_values` (prompt b is about image `image_index[b]`)."""
+        (image, cell, box) on `pixel_values` (prompt b, token ids `input_ids[b]`, is about image
+        `image_index[b]`)."""
         n = self.vision.num_tokens
         if image_index is None:
             image_index = torch.arange(len(embeds), device=embeds.device)
         image, cell, boxes = crops
+        mentions = self.class_mentions(input_ids) if self.config.pointer.crop_class_match else None
         return self.pointer_head.crop_match(pixel_values, image, boxes, cell, image_index, embeds[:, n:],
-                                            enc[:, n:], prompt_mask, n)
+                                            enc[:, n:], prompt_mask, n, mentions)
+
+    def class_mentions(self, input_ids: torch.Tensor) -> torch.Tensor:
+        """(B, L, C) where prompts `input_ids` (B, L) say a colour or shape class of the crops, in any
+        form the templates use (`model.pointer.crop_class_match`; `mention_matrix`)."""
+        return mention_matrix(input_ids, self._mention_forms, self._mention_classes, self._mention_columns)
 
     def _prediction_crops(self, pixel_values: torch.Tensor, dense: torch.Tensor):
         """The prediction proposals of images with dense outputs (I, N, 7) (CPU): the
@@ -249,7 +269,8 @@ class PointerGCMP(GCMP):
         dense = self.pointer_head.dense_outputs(self._dense_inputs(enc, embeds)).cpu()
         if self.pointer_head.crop_classes is not None:
             crops = self._prediction_crops(pixel_values, dense)
-            bias = bias + self._crop_bias(pixel_values, crops, None, embeds, enc, prompts["attention_mask"])[0]
+            bias = bias + self._crop_bias(pixel_values, crops, None, embeds, enc, prompts["attention_mask"],
+                                          prompts["input_ids"])[0]
         cells, words = self._decode_pointers(enc, mask, bias, max_new_tokens)
         return pixel_values, dense, cells, words, embeds, enc
 

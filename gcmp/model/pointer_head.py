@@ -35,6 +35,7 @@ from gcmp.model.aux_head import cell_geometry, centre_cell, mirror_cells, visibl
 from gcmp.model.refine import BoxRefiner, jitter_boxes
 
 RELATIVE_FEATURES = 8  # see PointerHead.relative_logits
+CLASS_MATCH_FLOOR = 8.0  # see PointerConfig.crop_class_match: a crop's class log-odds are clipped at -8
 
 # columns of `dense_targets`
 MASK, CENTRE, BOX, POINT = 0, 1, slice(2, 6), slice(6, 8)
@@ -98,6 +99,16 @@ class PointerConfig:
       crop embedding with the prompt's words at those cells (scale learned, from 1).
     crop_proposals: how many of the likeliest centre-map cells get a crop (see `crops`).
     crop_weight: weight of the crops' colour and shape cross-entropy (logged as `crop_loss`).
+    crop_class_match: with `crops`, a second crop term that knows the classes: for each colour or
+      shape word the prompt says (any form the templates use: "grey", "cubes"; `mention_matrix`),
+      a proposal scores the log-probability its crop classes give that class (plus the log of
+      the number of classes, so a classifier that knows nothing adds 0; clipped below at
+      -`CLASS_MATCH_FLOOR`; detached: the classes learn from `crop_loss` only), weighted by a
+      learned gate of its own per word-match head on the word's encoder output (each head's scale
+      learned, from 1) and step-gated with the heads. The gated cosine of `crops` moves with the
+      word embeddings and is the same for "the heart" whether the crop is a heart at 90% or at
+      40%; the log-probability is large only for a crop the classes name, and the gate on the
+      word's context can learn which words name the target and which an anchor.
     crop_image_size: with a positive side in pixels, the model takes its images at that size: the
       refiner (and `crops`) read them there, the vision encoder downsampled to its own input. The
       task suite renders at 224 px and the tiny encoder reads 128 px, where its objects are about
@@ -129,6 +140,7 @@ class PointerConfig:
     crop_weight: float = 1.0
     crop_jitters: int = 1
     crop_image_size: int = 0
+    crop_class_match: bool = False
 
     def validate(self) -> None:
         if self.box_weight < 0 or self.centre_weight < 0 or self.refine_weight < 0:
@@ -146,6 +158,8 @@ class PointerConfig:
         if self.crop_image_size < 0 or (self.crop_image_size and not self.refine):
             raise config_error("model.pointer.crop_image_size", "must be 0, or a side in pixels with "
                                f"model.pointer.refine (got {self.crop_image_size})")
+        if self.crop_class_match and not self.crops:
+            raise config_error("model.pointer.crop_class_match", "scores the crops' classes: needs model.pointer.crops")
         if self.crop_jitters < 1:
             raise config_error("model.pointer.crop_jitters", f"must be >= 1, got {self.crop_jitters}")
         if self.crop_proposals < 1 or self.crop_weight < 0:
@@ -175,6 +189,12 @@ class PointerHead(nn.Module):
         self.refiner = BoxRefiner(embed_dim=dim if cfg.crops else 0) if cfg.refine else None
         self.crop_scale = nn.Parameter(torch.tensor(1.0)) if cfg.crops else None
         self.crop_classes: nn.ModuleList | None = None  # colour, shape (`attach_crop_classes`)
+        if cfg.crop_class_match:
+            self.class_gate = nn.Linear(dim, cfg.word_match_heads)
+            nn.init.zeros_(self.class_gate.bias)  # sigmoid(0) = 0.5 for every word at first
+            self.class_scale = nn.Parameter(torch.ones(cfg.word_match_heads))
+        else:
+            self.class_gate = None
         self.relative = nn.Linear(dim, RELATIVE_FEATURES) if cfg.relative else None
         if self.relative is not None:  # start without a position term
             nn.init.zeros_(self.relative.weight)
@@ -248,23 +268,48 @@ class PointerHead(nn.Module):
         classifiers of their own, built by the model from the aux head's vocabularies."""
         self.crop_classes = nn.ModuleList([color, shape])
 
+    def class_log_odds(self, z: torch.Tensor) -> torch.Tensor:
+        """(K, C) the crops' colour then shape log-probabilities (K, D) -> (background columns
+        included, as `mention_matrix` numbers them), plus the log of each classifier's class count,
+        clipped below at -`CLASS_MATCH_FLOOR`; detached (`PointerConfig.crop_class_match`)."""
+        with torch.no_grad():
+            parts = [head(z).log_softmax(-1) + float(np.log(len(head.bias))) for head in self.crop_classes]
+            return torch.cat(parts, -1).clamp(min=-CLASS_MATCH_FLOOR)
+
     def crop_match(self, pixel_values: torch.Tensor, crop_image: torch.Tensor, boxes: torch.Tensor,
                    cells: torch.Tensor, image_index: torch.Tensor, text_embeds: torch.Tensor,
-                   text_states: torch.Tensor, text_mask: torch.Tensor, num_cells: int):
+                   text_states: torch.Tensor, text_mask: torch.Tensor, num_cells: int,
+                   mentions: torch.Tensor | None = None):
         """The crops' word-match terms (B, H, N) (zero outside the proposal cells) and the crop
         embeddings (K, D). Proposal k: normalised box `boxes[k]` on image `crop_image[k]` of
         `pixel_values`, at cell `cells[k]` (one cell holds one proposal per image); prompt b is
-        about image `image_index[b]` (see `PointerConfig.crops`)."""
+        about image `image_index[b]` (see `PointerConfig.crops`). With `crop_class_match`,
+        `mentions` (B, L, C) (`mention_matrix` of the prompts) adds its class term."""
         z = self.refiner.embed(pixel_values, crop_image, boxes)  # (K, D)
+        bias = self._cosine_match(z, len(pixel_values), crop_image, cells, image_index, text_embeds, text_states,
+                                  text_mask, num_cells)
+        if self.class_gate is not None:
+            if mentions is None:
+                raise ValueError("model.pointer.crop_class_match needs the prompts' class mentions")
+            odds = torch.zeros(len(pixel_values), num_cells, mentions.shape[-1], device=z.device)
+            odds = odds.index_put((crop_image, cells), self.class_log_odds(z)).index_select(0, image_index)
+            said = odds @ mentions.float().transpose(1, 2)  # (B, N, L): each word's class at each cell
+            gate = torch.sigmoid(self.class_gate(text_states.float())) * text_mask.float()[..., None]  # (B, L, H)
+            bias = bias + self.class_scale[None, :, None] * (said @ gate).transpose(1, 2)
+        return bias, z
+
+    def _cosine_match(self, z: torch.Tensor, num_images: int, crop_image: torch.Tensor, cells: torch.Tensor,
+                      image_index: torch.Tensor, text_embeds: torch.Tensor, text_states: torch.Tensor,
+                      text_mask: torch.Tensor, num_cells: int) -> torch.Tensor:
+        """(B, H, N) `crops`' term: the gated cosine of the crop embeddings `z` (K, D) with the prompts' words."""
         gate = torch.sigmoid(self.word_gate(text_states.float())) * text_mask.float()[..., None]  # (B, L, H)
-        z_of = torch.zeros(len(pixel_values), num_cells, z.shape[1], device=z.device)
+        z_of = torch.zeros(num_images, num_cells, z.shape[1], device=z.device)
         z_of = z_of.index_put((crop_image, cells), z)  # (I, N, D); distinct (image, cell) pairs: no sums
-        has = torch.zeros(len(pixel_values), num_cells, device=z.device).index_put((crop_image, cells),
-                                                                                   torch.ones_like(cells, dtype=z.dtype))
+        has = torch.zeros(num_images, num_cells, device=z.device).index_put((crop_image, cells),
+                                                                            torch.ones_like(cells, dtype=z.dtype))
         z_b, has_b = z_of.index_select(0, image_index), has.index_select(0, image_index)  # per prompt
         sim = F.normalize(z_b, dim=-1) @ F.normalize(text_embeds.float(), dim=-1).transpose(1, 2)  # (B, N, L)
-        bias = self.crop_scale * (sim @ gate).transpose(1, 2) * has_b[:, None, :]
-        return bias, z
+        return self.crop_scale * (sim @ gate).transpose(1, 2) * has_b[:, None, :]
 
     def crop_loss(self, z: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
         """Cross-entropy of the crop embeddings' (K, D) colour and shape against `labels` (K, 2)
@@ -336,6 +381,32 @@ def sorted_corners(boxes: torch.Tensor) -> torch.Tensor:
     """(K, 4) boxes with x1 <= x2 and y1 <= y2 (a regressed box may come out crossed)."""
     lo, hi = torch.minimum(boxes[:, :2], boxes[:, 2:4]), torch.maximum(boxes[:, :2], boxes[:, 2:4])
     return torch.cat([lo, hi], 1)
+
+
+def mention_matrix(input_ids: torch.Tensor, forms: Sequence[Sequence[int]], classes: Sequence[int],
+                   num_classes: int) -> torch.Tensor:
+    """(B, L, num_classes) 1 where a prompt's token ends a mention of a class: `forms[i]` is a token
+    sequence that says class `classes[i]` (`PointerConfig.crop_class_match`). Longer forms win:
+    a token already inside a longer mention starts or ends no shorter one ("L-block" is not also
+    "block"). input_ids (B, L)."""
+    b, length = input_ids.shape
+    out = torch.zeros(b, length, num_classes, device=input_ids.device)
+    covered = torch.zeros(b, length, dtype=torch.bool, device=input_ids.device)
+    for size in sorted({len(f) for f in forms if 0 < len(f) <= length}, reverse=True):
+        chosen = [i for i, f in enumerate(forms) if len(f) == size]
+        want = torch.tensor([list(forms[i]) for i in chosen], device=input_ids.device)  # (F, size)
+        windows = input_ids.unfold(1, size, 1)  # (B, W, size)
+        hits = (windows[:, :, None, :] == want[None, None]).all(-1)  # (B, W, F)
+        hits &= ~covered.unfold(1, size, 1).any(-1)[..., None]
+        ends = hits.nonzero(as_tuple=True)
+        if not len(ends[0]):
+            continue
+        rows, starts, which = ends
+        cls = torch.tensor([classes[i] for i in chosen], device=input_ids.device)[which]
+        out[rows, starts + size - 1, cls] = 1.0
+        for k in range(size):
+            covered[rows, starts + k] = True
+    return out
 
 
 def _cell(box, width, height, grid, dense) -> int:

@@ -359,7 +359,8 @@ def test_crops_name_their_objects_and_join_the_word_match_at_their_cells(tiny_co
         assert labels[:2].tolist() == [[1, 1], [2, 1]]  # the true centre cells name their objects
         embeds, mask = model.encoder_inputs(batch["input_ids"], batch["attention_mask"], pixels, None)
         enc, _ = model._encode(embeds, mask, batch["attention_mask"])
-        bias, _ = model._crop_bias(pixels, (image, cell, boxes), None, embeds, enc, batch["attention_mask"])
+        bias, _ = model._crop_bias(pixels, (image, cell, boxes), None, embeds, enc, batch["attention_mask"],
+                                   batch["input_ids"])
     proposed = torch.zeros(2, n, dtype=torch.bool)
     proposed[image, cell] = True
     assert bool((bias.abs().sum(1)[~proposed] == 0).all()) and bool((bias.abs().sum(1)[proposed] > 0).all())
@@ -382,6 +383,65 @@ def test_crops_name_their_objects_and_join_the_word_match_at_their_cells(tiny_co
     assert changed.nonzero().flatten().tolist() == sorted(cells.tolist())  # the 3 likeliest cells only
     model.save_pretrained(tmp_path / "m")
     assert torch.equal(pointer_bias(GCMP.from_pretrained(tmp_path / "m"), 40.0), louder)
+
+
+def test_mention_matrix_marks_the_last_token_of_each_form_longest_first():
+    from gcmp.model.pointer_head import mention_matrix
+
+    ids = torch.tensor([[5, 7, 8, 9, 0], [7, 9, 3, 9, 8]])
+    forms, classes = [[8], [7, 8], [9], [3]], [1, 2, 3, 3]  # [7, 8] says class 2, [8] alone class 1
+    m = mention_matrix(ids, forms, classes, 4)
+    assert m[0].nonzero().tolist() == [[2, 2], [3, 3]]  # the 8 inside "7 8" is not also class 1
+    assert m[1].nonzero().tolist() == [[1, 3], [2, 3], [3, 3], [4, 1]]
+    assert mention_matrix(ids[:, :1], forms, classes, 4).sum() == 0  # forms longer than the prompt
+
+
+def test_crop_class_match_scores_the_named_classes_at_the_proposals(tiny_config, tokenizer, images):
+    """`model.pointer.crop_class_match`: each colour or shape word the prompt says, in any of the
+    templates' forms ("grey" for gray, "cubes" for block), adds its gated, scaled class log-odds at
+    each proposal cell and nothing elsewhere; the crop classes get no gradient from it."""
+    from gcmp.model.pointer_head import CLASS_MATCH_FLOOR
+
+    torch.manual_seed(0)
+    model = GCMP.build(tiny_config(**{**CROPS, "aux.colors": ["red", "blue", "gray"], "pointer.crop_class_match": True}),
+                       tokenizer)
+    head, n = model.pointer_head, model.vision.num_tokens
+    names = ["bg", "red", "blue", "gray", "bg", "block"]  # the mention columns: colours, then shapes
+    prompts = model.tokenize_prompts(["the grey cubes left of the red block", "the blue thing"], "box")
+    said = model.class_mentions(prompts["input_ids"])
+    assert [[names[c] for _, c in said[b].nonzero().tolist()] for b in range(2)] == [
+        ["gray", "block", "red", "block"], ["blue"]]
+    assert tokenizer.convert_ids_to_tokens(prompts["input_ids"][0])[int(said[0, :, 3].nonzero())] == "y"  # grey's end
+
+    pixels = model.preprocess(images[:2])
+    with torch.no_grad():
+        head.crop_scale.zero_()  # the cosine term off: what is left is the class term
+        head.class_gate.weight.zero_()  # every word's gate sigmoid(0) = 0.5
+        head.class_scale.copy_(torch.tensor([1.0, 3.0])[: len(head.class_scale)])
+    embeds, mask = model.encoder_inputs(prompts["input_ids"], prompts["attention_mask"], pixels, None)
+    enc, _ = model._encode(embeds, mask, prompts["attention_mask"])
+    image, cell = torch.tensor([0, 0, 1]), torch.tensor([2, 5, 5])
+    boxes = torch.tensor([[0.1, 0.1, 0.4, 0.5], [0.5, 0.2, 0.9, 0.8], [0.3, 0.3, 0.6, 0.6]])
+    bias, z = model._crop_bias(pixels, (image, cell, boxes), None, embeds, enc, prompts["attention_mask"],
+                               prompts["input_ids"])
+    odds = head.class_log_odds(z)
+    assert bool((odds >= -CLASS_MATCH_FLOOR).all())
+    assert torch.allclose(odds[:, :4].exp().sum(1), torch.full((3,), 4.0))  # log p + log(4 colour classes)
+    for b, named in [(0, [3, 5, 1, 5]), (1, [2])]:
+        for k in (image == b).nonzero().flatten().tolist():
+            want = 0.5 * odds[k, named].sum() * head.class_scale  # per head
+            assert torch.allclose(bias[b, :, cell[k]], want, atol=1e-5)  # summation order
+        others = torch.ones(n, dtype=torch.bool)
+        others[cell[image == b]] = False
+        assert bool((bias[b][:, others] == 0).all())
+    bias.sum().backward()
+    assert head.class_gate.bias.grad.abs().sum() > 0 and head.class_scale.grad.abs().sum() > 0
+    assert all(p.grad is None for c in head.crop_classes for p in c.parameters())  # detached
+
+    model.eval()
+    assert len(model.predict(images[:1], ["the grey cubes"], mode="box")) == 1  # prediction says the classes too
+    with pytest.raises(ConfigError, match="model.pointer.crop_class_match"):
+        tiny_config(**{**POINTER, "pointer.crop_class_match": True})
 
 
 def test_crop_jitters_add_copies_of_the_true_boxes_to_the_crop_loss_only(tiny_config, tokenizer, images):
