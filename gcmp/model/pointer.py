@@ -390,9 +390,10 @@ class PointerGCMP(GCMP):
             return read
         device = pixel_values.device
         image_index = torch.tensor([i for i, pointed in enumerate(cells) for _ in pointed], device=device)
-        boxes, points = self.pointer_head.refine_boxes(
-            pixel_values, image_index, torch.tensor([x for r in read for x in r[0]], device=device),
-            torch.tensor([x for r in read for x in r[1]], device=device))
+        boxes = torch.tensor([x for r in read for x in r[0]], device=device)
+        points = torch.tensor([x for r in read for x in r[1]], device=device)
+        for _ in range(self.config.pointer.refine_passes):  # `model.pointer.refine_passes`
+            boxes, points = self.pointer_head.refine_boxes(pixel_values, image_index, boxes, points)
         boxes, points = boxes.cpu().tolist(), points.cpu().tolist()
         ends = np.cumsum([len(pointed) for pointed in cells]).tolist()
         return [(boxes[e - len(c):e], points[e - len(c):e]) for c, e in zip(cells, ends)]

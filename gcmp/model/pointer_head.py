@@ -60,6 +60,10 @@ class PointerConfig:
       (`gcmp.model.refine`), trained on every object of every scene; needs the images, so
       not with the feature cache.
     refine_weight: weight of the refiner's L1 loss (logged as `refine_loss`).
+    refine_passes: at prediction, the refiner runs this many times, each pass on a crop around the
+      box of the pass before (a cascade with one shared head; training is unchanged: it already
+      sees jittered true boxes, which is what a refined box looks like). A box read far off, as
+      on a large flat zone whose corner cell was pointed at, comes closer pass by pass.
     step_gate: scale the word-match term at each decoding step by a learned gate on the decoder
       state (it starts near 1), so that after reading a relation ("left of the red block") the
       decoder can turn down the pull towards the object the words name.
@@ -129,6 +133,7 @@ class PointerConfig:
     dense_skip: bool = False
     refine: bool = False
     refine_weight: float = 1.0
+    refine_passes: int = 1
     step_gate: bool = False
     word_match_heads: int = 1
     set_decoding: bool = False
@@ -158,6 +163,8 @@ class PointerConfig:
         if self.crop_image_size < 0 or (self.crop_image_size and not self.refine):
             raise config_error("model.pointer.crop_image_size", "must be 0, or a side in pixels with "
                                f"model.pointer.refine (got {self.crop_image_size})")
+        if self.refine_passes < 1:
+            raise config_error("model.pointer.refine_passes", f"must be >= 1, got {self.refine_passes}")
         if self.crop_class_match and not self.crops:
             raise config_error("model.pointer.crop_class_match", "scores the crops' classes: needs model.pointer.crops")
         if self.crop_jitters < 1:

@@ -555,6 +555,28 @@ def _encoded(model, images, prompt):
         return model._encode(embeds, mask, enc["attention_mask"])[0], embeds
 
 
+def test_refine_passes_run_the_refiner_again_on_its_own_boxes(tiny_config, tokenizer, images):
+    """`model.pointer.refine_passes`: at prediction each pass refines the boxes of the pass before."""
+    torch.manual_seed(0)
+    model = GCMP.build(tiny_config(**{**POINTER, "pointer.refine": True}), tokenizer).eval()
+    head = model.pointer_head
+    with torch.no_grad():
+        head.refiner.fc[-1].weight.normal_(0, 0.05)  # not the identity it starts as
+    pixels = model.preprocess(images[:2])
+    dense = head.dense_outputs(_encoded(model, images[:2], "box: the red block")[0]).detach()
+    cells = [[3, 9], [5]]
+    with torch.no_grad():
+        once = model._read_boxes(pixels, dense, cells)
+        model.config.pointer.refine_passes = 2
+        twice = model._read_boxes(pixels, dense, cells)
+        again = head.refine_boxes(pixels, torch.tensor([0, 0, 1]), torch.tensor([b for r in once for b in r[0]]),
+                                  torch.tensor([p for r in once for p in r[1]]))
+    assert [b for r in twice for b in r[0]] == again[0].tolist() != [b for r in once for b in r[0]]
+    assert [p for r in twice for p in r[1]] == again[1].tolist()
+    with pytest.raises(ConfigError, match="model.pointer.refine_passes"):
+        tiny_config(**{**POINTER, "pointer.refine_passes": 0})
+
+
 def test_crops_config_needs_the_refiner_word_match_and_the_aux_classes(tiny_config):
     with pytest.raises(ConfigError, match="model.pointer.crops"):
         tiny_config(**{**CROPS, "pointer.refine": False})
