@@ -104,6 +104,8 @@ class Timing:
         scene: one scene with its expressions, per generator worker.
         train_fixed: a training run's own start-up, validation and checkpoints.
         train_step: one optimizer step of the training config.
+        crop_step: what `model.pointer.crops` adds to one step (cutting and embedding the crops).
+        crop_pretrain_step: one step of `crop_pretrain` (the crops' classes trained first).
         expression: one expression predicted by the trained model, then scored.
         episode: one ramp-lite episode (plan, simulate, check) of `run`.
         perceive_episode: one episode of `ramp-lite perceive` (plan, one frame).
@@ -116,6 +118,8 @@ class Timing:
     scene: float
     train_fixed: float
     train_step: float
+    crop_step: float
+    crop_pretrain_step: float
     expression: float
     episode: float
     perceive_episode: float
@@ -123,10 +127,27 @@ class Timing:
     report: float
 
 
+def _train_config(cfg: QuickstartConfig) -> dict:
+    """The quick start's training config as a dict: its file with `train_overrides` merged in."""
+    return deep_merge(read_yaml(_path(cfg.train_config)), parse_overrides(cfg.train_overrides))
+
+
 def train_steps(cfg: QuickstartConfig) -> int | None:
     """Optimizer steps of the quick start's training run (its config's `max_steps`)."""
-    data = deep_merge(read_yaml(_path(cfg.train_config)), parse_overrides(cfg.train_overrides))
-    return data.get("max_steps")
+    return _train_config(cfg).get("max_steps")
+
+
+def train_seconds(cfg: QuickstartConfig, t: Timing) -> float | None:
+    """Estimated seconds of the training stage (None without `max_steps`): the steps, with what the
+    crops add to each, and the crop pretraining steps."""
+    data = _train_config(cfg)
+    steps = data.get("max_steps")
+    if not steps:
+        return None
+    crops = bool(((data.get("model") or {}).get("pointer") or {}).get("crops"))
+    pretrain = int((data.get("crop_pretrain") or {}).get("steps") or 0) if crops else 0
+    return (t.command + t.train_fixed + (t.train_step + (t.crop_step if crops else 0.0)) * steps
+            + t.crop_pretrain_step * pretrain)
 
 
 def suite_tasks(cfg: QuickstartConfig) -> list[str]:
@@ -228,7 +249,7 @@ class Quickstart:
                      t.command + t.scene * cfg.num_scenes / max(1, min(cfg.workers, os.cpu_count() or 1))),
             "train": (f"train the tiny GCMP for {plural(steps, 'step')} on the CPU (gcmp-train)"
                       if steps else "train the tiny GCMP on the CPU (gcmp-train)",
-                      t.command + t.train_fixed + t.train_step * steps if steps else None),
+                      train_seconds(cfg, t)),
             "eval": (f"GCMP and 2 baselines on {plural(splits, 'test split')}: predict, score, report (gcmp-eval)",
                      (3 * splits + 4) * t.command + t.expression * expressions),  # predict + 2 baselines per split
             "ramp": (f"{plural(tasks, 'task')} × 2 instruction variants × {plural(cfg.ramp_episodes, 'episode')} "

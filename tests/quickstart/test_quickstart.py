@@ -186,3 +186,23 @@ def test_the_default_quick_start_is_planned_within_25_minutes_and_full_is_the_wh
     assert seconds <= 25 * 60, {name: round(s or 0) for name, (_, s) in planned.items()}
     assert train_steps(full) == 9000 and train_steps(default) < train_steps(full)
     assert sum(s for _, s in Quickstart(full, tmp_path).plan().values() if s is not None) > 25 * 60
+
+
+def test_the_training_estimate_counts_the_crops_and_their_pretraining():
+    """A step with `model.pointer.crops` costs `crop_step` more, and each `crop_pretrain` step
+    `crop_pretrain_step` (both zero-cost when the crops are off, whatever crop_pretrain says)."""
+    import dataclasses
+    from pathlib import Path
+
+    from gcmp.config import load_config
+    from gcmp.quickstart import Timing, train_seconds
+
+    timing = load_config(Timing, Path(__file__).resolve().parents[2] / "configs" / "quickstart" / "timing.yaml")
+    base = QuickstartConfig(train_overrides=["max_steps=100"])
+    plain = train_seconds(base, timing)
+    assert plain == timing.command + timing.train_fixed + 100 * timing.train_step
+    crops = dataclasses.replace(base, train_overrides=["max_steps=100", "model.pointer.crops=true",
+                                                      "crop_pretrain.steps=50"])
+    assert train_seconds(crops, timing) == plain + 100 * timing.crop_step + 50 * timing.crop_pretrain_step
+    off = dataclasses.replace(base, train_overrides=["max_steps=100", "crop_pretrain.steps=50"])
+    assert train_seconds(off, timing) == plain
