@@ -10,7 +10,14 @@ num_scenes: 4000             # 2,800 random + 1,200 suite scenes; a suite scene 
 data_overrides: [render.width=128, render.height=128]
 workers: 2
 train_config: configs/train/tiny_cpu.yaml
-train_overrides: [max_steps=2400]   # of tiny_cpu's 9,000 (full.yaml): 7.6 to 12.3 minutes on the 2-core machines measured
+# 2,400 of tiny_cpu's 9,000 steps, with the object-centred crops (docs/model.md: the refiner's CNN
+# names each proposal's colour and shape from 224 px crops, trained alone first for 2,000 steps,
+# and the pointer scores the classes the words name at each proposal): on the same data they
+# moved task success from 22.6-26.2% to 36.1% for 2.4x the training time; and two refiner passes
+# at prediction (docs/tiny_recipe.md, "The quick start as shipped").
+train_overrides: [max_steps=2400, model.aux.centre_cells=true, model.pointer.crops=true, model.pointer.crop_jitters=4,
+                  optim.lr_refiner=3.0e-3, model.pointer.crop_image_size=224, crop_pretrain.steps=2000,
+                  model.pointer.crop_class_match=true, model.pointer.refine_passes=2]
 eval_limit: 300
 eval_batch_size: 32
 eval_num_beams: 1
