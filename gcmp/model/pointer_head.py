@@ -276,9 +276,10 @@ class PointerHead(nn.Module):
         self.crop_classes = nn.ModuleList([color, shape])
 
     def class_log_odds(self, z: torch.Tensor) -> torch.Tensor:
-        """(K, C) the crops' colour then shape log-probabilities (K, D) -> (background columns
-        included, as `mention_matrix` numbers them), plus the log of each classifier's class count,
-        clipped below at -`CLASS_MATCH_FLOOR`; detached (`PointerConfig.crop_class_match`)."""
+        """(K, C) of crop embeddings `z` (K, D): their colour then shape log-probabilities
+        (background columns included, as `PointerGCMP.class_mentions` numbers the classes), plus
+        the log of each classifier's class count, clipped below at -`CLASS_MATCH_FLOOR`;
+        detached (`PointerConfig.crop_class_match`)."""
         with torch.no_grad():
             parts = [head(z).log_softmax(-1) + float(np.log(len(head.bias))) for head in self.crop_classes]
             return torch.cat(parts, -1).clamp(min=-CLASS_MATCH_FLOOR)
