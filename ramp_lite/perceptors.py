@@ -29,7 +29,6 @@ from ramp_lite.api import Box, Point
 from ramp_lite.env import Observation
 
 
-
 class PerceptionError(GcmpError):
     """The perceptor cannot answer a query (e.g. the oracle does not understand it)."""
 

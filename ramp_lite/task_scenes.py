@@ -23,8 +23,8 @@ import numpy as np
 from gcmp.data_gen import camera as camlib
 from gcmp.data_gen.catalogue import PLAIN, Catalogue
 from gcmp.data_gen.scene import ObjectSpec
-from gcmp.data_gen.templates import Vocabulary, desc_of
 from gcmp.data_gen.scene_graph import square_profile_shapes
+from gcmp.data_gen.templates import Vocabulary, desc_of
 
 _DESC_SUBSETS = (("shape",), ("color", "shape"), ("texture", "shape"), ("color", "texture", "shape"))
 # neighbour directions (VIMA's compass words and ours) -> the relation phrase that finds them
