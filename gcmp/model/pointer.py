@@ -27,7 +27,7 @@ from transformers.modeling_outputs import Seq2SeqLMOutput
 
 from gcmp.model.box_codec import BoxCodec
 from gcmp.model.gcmp import GCMP, Prediction, _to_pil
-from gcmp.model.aux_head import WordTiedClassifier, spoken_forms
+from gcmp.model.aux_head import WordTiedClassifier, spoken_forms, spoken_word
 from gcmp.model.pointer_head import CENTRE, MASK, PointerHead, cell_boxes, mention_matrix, read_boxes
 from gcmp.model.refine import jitter_boxes
 
@@ -55,24 +55,26 @@ class PointerGCMP(GCMP):
     def __init__(self, config, vision, projector, lm, tokenizer):
         super().__init__(config, vision, projector, lm, tokenizer)
         self.pointer_head = PointerHead(lm.config.d_model, config.pointer)
-        if config.pointer.crops:  # the crops' own word-tied colour and shape classes (`PointerConfig.crops`)
+        aux = config.aux
+        kinds = [("color", aux.colors), ("shape", aux.shapes)] + ([("texture", aux.textures)] if aux.texture else [])
+        if config.pointer.crops:  # the crops' own word-tied classes (`PointerConfig.crops`): the aux head's
             dim, embedding = lm.config.d_model, lm.get_input_embeddings()
-            self.pointer_head.attach_crop_classes(
-                WordTiedClassifier(dim, [self._word_ids(c) for c in config.aux.colors], embedding),
-                WordTiedClassifier(dim, [self._word_ids(s) for s in config.aux.shapes], embedding))
+            self.pointer_head.attach_crop_classes(*[
+                WordTiedClassifier(dim, [self._word_ids(v if kind != "texture" else spoken_word(kind, v))
+                                         for v in values], embedding) for kind, values in kinds])
         self._mention_forms: list[list[int]] = []  # `crop_class_match`: token forms of each class
         self._mention_classes: list[int] = []  # their columns of `PointerHead.class_log_odds`
         if config.pointer.crop_class_match:
-            colors, shapes = config.aux.colors, config.aux.shapes
-            groups = [("color", colors, 1), ("shape", shapes, len(colors) + 2)]  # column 0 / len + 1: background
-            for kind, values, first in groups:
+            first = 1  # each classifier's columns start with its background
+            for kind, values in kinds:
                 for k, value in enumerate(values):
                     for form in spoken_forms(kind, value):
                         ids = self._word_ids(form)
                         if self.tokenizer.unk_token_id not in ids:
                             self._mention_forms.append(ids)
                             self._mention_classes.append(first + k)
-            self._mention_columns = len(colors) + len(shapes) + 2
+                first += len(values) + 1
+            self._mention_columns = first - 1
 
     @property
     def pointer_offset(self) -> int:
@@ -110,11 +112,12 @@ class PointerGCMP(GCMP):
         cfg, head = self.config.pointer, self.pointer_head
         dense = head.dense_outputs(self._dense_inputs(enc, embeds)) if dense_targets is not None else None
         first = None if pixel_values is None else first_prompts(image_index, len(pixel_values), enc.device)
-        crop_loss = None
+        crop_loss = same = None
         if head.crop_classes is not None and dense is not None and first is not None and aux_labels is not None:
             crops, crop_labels, extra = self._training_crops(dense[first], dense_targets[first], aux_labels[first])
             crop_bias, z = self._crop_bias(pixel_values, crops, image_index, embeds, enc, attention_mask, input_ids)
             bias = bias + crop_bias
+            same = self._same_inputs(z, crops, image_index, len(pixel_values), len(input_ids))
             if extra is not None:  # `crop_jitters`: more copies of the true boxes, for the classes only
                 z = torch.cat([z, head.refiner.embed(pixel_values, extra[0], extra[1])])
                 crop_labels = torch.cat([crop_labels, extra[2]])
@@ -122,7 +125,7 @@ class PointerGCMP(GCMP):
         start = torch.full_like(labels[:, :1], self.base_lm.config.decoder_start_token_id)
         decoder_ids = torch.cat([start, labels[:, :-1]], 1)
         states = self._decode_states(decoder_ids, enc, mask)
-        logits = self._joint_logits(states, enc[:, : self.vision.num_tokens], bias, decoder_ids)
+        logits = self._joint_logits(states, enc[:, : self.vision.num_tokens], bias, decoder_ids, same)
         out = Seq2SeqLMOutput(logits=logits, encoder_last_hidden_state=enc)
         if dense is not None:
             out["pointer_loss"] = head.dense_loss(dense, dense_targets, cfg.box_weight, cfg.centre_weight)
@@ -138,9 +141,10 @@ class PointerGCMP(GCMP):
         """The training proposals of images with dense outputs (I, N, 7), targets (I, N, 8) and aux
         labels (I, N, C): every object's centre cell with its true box jittered, then the
         `crop_proposals` likeliest other cells of the centre map with their (detached) boxes, as
-        (image, cell, box) tensors, and their [colour, shape] labels (K, 2); then, with
+        (image, cell, box) tensors, and their [colour, shape (, texture)] labels (K, 2 or 3); then, with
         `crop_jitters` > 1, the other jittered copies of the true boxes as (image, box, labels), else None."""
         grid, m = self.vision.grid, min(self.config.pointer.crop_proposals, dense.shape[1])
+        classes = len(self.pointer_head.crop_classes)  # the aux labels' first columns: colour, shape (, texture)
         is_centre = (targets[..., CENTRE] > 0) & (targets[..., MASK] > 0)
         true_image, true_cell = is_centre.nonzero(as_tuple=True)
         truth = cell_boxes(targets[true_image, true_cell][:, 2:8], true_cell, 1.0, 1.0, grid)[:, :4]
@@ -156,8 +160,8 @@ class PointerGCMP(GCMP):
         copies = self.config.pointer.crop_jitters - 1
         if copies > 0 and len(truth):
             extra = (true_image.repeat(copies), jitter_boxes(truth.repeat(copies, 1)).clamp(0.0, 1.0),
-                     aux_labels[true_image, true_cell][:, :2].repeat(copies, 1))
-        return (image, cell, boxes), aux_labels[image, cell][:, :2], extra
+                     aux_labels[true_image, true_cell][:, :classes].repeat(copies, 1))
+        return (image, cell, boxes), aux_labels[image, cell][:, :classes], extra
 
     def _crop_bias(self, pixel_values: torch.Tensor, crops, image_index: torch.Tensor | None,
                    embeds: torch.Tensor, enc: torch.Tensor, prompt_mask: torch.Tensor, input_ids: torch.Tensor):
@@ -171,6 +175,17 @@ class PointerGCMP(GCMP):
         mentions = self.class_mentions(input_ids) if self.config.pointer.crop_class_match else None
         return self.pointer_head.crop_match(pixel_values, image, boxes, cell, image_index, embeds[:, n:],
                                             enc[:, n:], prompt_mask, n, mentions)
+
+    def _same_inputs(self, z: torch.Tensor, crops, image_index: torch.Tensor | None, num_images: int,
+                     num_prompts: int):
+        """`PointerHead.same_logits`' per-prompt class probabilities and proposal mask of crop
+        embeddings `z` at proposals `crops` (image, cell, box), or None without `crop_same_match`."""
+        if self.pointer_head.same is None:
+            return None
+        if image_index is None:
+            image_index = torch.arange(num_prompts, device=z.device)
+        image, cell, _ = crops
+        return self.pointer_head.proposal_probs(z, image, cell, image_index, num_images, self.vision.num_tokens)
 
     def class_mentions(self, input_ids: torch.Tensor) -> torch.Tensor:
         """(B, L, C) where prompts `input_ids` (B, L) say a colour or shape class of the crops, in any
@@ -222,19 +237,22 @@ class PointerGCMP(GCMP):
         return dec.last_hidden_state
 
     def _joint_logits(self, states: torch.Tensor, patches: torch.Tensor, bias: torch.Tensor | None,
-                      decoder_ids: torch.Tensor) -> torch.Tensor:
+                      decoder_ids: torch.Tensor, same=None) -> torch.Tensor:
         """(B, T, vocab + N (+ N)) logits: the LM head's words, then the pointer over patches (+ `bias`,
-        + the position term of `model.pointer.relative`), then (`model.pointer.anchors`) the anchor
-        pointer over patches. `decoder_ids` (B, T' >= T): the decoder inputs so far."""
+        + the position term of `model.pointer.relative`, + with `same` (`_same_inputs`) the term of
+        `model.pointer.crop_same_match`), then (`model.pointer.anchors`) the anchor pointer over
+        patches. `decoder_ids` (B, T' >= T): the decoder inputs so far."""
         base, head = self.base_lm, self.pointer_head
         scaled = states * (base.config.d_model**-0.5) if base.config.scale_decoder_outputs else states
         words = base.lm_head(scaled)
         pointers = head.logits(states, patches, bias)
+        cells = torch.full_like(decoder_ids, -1)  # the anchor cell each decoder input holds, or -1
+        if head.anchor_query is not None:
+            cells = torch.where(decoder_ids >= self.anchor_offset, decoder_ids - self.anchor_offset, cells)
         if head.relative is not None:
-            cells = torch.full_like(decoder_ids, -1)  # the anchor cell each decoder input holds, or -1
-            if head.anchor_query is not None:
-                cells = torch.where(decoder_ids >= self.anchor_offset, decoder_ids - self.anchor_offset, cells)
             pointers = pointers + head.relative_logits(states, cells, self.vision.grid)
+        if same is not None:
+            pointers = pointers + head.same_logits(states, cells, *same)
         parts = [words.float(), pointers]
         if head.anchor_query is not None:
             parts.append(head.anchor_logits(states, patches, bias))
@@ -267,11 +285,14 @@ class PointerGCMP(GCMP):
         embeds, mask = self.encoder_inputs(prompts["input_ids"], prompts["attention_mask"], pixel_values, None)
         enc, bias = self._encode(embeds, mask, prompts["attention_mask"])
         dense = self.pointer_head.dense_outputs(self._dense_inputs(enc, embeds)).cpu()
+        same = None
         if self.pointer_head.crop_classes is not None:
             crops = self._prediction_crops(pixel_values, dense)
-            bias = bias + self._crop_bias(pixel_values, crops, None, embeds, enc, prompts["attention_mask"],
-                                          prompts["input_ids"])[0]
-        cells, words = self._decode_pointers(enc, mask, bias, max_new_tokens)
+            crop_bias, z = self._crop_bias(pixel_values, crops, None, embeds, enc, prompts["attention_mask"],
+                                           prompts["input_ids"])
+            bias = bias + crop_bias
+            same = self._same_inputs(z, crops, None, len(pixel_values), len(exprs))
+        cells, words = self._decode_pointers(enc, mask, bias, max_new_tokens, same)
         return pixel_values, dense, cells, words, embeds, enc
 
     @torch.no_grad()
@@ -319,10 +340,10 @@ class PointerGCMP(GCMP):
         return aux, crop
 
     def _decode_pointers(self, enc: torch.Tensor, mask: torch.Tensor, bias: torch.Tensor | None,
-                         max_new_tokens: int) -> tuple[list[list[tuple[int, float]]], list[list[int]]]:
+                         max_new_tokens: int, same=None) -> tuple[list[list[tuple[int, float]]], list[list[int]]]:
         """Greedy decoding of a batch: per expression, its target pointers as (cell, probability) in
         the order chosen, and the word ids it said (`none`). Anchor pointers are fed back to the
-        decoder but not returned."""
+        decoder but not returned. `same`: `_same_inputs` of the proposals, or None."""
         b, n, offset = enc.shape[0], self.vision.num_tokens, self.pointer_offset
         eos, device = self.base_lm.config.eos_token_id, enc.device
         ids = torch.full((b, 1), self.base_lm.config.decoder_start_token_id, dtype=torch.long, device=device)
@@ -332,7 +353,7 @@ class PointerGCMP(GCMP):
         cells: list[list[tuple[int, float]]] = [[] for _ in range(b)]
         words: list[list[int]] = [[] for _ in range(b)]
         for _ in range(max_new_tokens):
-            logits = self._joint_logits(self._decode_states(ids, enc, mask)[:, -1:], enc[:, :n], bias, ids)[:, 0]
+            logits = self._joint_logits(self._decode_states(ids, enc, mask)[:, -1:], enc[:, :n], bias, ids, same)[:, 0]
             self._mask_pointers(logits, used, used_anchor, [len(c) for c in cells])
             probs = logits.softmax(-1)
             nxt = self._next_tokens(probs)
@@ -357,9 +378,8 @@ class PointerGCMP(GCMP):
 
     def _mask_pointers(self, logits: torch.Tensor, used: torch.Tensor, used_anchor: torch.Tensor,
                        counts: list[int]) -> None:
-        """Rule out (in place) the pointers that may not come next: a cell already pointed at, any
-        target after `model.pointer.max_targets` of them (`counts`: targets so far), and an anchor
-        once a target was pointed at or `max_targets` anchors were."""
+        """Rule out (in place) the pointers that may not come next: a cell already pointed at, any target after `model.pointer.max_targets` of them (`counts`: targets so
+        far), and an anchor once a target was pointed at or `max_targets` anchors were."""
         n, offset, limit = self.vision.num_tokens, self.pointer_offset, self.config.pointer.max_targets
         targets = logits[:, offset:offset + n]  # views: masking them masks `logits`
         targets[used] = float("-inf")

@@ -36,6 +36,8 @@ from gcmp.model.refine import BoxRefiner, jitter_boxes
 
 RELATIVE_FEATURES = 8  # see PointerHead.relative_logits
 CLASS_MATCH_FLOOR = 8.0  # see PointerConfig.crop_class_match: a crop's class log-odds are clipped at -8
+SAME_FEATURES = 4  # see PointerHead.same_logits: colour, shape, shape group, texture
+SAME_GROUPS = 4  # see PointerConfig.crop_same_match: learned groups of the shape classes
 
 # columns of `dense_targets`
 MASK, CENTRE, BOX, POINT = 0, 1, slice(2, 6), slice(6, 8)
@@ -98,11 +100,12 @@ class PointerConfig:
       plus the `crop_proposals` likeliest cells of the dense centre map with their own boxes;
       prediction: those likeliest cells with their refined boxes) get an embedding of the pixels
       around their box (the refiner's CNN, `gcmp.model.refine.BoxRefiner.embed`), trained to name
-      the colour and shape of the object at the cell against those words' embeddings
+      the colour and shape (and, with `model.aux.texture`, the texture) of the object at the cell
+      against those words' embeddings
       (`crop_loss`, weight `crop_weight`), and each word-match head adds its gated cosine of the
       crop embedding with the prompt's words at those cells (scale learned, from 1).
     crop_proposals: how many of the likeliest centre-map cells get a crop (see `crops`).
-    crop_weight: weight of the crops' colour and shape cross-entropy (logged as `crop_loss`).
+    crop_weight: weight of the crops' class cross-entropies (logged as `crop_loss`).
     crop_class_match: with `crops`, a second crop term that knows the classes: for each colour or
       shape word the prompt says (any form the templates use: "grey", "cubes"; `mention_matrix`),
       a proposal scores the log-probability its crop classes give that class (plus the log of
@@ -113,6 +116,21 @@ class PointerConfig:
       word embeddings and is the same for "the heart" whether the crop is a heart at 90% or at
       40%; the log-probability is large only for a crop the classes name, and the gate on the
       word's context can learn which words name the target and which an anchor.
+    crop_same_match: with `crops` and `anchors`, a term for "the same X as" that compares classes
+      instead of patch features: once the decoder has pointed at anchors, each proposal cell
+      scores how likely it is that its crop and the anchors' crops (their mean class
+      probabilities, detached like `crop_class_match`'s) have the same colour, the same shape,
+      the same texture (with `model.aux.texture`, whose classes the crops then name too) and the
+      same group of shapes (`SAME_GROUPS` soft groups of the shape classes, learned: "the
+      same profile as" sets a square plate with a block), each as the log of the probability
+      of agreeing plus the log of the class count (0 for a classifier that knows nothing),
+      clipped below at -`CLASS_MATCH_FLOOR`. A weight per feature read from the decoder state (a
+      linear map, zero at first, as `relative`) picks which agreement the words ask for. (A gate
+      open to 0.5 at first, as `crop_class_match`'s, did worse: it pulls every relation's target
+      towards the anchor's look until it learns to close, and after the quick start's 2,400
+      steps "same colour as" was no better than without the term; docs/tiny_recipe.md.) The
+      dot product of decoder state and patch must otherwise learn "same colour" from patch
+      features that name no shape (see `crops`).
     crop_image_size: with a positive side in pixels, the model takes its images at that size: the
       refiner (and `crops`) read them there, the vision encoder downsampled to its own input. The
       task suite renders at 224 px and the tiny encoder reads 128 px, where its objects are about
@@ -146,6 +164,7 @@ class PointerConfig:
     crop_jitters: int = 1
     crop_image_size: int = 0
     crop_class_match: bool = False
+    crop_same_match: bool = False
 
     def validate(self) -> None:
         if self.box_weight < 0 or self.centre_weight < 0 or self.refine_weight < 0:
@@ -167,6 +186,9 @@ class PointerConfig:
             raise config_error("model.pointer.refine_passes", f"must be >= 1, got {self.refine_passes}")
         if self.crop_class_match and not self.crops:
             raise config_error("model.pointer.crop_class_match", "scores the crops' classes: needs model.pointer.crops")
+        if self.crop_same_match and not (self.crops and self.anchors):
+            raise config_error("model.pointer.crop_same_match", "compares the anchors' crops with the proposals': "
+                               "needs model.pointer.crops and model.pointer.anchors")
         if self.crop_jitters < 1:
             raise config_error("model.pointer.crop_jitters", f"must be >= 1, got {self.crop_jitters}")
         if self.crop_proposals < 1 or self.crop_weight < 0:
@@ -202,6 +224,11 @@ class PointerHead(nn.Module):
             self.class_scale = nn.Parameter(torch.ones(cfg.word_match_heads))
         else:
             self.class_gate = None
+        self.same = nn.Linear(dim, SAME_FEATURES) if cfg.crop_same_match else None
+        if self.same is not None:  # start without the term
+            nn.init.zeros_(self.same.weight)
+            nn.init.zeros_(self.same.bias)
+        self.register_parameter("shape_groups", None)  # (shape classes, SAME_GROUPS), `attach_crop_classes`
         self.relative = nn.Linear(dim, RELATIVE_FEATURES) if cfg.relative else None
         if self.relative is not None:  # start without a position term
             nn.init.zeros_(self.relative.weight)
@@ -270,13 +297,60 @@ class PointerHead(nn.Module):
         sim = F.normalize(image_tokens.float(), dim=-1) @ F.normalize(text_embeds.float(), dim=-1).transpose(1, 2)
         return self.word_scale * (sim @ gate).transpose(1, 2)  # (B, N, L) @ (B, L, H) -> (B, H, N)
 
-    def attach_crop_classes(self, color: nn.Module, shape: nn.Module) -> None:
-        """The classifiers that name a crop's colour and shape (`PointerConfig.crops`): word-tied
-        classifiers of their own, built by the model from the aux head's vocabularies."""
-        self.crop_classes = nn.ModuleList([color, shape])
+    def attach_crop_classes(self, color: nn.Module, shape: nn.Module, texture: nn.Module | None = None) -> None:
+        """The classifiers that name a crop's colour, shape and (with `model.aux.texture`) texture
+        (`PointerConfig.crops`): word-tied classifiers of their own, built by the model from the aux
+        head's vocabularies."""
+        self.crop_classes = nn.ModuleList([color, shape] + ([texture] if texture is not None else []))
+        if self.same is not None:  # random, so the groups can part; a generator of its own leaves the global one alone
+            init = torch.randn(len(shape.bias), SAME_GROUPS, generator=torch.Generator().manual_seed(0))
+            self.shape_groups = nn.Parameter(init)
+
+    def class_probs(self, z: torch.Tensor) -> torch.Tensor:
+        """(K, C) colour, shape (and texture) probabilities of crop embeddings `z` (K, D) (background
+        columns included, in `class_log_odds`' order), detached (`PointerConfig.crop_same_match`)."""
+        with torch.no_grad():
+            return torch.cat([head(z).softmax(-1) for head in self.crop_classes], -1)
+
+    def same_logits(self, decoder_states: torch.Tensor, anchor_cells: torch.Tensor, probs: torch.Tensor,
+                    has: torch.Tensor) -> torch.Tensor:
+        """(B, T, N) "same X as" term of the target pointers (`PointerConfig.crop_same_match`).
+
+        decoder_states (B, T, D); anchor_cells (B, T') with T' >= T as in `relative_logits`;
+        probs (B, N, C): `class_probs` of each prompt's proposal cells (0 elsewhere); has (B, N):
+        1 at those cells. Zero before an anchor with a crop was pointed at and off the proposals.
+        """
+        n, colors, shapes = probs.shape[1], len(self.crop_classes[0].bias), len(self.crop_classes[1].bias)
+        is_anchor = (anchor_cells >= 0).float()
+        seen = (F.one_hot(anchor_cells.clamp(min=0), n).float() * is_anchor[..., None]).cumsum(1)
+        seen = (seen[:, -decoder_states.shape[1]:] > 0).float() * has[:, None, :]  # (B, T, N): anchors with crops
+        count = seen.sum(-1, keepdim=True)
+        anchor = seen @ probs / count.clamp(min=1)  # (B, T, C): the anchors' mean classes
+        groups = self.shape_groups.softmax(-1)  # (shape classes, SAME_GROUPS)
+        shape = slice(colors, colors + shapes)
+        texture = slice(colors + shapes, None)  # empty without texture classes: that feature is 0
+        pairs = [(anchor[..., :colors], probs[..., :colors]), (anchor[..., shape], probs[..., shape]),
+                 (anchor[..., shape] @ groups, probs[..., shape] @ groups), (anchor[..., texture], probs[..., texture])]
+        features = torch.stack([
+            ((a @ p.transpose(1, 2)).clamp(min=1e-12).log() + float(np.log(p.shape[-1]))).clamp(min=-CLASS_MATCH_FLOOR)
+            if p.shape[-1] else torch.zeros_like(probs[..., 0])[:, None].expand(-1, a.shape[1], -1)
+            for a, p in pairs], -1)  # (B, T, N, SAME_FEATURES)
+        valid = (count > 0).float() * has[:, None, :]  # (B, T, N)
+        weights = self.same(decoder_states.float())  # (B, T, SAME_FEATURES)
+        return (features * weights[:, :, None, :]).sum(-1) * valid
+
+    def proposal_probs(self, z: torch.Tensor, crop_image: torch.Tensor, cells: torch.Tensor,
+                       image_index: torch.Tensor, num_images: int, num_cells: int):
+        """Per prompt, (B, N, C) `class_probs` at its image's proposal cells (0 elsewhere) and (B, N)
+        1 at those cells, of crop embeddings `z` (K, D) at (crop_image, cells), for `same_logits`."""
+        probs = self.class_probs(z)
+        at = torch.zeros(num_images, num_cells, probs.shape[1], device=z.device).index_put((crop_image, cells), probs)
+        has = torch.zeros(num_images, num_cells, device=z.device).index_put(
+            (crop_image, cells), torch.ones_like(cells, dtype=z.dtype))
+        return at.index_select(0, image_index), has.index_select(0, image_index)
 
     def class_log_odds(self, z: torch.Tensor) -> torch.Tensor:
-        """(K, C) of crop embeddings `z` (K, D): their colour then shape log-probabilities
+        """(K, C) of crop embeddings `z` (K, D): their colour, shape (and texture) log-probabilities
         (background columns included, as `PointerGCMP.class_mentions` numbers the classes), plus
         the log of each classifier's class count, clipped below at -`CLASS_MATCH_FLOOR`;
         detached (`PointerConfig.crop_class_match`)."""
@@ -320,7 +394,7 @@ class PointerHead(nn.Module):
         return self.crop_scale * (sim @ gate).transpose(1, 2) * has_b[:, None, :]
 
     def crop_loss(self, z: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
-        """Cross-entropy of the crop embeddings' (K, D) colour and shape against `labels` (K, 2)
+        """Cross-entropy of the crop embeddings' (K, D) colour, shape (and texture) against `labels` (K, 2 or 3)
         (aux classes, 0 background, -100 ignored)."""
         return sum(F.cross_entropy(head(z), labels[:, i], ignore_index=-100)
                    for i, head in enumerate(self.crop_classes))

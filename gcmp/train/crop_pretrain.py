@@ -10,7 +10,7 @@ after 2,000 steps of 128 crops. So, with `crop_pretrain.steps`, training starts 
     training scenes in a seeded order, `chunk` at a time -> the model's pixel values -> every
     referable object's true box jittered `copies` times, each on its own -> RoI crops (a pool,
     kept as crops, not images) -> `epochs` shuffled passes of `batch` crops over the pool ->
-    refiner.embed_crops -> crop classes -> cross-entropy against [colour, shape]; next chunk
+    refiner.embed_crops -> crop classes -> cross-entropy against [colour, shape (, texture)]; next chunk
     (after the last, a new order and new jitter)
 
 with AdamW over the refiner's CNN, its embedding and the crop classes only (the LM's word
@@ -43,12 +43,13 @@ def crop_parameters(model) -> list[torch.nn.Parameter]:
 
 
 def crop_pools(model, train_ds, cfg, seed: int) -> Iterator[tuple[torch.Tensor, torch.Tensor]]:
-    """Endless pools of (crops (K, 3, size, size) in float16, [colour, shape] labels (K, 2)) of `cfg.chunk`
+    """Endless pools of (crops (K, 3, size, size) in float16, [colour, shape (, texture)] labels (K, 2 or 3)) of `cfg.chunk`
     training scenes each (see the module docstring); labels are 1 + vocabulary index, -100 for a
     value the model's aux vocabulary lacks."""
     aux, refiner = model.config.aux, model.pointer_head.refiner
-    colors = {c: i + 1 for i, c in enumerate(aux.colors)}
-    shapes = {s: i + 1 for i, s in enumerate(aux.shapes)}
+    kinds = [("color", aux.colors), ("shape", aux.shapes), ("texture", aux.textures)]
+    kinds = kinds[:len(model.pointer_head.crop_classes)]  # texture with `model.aux.texture`
+    tables = [(key, {v: i + 1 for i, v in enumerate(values)}) for key, values in kinds]
     usable = [i for i, objs in enumerate(train_ds.select_columns(["objects"])["objects"])
               if visible_largest_first(objs)]
     if not usable:
@@ -66,7 +67,7 @@ def crop_pools(model, train_ds, cfg, seed: int) -> Iterator[tuple[torch.Tensor, 
                 boxes = jitter_boxes(truth.repeat(cfg.copies, 1), generator=generator).clamp(0.0, 1.0)
                 pixels = model.preprocess([row["image"]])
                 crops.append(refiner.crops(pixels, torch.zeros(len(boxes), dtype=torch.long), refiner.regions(boxes)).half())
-                labels.append(torch.tensor([[colors.get(o.get("color"), IGNORE), shapes.get(o.get("shape"), IGNORE)]
+                labels.append(torch.tensor([[table.get(o.get(key), IGNORE) for key, table in tables]
                                             for o in objs]).repeat(cfg.copies, 1))
             yield torch.cat(crops), torch.cat(labels)
 

@@ -368,7 +368,7 @@ def test_crops_name_their_objects_and_join_the_word_match_at_their_cells(tiny_co
     def pointer_bias(m, scale):  # the word-match terms prediction decodes with, at crop scale `scale`
         seen = []
         decode = m._decode_pointers
-        m._decode_pointers = lambda enc, mask, bias, limit: seen.append(bias) or decode(enc, mask, bias, limit)
+        m._decode_pointers = lambda enc, mask, bias, *rest: seen.append(bias) or decode(enc, mask, bias, *rest)
         with torch.no_grad():
             m.pointer_head.crop_scale.fill_(scale)
         m.predict(images[:1], ["the red block"], mode="box")
@@ -442,6 +442,82 @@ def test_crop_class_match_scores_the_named_classes_at_the_proposals(tiny_config,
     assert len(model.predict(images[:1], ["the grey cubes"], mode="box")) == 1  # prediction says the classes too
     with pytest.raises(ConfigError, match="model.pointer.crop_class_match"):
         tiny_config(**{**POINTER, "pointer.crop_class_match": True})
+
+
+def test_crop_same_match_scores_agreement_with_the_anchors_crops(tiny_config, tokenizer, images, tmp_path):
+    """`model.pointer.crop_same_match`: once an anchor with a crop was pointed at, each proposal cell
+    gets the decoder-weighted log-probability that its crop's colour / shape / shape group agrees
+    with the anchor's; nothing before the anchor or off the proposals; trained through the
+    forward pass, used by prediction, saved and loaded."""
+    from gcmp.model.aux_head import patch_labels
+    from gcmp.model.pointer_head import CLASS_MATCH_FLOOR, SAME_GROUPS
+
+    torch.manual_seed(0)
+    config = tiny_config(**{**CROPS, "aux.colors": ["red", "blue"], "aux.shapes": ["block", "ball"],
+                            "pointer.anchors": True, "pointer.crop_same_match": True})
+    model = GCMP.build(config, tokenizer)
+    head, n = model.pointer_head, model.vision.num_tokens  # 16 cells
+    assert tuple(head.shape_groups.shape) == (3, SAME_GROUPS)  # background, block, ball
+    colour = {"red": [0.0, 1.0, 0.0], "blue": [0.0, 0.0, 1.0]}
+    shape = {"block": [0.0, 1.0, 0.0], "ball": [0.0, 0.0, 1.0]}
+    probs = torch.zeros(1, n, 6)
+    has = torch.zeros(1, n)
+    for cell, (c, s) in {2: ("red", "block"), 5: ("red", "ball"), 9: ("blue", "block")}.items():
+        probs[0, cell] = torch.tensor(colour[c] + shape[s])
+        has[0, cell] = 1.0
+    states = torch.randn(1, 3, model.lm.config.d_model)
+    anchors = torch.tensor([[-1, 2, -1]])  # decoder input 1 points at the red block's cell as the anchor
+    assert head.same_logits(states, anchors, probs, has).abs().max() == 0  # zero-initialised
+    with torch.no_grad():
+        head.same.bias.copy_(torch.tensor([1.0, 0.0, 0.0, 0.0]))  # weight on "same colour"
+    term = head.same_logits(states, anchors, probs, has)[0]
+    assert term[0].abs().max() == 0  # no anchor yet
+    same, other, floor = float(np.log(3)), max(float(np.log(1e-12) + np.log(3)), -CLASS_MATCH_FLOOR), -CLASS_MATCH_FLOOR
+    for step in (1, 2):
+        assert torch.allclose(term[step, [2, 5, 9]], torch.tensor([same, same, floor])) and other == floor
+        assert (term[step][has[0] == 0] == 0).all()  # off the proposals
+    with torch.no_grad():
+        head.same.bias.copy_(torch.tensor([0.0, 1.0, 0.0, 0.0]))  # "same shape": the blue block, not the red ball
+        assert torch.allclose(head.same_logits(states, anchors, probs, has)[0, 2, [5, 9]], torch.tensor([floor, same]))
+    assert torch.allclose(head.same_logits(states[:, -1:], anchors, probs, has)[0, 0],
+                          head.same_logits(states, anchors, probs, has)[0, 2])  # decoding: the last step alone
+    assert head.same_logits(states, torch.tensor([[-1, 3, -1]]), probs, has).abs().max() == 0  # anchor without a crop
+
+    grid = model.vision.grid
+    collate = Collator(tokenizer, 32, 32, pointer_offset=model.pointer_offset, anchor_offset=model.anchor_offset)
+    pixels = model.preprocess(images[:1])
+    objects = [{**_obj([1, 1, 20, 20]), "color": "red", "shape": "block"},
+               {**_obj([30, 10, 50, 30]), "color": "red", "shape": "ball"}]
+    batch = collate([{"prompt": "box: all things with the same colour as the block", "target": "",
+                      "pointer_cells": pointer_cells([objects[1]["bbox"]], 60, 40, grid), "pixel_values": pixels[0],
+                      "anchor_cells": pointer_cells([objects[0]["bbox"]], 60, 40, grid)}])
+    dense = dense_targets(objects, 60, 40, grid)[None]
+    aux = patch_labels(objects, 60, 40, grid, ["red", "blue"], ["block", "ball"], centre_cells=True)[None]
+    with torch.no_grad():
+        head.same.bias.zero_()
+    out = model(**batch, dense_targets=dense, aux_labels=aux)
+    out.loss.backward()
+    assert head.same.bias.grad.abs().sum() > 0 and not head.shape_groups.grad.any()  # the group term has weight 0
+    with torch.no_grad():
+        head.same.bias.copy_(torch.tensor([0.0, 0.0, 5.0, 0.0]))
+    model.zero_grad()
+    model(**batch, dense_targets=dense, aux_labels=aux).loss.backward()
+    assert head.shape_groups.grad.abs().sum() > 0  # the groups learn through the term
+
+    model.eval()
+    seen = []
+    decode = model._decode_pointers
+    model._decode_pointers = lambda enc, mask, bias, limit, same: seen.append(same) or decode(enc, mask, bias, limit, same)
+    first = model.predict(images[:1], ["all things with the same colour as the block"], mode="box")[0]
+    del model._decode_pointers
+    probs_b, has_b = seen[0]
+    assert tuple(probs_b.shape) == (1, n, 6) and int(has_b.sum()) == model.config.pointer.crop_proposals
+    model.save_pretrained(tmp_path / "m")
+    again = GCMP.from_pretrained(tmp_path / "m").predict(images[:1], ["all things with the same colour as the block"],
+                                                         mode="box")[0]
+    assert (again.boxes, again.scores) == (first.boxes, first.scores)
+    with pytest.raises(ConfigError, match="model.pointer.crop_same_match"):
+        tiny_config(**{**CROPS, "pointer.crop_same_match": True})  # no anchors
 
 
 def test_crop_jitters_add_copies_of_the_true_boxes_to_the_crop_loss_only(tiny_config, tokenizer, images):

@@ -94,3 +94,41 @@ def test_bad_crop_pretraining_values_are_one_line_errors(tiny_args, tmp_path, ca
         err = capsys.readouterr().err.strip()
         assert key in err and len(err.splitlines()) == 1, err
         assert not out.exists()
+
+
+def test_with_the_aux_texture_the_crops_name_textures_too(tiny_args, data_dir, tmp_path):
+    """`model.aux.texture` with `crops`: a third crop classifier over the aux head's textures, trained
+    on the objects' textures (pools and the main loop), scored by the class match ("swirly") and
+    compared by `crop_same_match`'s texture feature."""
+    out = tmp_path / "tex"
+    assert main(tiny_args(out, *CROPS, *FROZEN_LOOP, *PRETRAIN, "model.aux.texture=true", "model.aux.textures=[plain,swirl]",
+                          "model.pointer.anchors=true",
+                          "model.pointer.crop_class_match=true", "model.pointer.crop_same_match=true")) == 0
+    model = GCMP.from_pretrained(out / "final")
+    aux, head = model.config.aux, model.pointer_head
+    assert len(head.crop_classes) == 3 and len(head.crop_classes[2].bias) == len(aux.textures) + 1 == 3
+    rows = load_split(str(data_dir), "train")
+    crops, labels = next(crop_pools(model, rows, CropPretrainConfig(chunk=2, copies=1), seed=5))
+    from gcmp.model.aux_head import visible_largest_first
+
+    order = __import__("numpy").random.default_rng(5).permutation(len(rows)).tolist()[:2]
+    objects = [o for i in order for o in visible_largest_first(rows[i]["objects"])]
+    assert labels[:, 2].tolist() == [aux.textures.index(o["texture"]) + 1 for o in objects]
+    forms = {tuple(f): c for f, c in zip(model._mention_forms, model._mention_classes)}
+    swirl = 1 + len(aux.colors) + 1 + len(aux.shapes) + 1 + aux.textures.index("swirl")
+    assert forms[tuple(model._word_ids("swirly"))] == swirl and model._mention_columns == swirl + len(aux.textures) - \
+        aux.textures.index("swirl")
+    probs = torch.zeros(1, model.vision.num_tokens, model._mention_columns)
+    probs[0, [1, 2], swirl] = 1.0  # two swirly crops (`class_probs` has the mention columns)
+    probs[0, 1, [1, len(aux.colors) + 2]] = 1.0  # colour 1, shape 1
+    probs[0, 2, [2, len(aux.colors) + 3]] = 1.0  # colour 2, shape 2
+    has = torch.zeros(1, model.vision.num_tokens)
+    has[0, [1, 2]] = 1.0
+    with torch.no_grad():
+        head.same.bias.copy_(torch.tensor([0.0, 0.0, 0.0, 1.0]))  # weight on "same texture"
+        term = head.same_logits(torch.zeros(1, 2, model.lm.config.d_model), torch.tensor([[-1, 1]]), probs, has)
+    assert float(term[0, 1, 2]) > 0 == float(term[0, 0, 2])  # once the anchor is pointed at, the other swirly
+    with torch.no_grad():  # crop agrees with its texture; a plain one would not
+        probs[0, 2, [swirl, swirl - 1]] = torch.tensor([0.0, 1.0])
+        assert float(head.same_logits(torch.zeros(1, 2, model.lm.config.d_model), torch.tensor([[-1, 1]]), probs,
+                                      has)[0, 1, 2]) < 0
