@@ -13,11 +13,15 @@ train_config: configs/train/tiny_cpu.yaml
 # 2,400 of tiny_cpu's 9,000 steps, with the object-centred crops (docs/model.md: the refiner's CNN
 # names each proposal's colour and shape from 224 px crops, trained alone first for 2,000 steps,
 # and the pointer scores the classes the words name at each proposal): on the same data they
-# moved task success from 22.6-26.2% to 36.1% for 2.4x the training time; and two refiner passes
-# at prediction (docs/tiny_recipe.md, "The quick start as shipped").
+# moved task success from 22.6-26.2% to 36.1% for 2.4x the training time; two refiner passes
+# at prediction; and "the same X as" scored from the crops' classes against the anchor's
+# (`crop_same_match`: `test` "same colour as" 35 -> 74%, task success 31.7 -> 37.7%; docs/tiny_recipe.md,
+# "The same as the anchor"). The crops' textures (`model.aux.texture=true`) lift `test` further
+# but not the planner's success, and cost a fifth more time: off.
 train_overrides: [max_steps=2400, model.aux.centre_cells=true, model.pointer.crops=true, model.pointer.crop_jitters=4,
                   optim.lr_refiner=3.0e-3, model.pointer.crop_image_size=224, crop_pretrain.steps=2000,
-                  model.pointer.crop_class_match=true, model.pointer.refine_passes=2]
+                  model.pointer.crop_class_match=true, model.pointer.refine_passes=2,
+                  model.pointer.crop_same_match=true]
 eval_limit: 300
 eval_batch_size: 32
 eval_num_beams: 1

@@ -5,12 +5,12 @@ num_scenes: 36
 data_overrides: [render.width=128, render.height=128]
 workers: 1
 train_config: configs/train/tiny_cpu.yaml
-# the default's model (the crops, their pretraining, the class match, two refiner passes), so that
+# the default's model (the crops, their pretraining, the class and same match, two refiner passes), so that
 # every stage runs through the same code paths as the real quick start
 train_overrides: [max_steps=4, eval.every=0, eval.val_samples=8, checkpoint_every=2, tracking.log_every=1,
                   model.aux.centre_cells=true, model.pointer.crops=true, model.pointer.crop_jitters=4,
                   model.pointer.crop_image_size=224, crop_pretrain.steps=2, model.pointer.crop_class_match=true,
-                  model.pointer.refine_passes=2]
+                  model.pointer.refine_passes=2, model.pointer.crop_same_match=true]
 eval_limit: 16
 eval_batch_size: 16
 eval_num_beams: 1
