@@ -31,6 +31,10 @@ class DataConfig:
       tokenizer spells a word it has never seen letter by letter; this teaches the model that
       such a word does not change what is referred to (held-out templates add words like
       "you can see").
+    shuffle_targets: a pointer model's targets in a random order per (epoch, pair) instead of
+      raster order (`gcmp.model.pointer_head.pointer_cells`). In raster order, a decoder that
+      points at an answer's later target first has learned that nothing comes after it, and
+      stops: with shuffled targets it learns the rest of a set from any part of it.
     """
 
     train_split: str = "train"
@@ -41,6 +45,7 @@ class DataConfig:
     pairs_per_image: int = 1
     hflip: bool = False
     noise_words: float = 0.0
+    shuffle_targets: bool = False
 
     def validate(self) -> None:
         if not 0.0 <= self.point_ratio <= 1.0:

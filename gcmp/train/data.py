@@ -195,7 +195,9 @@ class PairDataset(Dataset):
     with probability 1/2 per epoch (a function of seed, epoch and row, so all pairs of a
     scene in a batch agree): image, boxes, points, per-cell labels (on the token `grid`), and
     the words left/right in the expression. With `noise_words` (a probability), an expression
-    gets a made-up word (`insert_noise_word`). `set_epoch` changes these draws per epoch.
+    gets a made-up word (`insert_noise_word`). With `shuffle_targets` (`data.shuffle_targets`),
+    the pointer cells of a pair with several targets come in a random order instead of raster
+    order. `set_epoch` changes these draws per epoch.
     """
 
     def __init__(
@@ -216,6 +218,7 @@ class PairDataset(Dataset):
         noise_words: float = 0.0,
         owned_cells: bool = False,
         carry_dense: bool = True,
+        shuffle_targets: bool = False,
     ):
         if owned_cells and (pointer_grid is None or dense is None):
             raise ValueError("owned_cells needs the pointer grid and the scenes' dense targets")
@@ -235,6 +238,7 @@ class PairDataset(Dataset):
         self.dense = dense
         self.hflip = hflip
         self.noise_words = noise_words
+        self.shuffle_targets = shuffle_targets
         self._last: tuple[tuple[int, bool], torch.Tensor] | None = None
         self.grid = grid or pointer_grid or aux_target_grid
         if hflip and (aux_labels is not None or dense is not None) and self.grid is None:
@@ -299,7 +303,10 @@ class PairDataset(Dataset):
                 item["dense_targets"] = dense
         if self.pointer_grid is not None:
             own = dense if self.owned_cells else None
-            item["pointer_cells"] = pointer_cells(pair.boxes, pair.width, pair.height, self.pointer_grid, own)
+            cells = pointer_cells(pair.boxes, pair.width, pair.height, self.pointer_grid, own)
+            if self.shuffle_targets and len(cells) > 1:
+                cells = [cells[i] for i in np.random.default_rng([self.seed, self.epoch, index, 17]).permutation(len(cells))]
+            item["pointer_cells"] = cells
             if pair.anchor_boxes:
                 item["anchor_cells"] = anchor_cells(pair.anchor_boxes, pair.width, pair.height, self.pointer_grid, own)
         return item

@@ -219,6 +219,7 @@ class Trainer:
             self.train_ds, self.pairs, model.preprocess, cfg.seed, cfg.data.point_ratio, features,
             aux_labels=aux_labels, aux_target_grid=grid if aux.target else None, pointer_grid=self.pointer_grid,
             dense=self._dense(self.train_ds), hflip=cfg.data.hflip, grid=grid, noise_words=cfg.data.noise_words,
+            shuffle_targets=cfg.data.shuffle_targets,
             owned_cells=self.owned_cells,
         )
         self.collate = Collator(self.tokenizer, cfg.model.max_prompt_tokens, cfg.model.max_target_tokens,

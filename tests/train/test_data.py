@@ -196,3 +196,22 @@ def test_noise_words_insert_one_made_up_word_into_some_expressions(data_dir):
     assert [data[i]["prompt"] for i in range(len(pairs))] != again
     plain = PairDataset(ds, pairs, _preprocess, seed=0, point_ratio=0.0)
     assert all(plain[i]["prompt"] == BoxCodec.prompt(pairs[i].text, "box") for i in range(len(pairs)))
+
+
+def test_shuffle_targets_orders_a_pairs_pointer_cells_at_random_per_epoch(data_dir):
+    """`data.shuffle_targets`: the same cells as in raster order, in a seeded order per (epoch, pair)."""
+    ds, pairs = load_pairs(str(data_dir), "train")
+    grid = (4, 4)
+    raster = PairDataset(ds, pairs, _preprocess, seed=0, point_ratio=0.0, pointer_grid=grid)
+    shuffled = PairDataset(ds, pairs, _preprocess, seed=0, point_ratio=0.0, pointer_grid=grid, shuffle_targets=True)
+    many = [i for i in range(len(pairs)) if len(raster[i]["pointer_cells"]) > 1]
+    assert len(many) >= 3
+    assert all(raster[i]["pointer_cells"] == sorted(raster[i]["pointer_cells"]) for i in many)
+    orders = {}
+    for epoch in range(4):
+        shuffled.set_epoch(epoch)
+        orders[epoch] = [shuffled[i]["pointer_cells"] for i in many]
+        assert all(sorted(o) == raster[i]["pointer_cells"] for o, i in zip(orders[epoch], many))
+        assert orders[epoch] == [shuffled[i]["pointer_cells"] for i in many]  # deterministic per epoch
+    assert any(o != sorted(o) for epoch in orders for o in orders[epoch])  # not raster order
+    assert len({tuple(map(tuple, orders[e])) for e in orders}) > 1  # redrawn each epoch
