@@ -378,8 +378,9 @@ class PointerGCMP(GCMP):
 
     def _mask_pointers(self, logits: torch.Tensor, used: torch.Tensor, used_anchor: torch.Tensor,
                        counts: list[int]) -> None:
-        """Rule out (in place) the pointers that may not come next: a cell already pointed at, any target after `model.pointer.max_targets` of them (`counts`: targets so
-        far), and an anchor once a target was pointed at or `max_targets` anchors were."""
+        """Rule out (in place) the pointers that may not come next: a cell already pointed at, any
+        target after `model.pointer.max_targets` of them (`counts`: targets so far), and an anchor
+        once a target was pointed at or `max_targets` anchors were."""
         n, offset, limit = self.vision.num_tokens, self.pointer_offset, self.config.pointer.max_targets
         targets = logits[:, offset:offset + n]  # views: masking them masks `logits`
         targets[used] = float("-inf")

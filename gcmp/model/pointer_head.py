@@ -333,7 +333,7 @@ class PointerHead(nn.Module):
                  (anchor[..., shape] @ groups, probs[..., shape] @ groups), (anchor[..., texture], probs[..., texture])]
         features = torch.stack([
             ((a @ p.transpose(1, 2)).clamp(min=1e-12).log() + float(np.log(p.shape[-1]))).clamp(min=-CLASS_MATCH_FLOOR)
-            if p.shape[-1] else torch.zeros_like(probs[..., 0])[:, None].expand(-1, a.shape[1], -1)
+            if p.shape[-1] else anchor.new_zeros(anchor.shape[0], anchor.shape[1], n)
             for a, p in pairs], -1)  # (B, T, N, SAME_FEATURES)
         valid = (count > 0).float() * has[:, None, :]  # (B, T, N)
         weights = self.same(decoder_states.float())  # (B, T, SAME_FEATURES)
@@ -343,11 +343,8 @@ class PointerHead(nn.Module):
                        image_index: torch.Tensor, num_images: int, num_cells: int):
         """Per prompt, (B, N, C) `class_probs` at its image's proposal cells (0 elsewhere) and (B, N)
         1 at those cells, of crop embeddings `z` (K, D) at (crop_image, cells), for `same_logits`."""
-        probs = self.class_probs(z)
-        at = torch.zeros(num_images, num_cells, probs.shape[1], device=z.device).index_put((crop_image, cells), probs)
-        has = torch.zeros(num_images, num_cells, device=z.device).index_put(
-            (crop_image, cells), torch.ones_like(cells, dtype=z.dtype))
-        return at.index_select(0, image_index), has.index_select(0, image_index)
+        where = (crop_image, cells, image_index, num_images, num_cells)
+        return per_prompt(self.class_probs(z), *where), per_prompt(z.new_ones(len(z), 1), *where)[..., 0]
 
     def class_log_odds(self, z: torch.Tensor) -> torch.Tensor:
         """(K, C) of crop embeddings `z` (K, D): their colour, shape (and texture) log-probabilities
@@ -373,8 +370,7 @@ class PointerHead(nn.Module):
         if self.class_gate is not None:
             if mentions is None:
                 raise ValueError("model.pointer.crop_class_match needs the prompts' class mentions")
-            odds = torch.zeros(len(pixel_values), num_cells, mentions.shape[-1], device=z.device)
-            odds = odds.index_put((crop_image, cells), self.class_log_odds(z)).index_select(0, image_index)
+            odds = per_prompt(self.class_log_odds(z), crop_image, cells, image_index, len(pixel_values), num_cells)
             said = odds @ mentions.float().transpose(1, 2)  # (B, N, L): each word's class at each cell
             gate = torch.sigmoid(self.class_gate(text_states.float())) * text_mask.float()[..., None]  # (B, L, H)
             bias = bias + self.class_scale[None, :, None] * (said @ gate).transpose(1, 2)
@@ -385,11 +381,8 @@ class PointerHead(nn.Module):
                       text_mask: torch.Tensor, num_cells: int) -> torch.Tensor:
         """(B, H, N) `crops`' term: the gated cosine of the crop embeddings `z` (K, D) with the prompts' words."""
         gate = torch.sigmoid(self.word_gate(text_states.float())) * text_mask.float()[..., None]  # (B, L, H)
-        z_of = torch.zeros(num_images, num_cells, z.shape[1], device=z.device)
-        z_of = z_of.index_put((crop_image, cells), z)  # (I, N, D); distinct (image, cell) pairs: no sums
-        has = torch.zeros(num_images, num_cells, device=z.device).index_put((crop_image, cells),
-                                                                            torch.ones_like(cells, dtype=z.dtype))
-        z_b, has_b = z_of.index_select(0, image_index), has.index_select(0, image_index)  # per prompt
+        where = (crop_image, cells, image_index, num_images, num_cells)
+        z_b, has_b = per_prompt(z, *where), per_prompt(z.new_ones(len(z), 1), *where)[..., 0]  # per prompt
         sim = F.normalize(z_b, dim=-1) @ F.normalize(text_embeds.float(), dim=-1).transpose(1, 2)  # (B, N, L)
         return self.crop_scale * (sim @ gate).transpose(1, 2) * has_b[:, None, :]
 
@@ -446,6 +439,14 @@ class PointerHead(nn.Module):
         """Refined normalised boxes (K, 4) (corners sorted) and points (K, 2) of coarse ones."""
         out = self.refiner(pixel_values, image_index, boxes, points).clamp(0.0, 1.0)
         return sorted_corners(out[:, :4]), out[:, 4:]
+
+
+def per_prompt(values: torch.Tensor, crop_image: torch.Tensor, cells: torch.Tensor, image_index: torch.Tensor,
+               num_images: int, num_cells: int) -> torch.Tensor:
+    """(B, N, C) of proposal values (K, C) at (crop_image, cells) (one proposal per image and cell),
+    0 at the other cells, for each prompt b about image `image_index[b]`."""
+    at = torch.zeros(num_images, num_cells, values.shape[1], device=values.device, dtype=values.dtype)
+    return at.index_put((crop_image, cells), values).index_select(0, image_index)
 
 
 def cell_boxes(offsets: torch.Tensor, cells: torch.Tensor, width: float, height: float,
