@@ -24,7 +24,8 @@ from gcmp.data_gen.render import RenderedScene
 from gcmp.errors import GcmpError
 from ramp_lite.env import TabletopEnv
 from ramp_lite.grammar import DEFAULT_SUITE, suite_assets
-from ramp_lite.tasks import load_suite
+from ramp_lite.task_scenes import SWEEP_GENERATORS
+from ramp_lite.tasks import ASSET_POOLS, load_suite
 
 # Episode seeds of dataset scenes start here; `ramp-lite run` plays seeds --seed, --seed + 1, ...
 SEED_BASE = 2**63
@@ -46,13 +47,44 @@ def check_tasks(names: list[str] | None, suite) -> list[str]:
 
 
 def check_held_out(cfg, suite) -> None:
-    """The suite's L3 objects must be among the dataset's held-out objects (an error naming the key)."""
+    """The suite's L3 objects must be among the dataset's held-out objects, and no held-out object
+    or combination may be one the suite shows outside L3 (`suite_looks`): a perceptor trained
+    without it would be asked for it in the planner's episodes. An error names the key."""
     missing = sorted(suite.held_out_assets - set(cfg.splits.heldout_objects))
     if missing:
         raise config_error("splits.heldout_objects",
                            f"the ramp_suite source's tasks hold {', '.join(missing)} out for level L3 (novel "
                            "objects); hold them out of the dataset's training splits too (configs/data/mix.yaml "
                            "does)")
+    looks = suite_looks(suite)
+    for i, name in enumerate(cfg.splits.heldout_objects):
+        if name in looks:
+            raise config_error(f"splits.heldout_objects[{i}]",
+                               f"the ramp_suite source's tasks show '{name}' outside level L3, so the planner asks "
+                               "for it; hold out an object the suite does not use (configs/data/mix.yaml does)")
+    for i, (asset, color) in enumerate(cfg.splits.heldout_combos):
+        if color in looks.get(asset, ()):
+            raise config_error(f"splits.heldout_combos[{i}]",
+                               f"the ramp_suite source's tasks show a {color} {asset} outside level L3, so the "
+                               "planner asks for it; hold out a combination the suite does not use "
+                               "(configs/data/mix.yaml does)")
+
+
+def suite_looks(suite) -> dict[str, set[str]]:
+    """The colours each asset may take in the suite's scenes outside its L3 objects: per asset of
+    a task's pools (and sweep zone and line) at any level, its own colours among the task's object
+    and container colours at that level."""
+    looks: dict[str, set[str]] = {}
+    for level in suite.levels or ["L1"]:
+        for name in (suite.level_tasks(level) if suite.levels else suite.names):
+            p = suite.scene_params(name, level)
+            assets = {a for key in ASSET_POOLS for a in getattr(p, key)}
+            if suite.task(name).generator in SWEEP_GENERATORS:
+                assets |= {p.zone, p.line}
+            colors = set(p.colors) | set(p.container_colors)
+            for asset in assets - suite.held_out_assets:
+                looks.setdefault(asset, set()).update(colors & set(suite.catalogue.assets[asset].colors))
+    return looks
 
 
 class SuiteScenes:

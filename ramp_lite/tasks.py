@@ -46,7 +46,8 @@ from ramp_lite.task_scenes import (DIRECTION_RELATIONS, GENERATORS, REL_AXIS, SW
                                    PromptPart, Retry, SceneParams)
 
 VARIANTS = ("plain", "enriched")
-_POOLS = ("objects", "distractor_objects", "containers", "anchors", "blockers")
+ASSET_POOLS = (  # the SceneParams fields that list assets a scene may show
+    "objects", "distractor_objects", "containers", "anchors", "blockers")
 
 
 @dataclass
@@ -243,11 +244,11 @@ class Suite:
                         raise config_error(f"levels.{level}.{key}[{i}]", f"unknown asset '{name}'")
         for name, task in config.tasks.items():
             p = task.scene
-            for key in (*_POOLS, "novel_objects", "novel_containers"):
+            for key in (*ASSET_POOLS, "novel_objects", "novel_containers"):
                 for i, asset in enumerate(getattr(p, key)):
                     if asset not in assets:
                         raise config_error(f"tasks.{name}.scene.{key}[{i}]", f"unknown asset '{asset}'")
-                    if key in _POOLS and asset in held_out:
+                    if key in ASSET_POOLS and asset in held_out:
                         raise config_error(f"tasks.{name}.scene.{key}[{i}]",
                                            f"'{asset}' is held out for level L3; it may only be in novel_objects "
                                            "or novel_containers")

@@ -4,7 +4,11 @@
 # settings). The suite's asset catalogue (configs/ramp/assets.yaml) joins the dataset's, and
 # its level-L3 objects (letter_R, diamond, hexagon, star; containers pallet, pan) are held out
 # of every training split here, so a perceptor trained on this mix has never seen the objects
-# of the suite's novel-object level. Everything else equals default.yaml.
+# of the suite's novel-object level; and the held-out objects and combinations of the dataset's
+# own L2/L3 splits are ones the suite never shows (default.yaml's pentagon and red heart, blue
+# triangle, green block, yellow cup are objects of the suite's L1 episodes: a perceptor that never
+# saw them was asked for them there; `gcmp-data generate` refuses such a list). Everything else
+# equals default.yaml.
 # Every key not set here takes the default of gcmp.data_gen.config.DataConfig.
 #   gcmp-data generate --config configs/data/mix.yaml --out DIR
 seed: 0
@@ -46,9 +50,9 @@ splits:
     test_l2_combos: 0.035
     test_l3_objects: 0.035
     test_l4_templates: 0.03
-  # L2: attribute-object combinations never seen in train/val/test.
-  heldout_combos: [[heart, red], [triangle, blue], [block, green], [cup, yellow]]
-  # L3: objects never seen in train/val/test: default.yaml's and the suite's L3 objects.
-  heldout_objects: [pentagon, orange, letter_R, diamond, hexagon, star, pallet, pan]
+  # L2: attribute-object combinations never seen in train/val/test (of assets the suite does not use).
+  heldout_combos: [[arch, red], [pyramid, blue], [sphere, green], [tray, yellow]]
+  # L3: objects never seen in train/val/test: two the suite does not use and the suite's L3 objects.
+  heldout_objects: [cone, orange, letter_R, diamond, hexagon, star, pallet, pan]
   # L4: templates used only in test_l4_templates (one per reference type).
   heldout_templates: [simple_see, simple_bare, attr_same_every, spatial_ordinal_counting, spatial_between_that, know_all]

@@ -6,7 +6,8 @@
 # Every key not set here takes the default of gcmp.data_gen.config.DataConfig.
 #   gcmp-data generate --config configs/data/ramp_suite.yaml --out DIR --num-scenes 2000
 # Mixed with random scenes (what the quick start trains on): configs/data/mix.yaml.
-# The suite's level-L3 objects must be held out (splits.heldout_objects).
+# The suite's level-L3 objects must be held out (splits.heldout_objects), and no object or
+# combination the suite shows outside L3 may be (configs/data/mix.yaml).
 seed: 0
 num_scenes: 1000
 scenes_per_chunk: 25
@@ -27,5 +28,5 @@ expressions:
   spatial_margin: 0.03
 
 splits:
-  heldout_combos: [[heart, red], [triangle, blue], [block, green], [cup, yellow]]
-  heldout_objects: [pentagon, orange, letter_R, diamond, hexagon, star, pallet, pan]
+  heldout_combos: [[arch, red], [pyramid, blue], [sphere, green], [tray, yellow]]
+  heldout_objects: [cone, orange, letter_R, diamond, hexagon, star, pallet, pan]

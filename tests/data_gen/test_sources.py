@@ -113,6 +113,9 @@ def test_suite_scenes_avoid_held_out_objects_and_combos():
     ("ramp_suite.tasks=[spatial, juggling]", "ramp_suite.tasks[1]"),
     ("ramp_suite.fractions={train: 0.5, test: 0.5}", "ramp_suite.fractions.test"),
     ("splits.heldout_objects=[pentagon, orange]", "splits.heldout_objects"),  # the suite's L3 objects missing
+    # an object or a combination the suite's L1-L4 episodes show: the planner would ask for it
+    ("splits.heldout_objects=[letter_R, diamond, hexagon, star, pallet, pan, pentagon]", "splits.heldout_objects[6]"),
+    ("splits.heldout_combos=[[arch, red], [block, green]]", "splits.heldout_combos[1]"),
 ])
 def test_bad_source_config_is_one_line_error_and_writes_nothing(tmp_path, capsys, override, key):
     out = tmp_path / "ds"
