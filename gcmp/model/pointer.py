@@ -23,6 +23,7 @@ from typing import Sequence
 
 import numpy as np
 import torch
+from torchvision.ops import boxes as box_ops
 from transformers.modeling_outputs import Seq2SeqLMOutput
 
 from gcmp.model.box_codec import BoxCodec
@@ -194,15 +195,29 @@ class PointerGCMP(GCMP):
 
     def _prediction_crops(self, pixel_values: torch.Tensor, dense: torch.Tensor):
         """The prediction proposals of images with dense outputs (I, N, 7) (CPU): the
-        `crop_proposals` likeliest cells of each centre map with their refined boxes."""
-        m = min(self.config.pointer.crop_proposals, dense.shape[1])
-        top = dense[..., 0].topk(m, dim=1).indices.tolist()
+        `crop_proposals` likeliest cells of each centre map (with `crop_nms`, of those whose
+        coarse boxes overlap no likelier one's) with their refined boxes."""
+        cfg = self.config.pointer
+        m = min(cfg.crop_proposals, dense.shape[1])
+        if cfg.crop_nms > 0:
+            top = [self._suppressed(d, m) for d in dense]
+        else:
+            top = dense[..., 0].topk(m, dim=1).indices.tolist()
         read = self._read_boxes(pixel_values, dense, top)
         device = pixel_values.device
         image = torch.arange(len(dense), device=device).repeat_interleave(m)
         cell = torch.tensor(top, device=device).flatten()
         boxes = torch.tensor([b for r in read for b in r[0]], device=device)
         return image, cell, boxes
+
+    def _suppressed(self, dense: torch.Tensor, m: int) -> list[int]:
+        """`_prediction_crops`' cells of one image's dense outputs (N, 7) under `crop_nms`: greedy
+        non-maximum suppression of the coarse boxes of the likeliest 4 x `m` cells, then the
+        likeliest `m` kept (fewer only when fewer survive)."""
+        order = dense[:, 0].topk(min(4 * m, len(dense))).indices
+        boxes = cell_boxes(dense[order, 1:7], order, 1.0, 1.0, self.vision.grid)[:, :4]
+        keep = box_ops.nms(boxes, dense[order, 0], self.config.pointer.crop_nms)
+        return order[keep[:m]].tolist()
 
     # ---- the pointer decoder ------------------------------------------------------------------
     def _encode(self, embeds: torch.Tensor, mask: torch.Tensor, prompt_mask: torch.Tensor):
@@ -356,7 +371,7 @@ class PointerGCMP(GCMP):
             logits = self._joint_logits(self._decode_states(ids, enc, mask)[:, -1:], enc[:, :n], bias, ids, same)[:, 0]
             self._mask_pointers(logits, used, used_anchor, [len(c) for c in cells])
             probs = logits.softmax(-1)
-            nxt = self._next_tokens(probs)
+            nxt = self._next_tokens(probs, torch.tensor([len(c) > 0 for c in cells], device=device))
             for i in range(b):
                 if done[i]:
                     continue
@@ -390,14 +405,17 @@ class PointerGCMP(GCMP):
             anchor[used_anchor] = float("-inf")
             anchor[used.any(1) | (used_anchor.sum(1) >= limit)] = float("-inf")
 
-    def _next_tokens(self, probs: torch.Tensor) -> torch.Tensor:
+    def _next_tokens(self, probs: torch.Tensor, pointed: torch.Tensor) -> torch.Tensor:
         """(B,) the next token of each expression: the likeliest; with `model.pointer.set_decoding`, a
-        pointer when the cells' total probability beats the best word (then the likeliest cell)."""
+        pointer when the cells' total probability beats the best word's (times `set_more` where
+        `pointed` (B,): the answer has a target already), then the likeliest cell."""
         if not self.config.pointer.set_decoding:
             return probs.argmax(-1)
         n, offset = self.vision.num_tokens, self.pointer_offset
-        options = [probs[:, :offset].max(-1), (probs[:, offset:offset + n].sum(-1),
-                                               probs[:, offset:offset + n].argmax(-1) + offset)]
+        word = probs[:, :offset].max(-1)
+        more = torch.where(pointed, self.config.pointer.set_more, 1.0).to(probs.dtype)
+        cells = probs[:, offset:offset + n]
+        options = [(word.values * more, word.indices), (cells.sum(-1), cells.argmax(-1) + offset)]
         if self.pointer_head.anchor_query is not None:
             options.append((probs[:, offset + n:].sum(-1), probs[:, offset + n:].argmax(-1) + offset + n))
         mass = torch.stack([m for m, _ in options], -1)

@@ -84,6 +84,11 @@ class PointerConfig:
       pointer by the pointers' *total* probability, then point at the likeliest cell. Plain greedy
       compares each cell alone with the end of sequence, so once the mass is split over several
       remaining targets it stops early (an answer with three targets rarely gets three boxes).
+    set_more: with `set_decoding`, once an answer has a target, the next is a pointer when the
+      cells' total probability is at least this times the best word's (1: the same rule as for
+      the first target). Below 1 the decoder goes on to further targets it is less sure of than
+      of stopping: trained on answers of one target far more often than of several, it stops
+      after the first of an answer's targets more often than not.
     word_match_heads: with `step_gate`, this many word-match terms, each with its own gate on the
       prompt words (so one can learn the target's words, another an anchor's) and its own step
       gate: the decoder picks at each step which words pull the pointer.
@@ -105,6 +110,11 @@ class PointerConfig:
       (`crop_loss`, weight `crop_weight`), and each word-match head adds its gated cosine of the
       crop embedding with the prompt's words at those cells (scale learned, from 1).
     crop_proposals: how many of the likeliest centre-map cells get a crop (see `crops`).
+    crop_nms: at prediction, with an IoU in (0, 1), a proposal whose coarse box (read at its cell)
+      overlaps a likelier proposal's by more than this is dropped for the next likeliest cell
+      (greedy non-maximum suppression over the centre map's likeliest 4 x `crop_proposals` cells),
+      so the `crop_proposals` crops go to that many objects and not to the neighbouring cells of
+      one. Training is unchanged (every object's centre cell gets a crop there). 0: off.
     crop_weight: weight of the crops' class cross-entropies (logged as `crop_loss`).
     crop_class_match: with `crops`, a second crop term that knows the classes: for each colour or
       shape word the prompt says (any form the templates use: "grey", "cubes"; `mention_matrix`),
@@ -155,11 +165,13 @@ class PointerConfig:
     step_gate: bool = False
     word_match_heads: int = 1
     set_decoding: bool = False
+    set_more: float = 1.0
     anchors: bool = False
     relative: bool = False
     owned_cells: bool = False
     crops: bool = False
     crop_proposals: int = 8
+    crop_nms: float = 0.0
     crop_weight: float = 1.0
     crop_jitters: int = 1
     crop_image_size: int = 0
@@ -194,6 +206,10 @@ class PointerConfig:
         if self.crop_proposals < 1 or self.crop_weight < 0:
             raise config_error("model.pointer.crop_proposals", f"needs crop_proposals >= 1 and crop_weight >= 0 "
                                f"(got {self.crop_proposals}, {self.crop_weight})")
+        if not self.set_more > 0:
+            raise config_error("model.pointer.set_more", f"must be > 0, got {self.set_more}")
+        if not 0.0 <= self.crop_nms < 1.0:
+            raise config_error("model.pointer.crop_nms", f"is an IoU in [0, 1) (0: off), got {self.crop_nms}")
 
 
 class PointerHead(nn.Module):

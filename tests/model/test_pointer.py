@@ -232,6 +232,26 @@ def test_set_decoding_points_when_the_cells_together_beat_the_best_word(tiny_con
     assert len(pred.boxes) == greedy.config.pointer.max_targets
 
 
+
+def test_set_more_goes_on_to_further_targets_only_after_the_first(tiny_config, tokenizer):
+    """`model.pointer.set_more`: after an answer's first target, a pointer wins against a word that
+    is likelier than the cells' total by less than 1 / set_more; before it, the plain rule."""
+    model = GCMP.build(tiny_config(**{**POINTER, "pointer.set_decoding": True}), tokenizer).eval()
+    offset, n = model.pointer_offset, model.vision.num_tokens
+    probs = torch.zeros(2, offset + n)
+    probs[:, model.base_lm.config.eos_token_id] = 0.6
+    probs[:, offset + 3], probs[:, offset + 5] = 0.25, 0.15  # the cells together: 0.4
+    pointed = torch.tensor([False, True])
+    eos = model.base_lm.config.eos_token_id
+    assert model._next_tokens(probs, pointed).tolist() == [eos, eos]  # set_more 1: 0.6 > 0.4
+    model.config.pointer.set_more = 0.5
+    assert model._next_tokens(probs, pointed).tolist() == [eos, offset + 3]  # 0.3 < 0.4 after a target
+    model.config.pointer.set_more = 0.7
+    assert model._next_tokens(probs, pointed).tolist() == [eos, eos]  # 0.42 > 0.4: stop
+    with pytest.raises(ConfigError, match="model.pointer.set_more"):
+        tiny_config(**{**POINTER, "pointer.set_more": 0.0})
+
+
 def test_step_gate_scales_the_word_match_per_decoding_step(tiny_config, tokenizer):
     torch.manual_seed(0)
     model = GCMP.build(tiny_config(**POINTER, **{"pointer.word_match": True, "pointer.step_gate": True}), tokenizer)
@@ -660,3 +680,22 @@ def test_crops_config_needs_the_refiner_word_match_and_the_aux_classes(tiny_conf
         tiny_config(**{**CROPS, "aux.centre_cells": False})
     with pytest.raises(ConfigError, match="model.pointer.crop_proposals"):
         tiny_config(**{**CROPS, "pointer.crop_proposals": 0})
+
+
+def test_crop_nms_gives_the_proposals_to_separate_objects(tiny_config, tokenizer, images):
+    """`model.pointer.crop_nms`: of cells whose coarse boxes overlap a likelier one's by more than the
+    IoU, only the likeliest gets a crop; the next likeliest separate cells fill the proposals."""
+    model = GCMP.build(tiny_config(**{**CROPS, "pointer.crop_proposals": 3}), tokenizer).eval()
+    n = model.vision.num_tokens
+    dense = torch.zeros(1, n, 7)
+    dense[0, :, 0] = -torch.arange(n, dtype=torch.float)  # cell 0 likeliest, then 1, 2, ...
+    dense[0, :, 1:5] = torch.tensor([-0.4, -0.4, 0.4, 0.4])  # a small box around each cell's centre
+    dense[0, 1, 1:5] = torch.tensor([-1.4, -0.4, -0.6, 0.4])  # cell 1's box is cell 0's object
+    pixels = model.preprocess(images[:1])
+    assert model._prediction_crops(pixels, dense)[1].tolist() == [0, 1, 2]  # off: the likeliest cells
+    model.config.pointer.crop_nms = 0.5
+    assert model._prediction_crops(pixels, dense)[1].tolist() == [0, 2, 3]
+    dense[0, 1, 1:5] = torch.tensor([-1.0, -0.4, -0.2, 0.4])  # half on cell 0's box: IoU 1/3, kept
+    assert model._prediction_crops(pixels, dense)[1].tolist() == [0, 1, 2]
+    with pytest.raises(ConfigError, match="model.pointer.crop_nms"):
+        tiny_config(**{**CROPS, "pointer.crop_nms": 1.0})
