@@ -17,11 +17,15 @@ train_config: configs/train/tiny_cpu.yaml
 # at prediction; and "the same X as" scored from the crops' classes against the anchor's
 # (`crop_same_match`: `test` "same colour as" 35 -> 74%, task success 31.7 -> 37.7%; docs/tiny_recipe.md,
 # "The same as the anchor"). The crops' textures (`model.aux.texture=true`) lift `test` further
-# but not the planner's success, and cost a fifth more time: off.
+# but not the planner's success, and cost a fifth more time: off. At prediction, 12 proposals
+# kept apart by non-maximum suppression (`crop_nms`: the 8 likeliest cells went to the
+# neighbouring cells of a few large objects and missed small ones) and answers that go on to
+# further targets more readily (`set_more`): docs/tiny_recipe.md, "Proposals for every object".
 train_overrides: [max_steps=2400, model.aux.centre_cells=true, model.pointer.crops=true, model.pointer.crop_jitters=4,
                   optim.lr_refiner=3.0e-3, model.pointer.crop_image_size=224, crop_pretrain.steps=2000,
                   model.pointer.crop_class_match=true, model.pointer.refine_passes=2,
-                  model.pointer.crop_same_match=true]
+                  model.pointer.crop_same_match=true, model.pointer.crop_proposals=12, model.pointer.crop_nms=0.5,
+                  model.pointer.set_more=0.25]
 eval_limit: 300
 eval_batch_size: 32
 eval_num_beams: 1

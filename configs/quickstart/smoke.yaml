@@ -10,7 +10,8 @@ train_config: configs/train/tiny_cpu.yaml
 train_overrides: [max_steps=4, eval.every=0, eval.val_samples=8, checkpoint_every=2, tracking.log_every=1,
                   model.aux.centre_cells=true, model.pointer.crops=true, model.pointer.crop_jitters=4,
                   model.pointer.crop_image_size=224, crop_pretrain.steps=2, model.pointer.crop_class_match=true,
-                  model.pointer.refine_passes=2, model.pointer.crop_same_match=true]
+                  model.pointer.refine_passes=2, model.pointer.crop_same_match=true, model.pointer.crop_proposals=12,
+                  model.pointer.crop_nms=0.5, model.pointer.set_more=0.25]
 eval_limit: 16
 eval_batch_size: 16
 eval_num_beams: 1

@@ -66,8 +66,13 @@ def test_smoke_quickstart_writes_the_whole_report(smoke, capsys):
                     "Provenance", "GCMP examples, right and wrong", "Smoke run", "From the dataset to the planner"]:
         assert heading in page, heading
     assert page.count("<table>") >= 7
-    # the main page's own gallery: a card for each reference type among the smoke run's 8 test expressions
-    assert len(re.findall(r"<img src='gallery/[a-z]+_\d+_0\.png'", page)) >= 3
+    # the main page's own gallery: a card for each reference type among the smoke run's answered test expressions
+    from gcmp.eval.predictions import read_predictions
+    from gcmp.eval.references import load_truth
+
+    answered = len(read_predictions(out / "eval" / "gcmp-test.jsonl"))
+    types = {t.type for t in load_truth(out / "data", "test")[:answered]}
+    assert len(types) >= 2 and set(re.findall(r"<img src='gallery/([a-z]+)_\d+_0\.png'", page)) == types
     md = (out / "report.md").read_text()
     # Success cells carry their episodes, the provenance lists the stages in run order with a total.
     assert re.search(r"\| visual_manipulation \| \d+\.\d \((\d)/(\d)\) \|", md)  # one episode at each level
