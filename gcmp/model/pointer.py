@@ -205,8 +205,8 @@ class PointerGCMP(GCMP):
             top = dense[..., 0].topk(m, dim=1).indices.tolist()
         read = self._read_boxes(pixel_values, dense, top)
         device = pixel_values.device
-        image = torch.arange(len(dense), device=device).repeat_interleave(m)
-        cell = torch.tensor(top, device=device).flatten()
+        image = torch.tensor([i for i, cells in enumerate(top) for _ in cells], dtype=torch.long, device=device)
+        cell = torch.tensor([c for cells in top for c in cells], dtype=torch.long, device=device)
         boxes = torch.tensor([b for r in read for b in r[0]], device=device)
         return image, cell, boxes
 

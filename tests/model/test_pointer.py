@@ -8,7 +8,7 @@ import torch
 
 from gcmp.errors import ConfigError
 from gcmp.model import GCMP, BoxCodec
-from gcmp.model.pointer_head import CENTRE, MASK, centre_cell, dense_targets, pointer_cells, read_boxes
+from gcmp.model.pointer_head import CENTRE, MASK, cell_boxes, centre_cell, dense_targets, pointer_cells, read_boxes
 from gcmp.train.data import Collator
 
 POINTER = {"pointer.enabled": True}
@@ -686,7 +686,7 @@ def test_crop_nms_gives_the_proposals_to_separate_objects(tiny_config, tokenizer
     """`model.pointer.crop_nms`: of cells whose coarse boxes overlap a likelier one's by more than the
     IoU, only the likeliest gets a crop; the next likeliest separate cells fill the proposals."""
     model = GCMP.build(tiny_config(**{**CROPS, "pointer.crop_proposals": 3}), tokenizer).eval()
-    n = model.vision.num_tokens
+    grid, n = model.vision.grid, model.vision.num_tokens
     dense = torch.zeros(1, n, 7)
     dense[0, :, 0] = -torch.arange(n, dtype=torch.float)  # cell 0 likeliest, then 1, 2, ...
     dense[0, :, 1:5] = torch.tensor([-0.4, -0.4, 0.4, 0.4])  # a small box around each cell's centre
@@ -697,5 +697,13 @@ def test_crop_nms_gives_the_proposals_to_separate_objects(tiny_config, tokenizer
     assert model._prediction_crops(pixels, dense)[1].tolist() == [0, 2, 3]
     dense[0, 1, 1:5] = torch.tensor([-1.0, -0.4, -0.2, 0.4])  # half on cell 0's box: IoU 1/3, kept
     assert model._prediction_crops(pixels, dense)[1].tolist() == [0, 1, 2]
+    # an image whose cells all read one box keeps one proposal; its batch neighbour keeps its three
+    centres = cell_boxes(torch.zeros(n, 6), torch.arange(n), 1.0, 1.0, grid)[:, :4]  # (cx, cy, cx, cy) per cell
+    per_cell = torch.tensor([grid[1], grid[0]] * 2, dtype=torch.float)  # normalised units -> cell units
+    alike = dense.clone()
+    alike[0, :, 1:5] = centres[0] - centres + torch.tensor([-0.4, -0.4, 0.4, 0.4]) / per_cell  # cell 0's box
+    alike[0, :, 1:5] *= per_cell
+    image, cell, boxes = model._prediction_crops(model.preprocess(images[:2]), torch.cat([alike, dense]))
+    assert image.tolist() == [0, 1, 1, 1] and cell.tolist() == [0, 0, 1, 2] and boxes.shape == (4, 4)
     with pytest.raises(ConfigError, match="model.pointer.crop_nms"):
         tiny_config(**{**CROPS, "pointer.crop_nms": 1.0})
