@@ -8,8 +8,10 @@ it will see in the planner's episodes. See `gcmp.data_gen.config.SuiteSourceConf
 Scenes are level-L1 episodes (VIMA-Bench's placement generalization) of the L1 tasks unless
 the config names tasks: L2's new combinations, L3's novel objects and L4's novel tasks stay
 unseen by a perceptor trained on them. The suite's own asset catalogues (its `assets`) join
-the dataset's catalogue (random scenes keep to the config's own), and its L3 objects must be held out of the dataset's training splits
-(`splits.heldout_objects`), so that no random scene shows them either.
+the dataset's catalogue (random scenes keep to the config's own), and its L3 objects must be
+held out of the dataset's training splits (`splits.heldout_objects`), so that no random scene
+shows them either; the other way round, no object or combination the suite shows outside L3
+may be held out (`suite_looks`), or the planner would ask for what the perceptor never saw.
 """
 
 from __future__ import annotations
