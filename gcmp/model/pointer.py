@@ -371,7 +371,7 @@ class PointerGCMP(GCMP):
             logits = self._joint_logits(self._decode_states(ids, enc, mask)[:, -1:], enc[:, :n], bias, ids, same)[:, 0]
             self._mask_pointers(logits, used, used_anchor, [len(c) for c in cells])
             probs = logits.softmax(-1)
-            nxt = self._next_tokens(probs, torch.tensor([len(c) > 0 for c in cells], device=device))
+            nxt = self._next_tokens(probs, used.any(1))
             for i in range(b):
                 if done[i]:
                     continue

@@ -34,7 +34,8 @@ class DataConfig:
     shuffle_targets: a pointer model's targets in a random order per (epoch, pair) instead of
       raster order (`gcmp.model.pointer_head.pointer_cells`). In raster order, a decoder that
       points at an answer's later target first has learned that nothing comes after it, and
-      stops: with shuffled targets it learns the rest of a set from any part of it.
+      stops: with shuffled targets it could learn the rest of a set from any part of it (measured
+      in the quick start, docs/tiny_recipe.md: it did not; off).
     """
 
     train_split: str = "train"
