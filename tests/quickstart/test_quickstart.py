@@ -152,6 +152,31 @@ def test_bench_loop_reads_the_finished_quick_start(smoke):
     assert bad.returncode == 2 and "not a quick start folder" in bad.stderr
 
 
+@SMOKE_TIMEOUT
+@pytest.mark.slow
+def test_bench_fixture_boxes_reads_the_boxes_of_a_kind_of_object(smoke):
+    """`python bench/fixture_boxes.py OUT --kinds K`: per kind, where the pointer pointed and the
+    boxes' IoU at each refiner pass count, one row per kind and one JSON line; a kind no scene
+    holds, or a folder that is not a quick start, is an error (exit 2)."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[2] / "bench" / "fixture_boxes.py"
+    args = [sys.executable, str(script), str(smoke.out), "--kinds", "bowl", "--scenes", "2", "--passes", "0,2"]
+    proc = subprocess.run(args, capture_output=True, text=True, check=True)
+    fig = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert fig["scenes"] == 2 and set(fig["figures"]) <= {"bowl", "other"} and "bowl" in fig["figures"]
+    for row in fig["figures"].values():
+        assert sum(row["pointed"].values()) == row["n"] and set(row["iou"]) == {"0", "2"}
+        assert all(0 <= v <= 1 for v in row["iou"].values()) and all(0 <= h <= row["n"] for h in row["hits"].values())
+    assert f"| bowl | {fig['figures']['bowl']['n']} |" in proc.stdout
+    none = subprocess.run(args[:3] + ["--kinds", "no such shape"], capture_output=True, text=True)
+    assert none.returncode == 2 and "no scene of split train holds a no such shape" in none.stderr
+    bad = subprocess.run([sys.executable, str(script), str(smoke.out / "nope")], capture_output=True, text=True)
+    assert bad.returncode == 2 and "not a finished quick start folder" in bad.stderr
+
+
 def test_only_smoke_runs_carry_the_smoke_banner():
     from gcmp.report import _header_section
 

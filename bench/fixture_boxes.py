@@ -1,0 +1,122 @@
+"""How a trained pointer GCMP reads the boxes of some kinds of object, by default the sweep tasks'
+fixtures: the three-sided rectangle (zone) and the line.
+
+For the scenes of a quick start's dataset split that hold the first of `--kinds`, asks the model
+for every object by colour and shape ("the blue three-sided rectangle", "the red block") and
+reports, per kind (each of `--kinds`, then the other objects): where the pointer pointed (a
+cell whose box in the dense targets, `gcmp.model.pointer_head.dense_targets`, is the object's
+own; another object's cell; the background), and the mean IoU and the hits at IoU >= 0.5 of
+the dense head's coarse box at the pointed cell and of the answer after 0..N refiner passes
+(`model.pointer.refine_passes`; with `model.pointer.crops` the proposals' crops are cut around
+boxes refined that many times too, so the pointer may choose another cell; where it points and
+the coarse box are read with the checkpoint's own pass count). The ratios are each pass
+count's mean IoU against the checkpoint's own setting, measured in the same run.
+
+    python bench/fixture_boxes.py runs/quickstart [--split train] [--scenes 20] [--passes 0,1,2,3,4,6]
+                                  [--kinds "three-sided rectangle,line"]
+
+docs/tiny_recipe.md ("Objects that hold others get a cell of their own") quotes its output.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+
+def iou(a, b) -> float:
+    ix = max(0.0, min(a[2], b[2]) - max(a[0], b[0]))
+    iy = max(0.0, min(a[3], b[3]) - max(a[1], b[1]))
+    union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - ix * iy
+    return ix * iy / union if union > 0 else 0.0
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("quickstart", type=Path, help="a finished quick start's folder (data/ and train/final)")
+    p.add_argument("--split", default="train")
+    p.add_argument("--scenes", type=int, default=20, help="the first N scenes of the split holding the first kind")
+    p.add_argument("--kinds", default="three-sided rectangle,line",
+                   help="object shapes to report apart, comma-separated")
+    p.add_argument("--passes", default="0,1,2,3,4,6", help="refiner pass counts to compare")
+    args = p.parse_args(argv)
+    kinds = [k.strip() for k in args.kinds.split(",") if k.strip()]
+    if not (args.quickstart / "train" / "final").is_dir() or not (args.quickstart / "data").is_dir():
+        print(f"error: {args.quickstart}: not a finished quick start folder (needs data/ and train/final/)",
+              file=sys.stderr)
+        return 2
+
+    import torch
+
+    from gcmp.data_gen.reader import load_split
+    from gcmp.model.gcmp import GCMP
+    from gcmp.model.pointer_head import MASK, dense_targets, read_boxes
+
+    def cells_of(dense, box, width, height) -> set[int]:
+        """The cells whose dense box target (`dense_targets`) is `box` itself."""
+        read = read_boxes(dense[:, 1:8], range(len(dense)), width, height, grid)[0]
+        return {c for c, b in enumerate(read) if dense[c, MASK] > 0 and max(abs(u - v) for u, v in zip(b, box)) < 0.5}
+
+    model = GCMP.from_pretrained(args.quickstart / "train" / "final")
+    model.eval()
+    grid, shipped = model.vision.grid, model.config.pointer.refine_passes
+    split = load_split(args.quickstart / "data", args.split)
+    holding = [i for i, objects in enumerate(split["objects"]) if any(o["shape"] == kinds[0] for o in objects)]
+    rows = list(split.select(holding[:args.scenes]))
+    if not rows:
+        print(f"error: --kinds: no scene of split {args.split} holds a {kinds[0]}", file=sys.stderr)
+        return 2
+    asks = [(r, o) for r in rows for o in r["objects"]]
+    kind = [o["shape"] if o["shape"] in kinds else "other" for _, o in asks]
+    where, coarse = [], []
+    for r, o in asks:
+        pil, w = r["image"].convert("RGB"), r["width"]
+        dense_truth = dense_targets(r["objects"], w, r["height"], grid, owned=True)
+        with torch.no_grad():
+            _, dense, cells, _, _, _ = model._pointer_pass([pil], [f"the {o['color']} {o['shape']}"], "box", 16)
+        pointed = [c for c, _ in cells[0]][:1]
+        where.append("none" if not pointed else "own" if pointed[0] in cells_of(dense_truth, o["bbox"], w, r["height"])
+                     else "object" if dense_truth[pointed[0], MASK] > 0 else "background")
+        box = read_boxes(dense[0], pointed, w, r["height"], grid)[0] if pointed else []
+        coarse.append(iou(box[0], o["bbox"]) if box else 0.0)
+    answers = {}
+    for passes in [int(v) for v in args.passes.split(",")]:
+        model.config.pointer.refine_passes = passes
+        scores = []
+        for r, o in asks:
+            pred = model.predict([r["image"].convert("RGB")], [f"the {o['color']} {o['shape']}"])[0]
+            scores.append(iou(pred.boxes[0], o["bbox"]) if pred.boxes else 0.0)
+        answers[passes] = scores
+    model.config.pointer.refine_passes = shipped
+    base = answers.get(shipped)
+    figures = {}
+    print(f"`python bench/fixture_boxes.py {args.quickstart}` ({len(rows)} {args.split} scenes with a {kinds[0]}; "
+          f"the checkpoint refines {shipped} times)\n")
+    print("| object | n | pointed at one of its cells / another object's / background / none | coarse IoU (hits) | "
+          + " | ".join(f"{k} passes IoU (hits)" for k in answers) + " |")
+    print("|---|---:|---|---:|" + "---:|" * len(answers))
+    for name in (*kinds, "other"):
+        idx = [i for i, k in enumerate(kind) if k == name]
+        if not idx:
+            continue
+        counts = {w: sum(where[i] == w for i in idx) for w in ("own", "object", "background", "none")}
+        mean = {k: sum(v[i] for i in idx) / len(idx) for k, v in answers.items()}
+        hits = {k: sum(v[i] >= 0.5 for i in idx) for k, v in answers.items()}
+        c = sum(coarse[i] for i in idx) / len(idx)
+        pointed = " / ".join(str(counts[w]) for w in ("own", "object", "background", "none"))
+        print(f"| {name} | {len(idx)} | {pointed} | "
+              f"{c:.2f} ({sum(coarse[i] >= 0.5 for i in idx)}) | "
+              + " | ".join(f"{mean[k]:.2f} ({hits[k]})" for k in answers) + " |")
+        figures[name] = {"n": len(idx), "pointed": counts, "coarse_iou": round(c, 4),
+                         "iou": {k: round(m, 4) for k, m in mean.items()}, "hits": hits,
+                         "iou_over_shipped": {k: round(m / (sum(base[i] for i in idx) / len(idx)), 3)
+                                              for k, m in mean.items()} if base and sum(base[i] for i in idx) else None}
+    print(json.dumps({"quickstart": str(args.quickstart), "split": args.split, "scenes": len(rows),
+                      "refine_passes": shipped, "figures": figures}, sort_keys=True))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
