@@ -16,13 +16,16 @@ and download bars are switched off (`QUIET_ENV`).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import platform
 import resource
 import shutil
+import signal
 import subprocess
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -231,7 +234,15 @@ class Quickstart:
             fh.write(f"$ {full}\n")
             fh.flush()
             start, cpu = time.monotonic(), _cpu_seconds()
-            proc = subprocess.run(cmd, stdout=fh, env=env)
+            # its own process group, so that stopping the quick start stops the command and its workers
+            proc = subprocess.Popen(cmd, stdout=fh, env=env, start_new_session=True)
+            try:
+                proc.wait()
+            except BaseException:  # Ctrl-C, or SIGTERM (`main` turns it into KeyboardInterrupt)
+                stop_group(proc)
+                fh.write(f"# stopped after {time.monotonic() - start:.1f} s\n")
+                self.log(f"  stopped {SCRIPTS.get(module, module)}; the stage resumes on the next run")
+                raise
             fh.write(f"# exit {proc.returncode}: {time.monotonic() - start:.1f} s, {_cpu_seconds() - cpu:.1f} CPU-s\n")
         if proc.returncode != 0:
             raise GcmpError(f"stage command failed (exit {proc.returncode}): {full} (its output: {log})")
@@ -438,8 +449,25 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def stop_group(proc: subprocess.Popen, grace: float = 10.0) -> None:
+    """Stop a sub-command started in its own session and every process of its group: SIGTERM, then,
+    after up to `grace` seconds for the command to exit, SIGKILL to whatever of the group is left."""
+    with contextlib.suppress(ProcessLookupError):
+        os.killpg(proc.pid, signal.SIGTERM)
+    with contextlib.suppress(subprocess.TimeoutExpired):
+        proc.wait(timeout=grace)
+    with contextlib.suppress(ProcessLookupError):
+        os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+
+
+def _terminated(signum, frame) -> None:
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of `gcmp`."""
+    """Entry point of `gcmp`. SIGTERM stops it as Ctrl-C does: the running command and its
+    workers are stopped, finished stages stay, and the next run resumes."""
     args = parse_args_with_overrides(build_parser(), argv)
     config = args.config or CONFIGS / ("smoke.yaml" if args.smoke else "default.yaml")
     cfg = load_config(QuickstartConfig, config, args.overrides)
@@ -452,7 +480,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         previous = yaml.safe_load((out / "quickstart.yaml").read_text())
         if previous != to_dict(cfg):
             raise GcmpError(f"{out} was made with another quick start config; use --fresh or another --out")
-    Quickstart(cfg, out).run_all()
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _terminated) if main_thread else None
+    try:
+        Quickstart(cfg, out).run_all()
+    finally:
+        if main_thread:
+            signal.signal(signal.SIGTERM, previous)
     return 0
 
 
