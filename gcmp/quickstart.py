@@ -234,14 +234,16 @@ class Quickstart:
             fh.write(f"$ {full}\n")
             fh.flush()
             start, cpu = time.monotonic(), _cpu_seconds()
-            # its own process group, so that stopping the quick start stops the command and its workers
-            proc = subprocess.Popen(cmd, stdout=fh, env=env, start_new_session=True)
-            try:
+            proc = None
+            try:  # its own process group, so that stopping the quick start stops the command and its workers
+                proc = subprocess.Popen(cmd, stdout=fh, stdin=subprocess.DEVNULL, env=env, start_new_session=True)
                 proc.wait()
-            except BaseException:  # Ctrl-C, or SIGTERM (`main` turns it into KeyboardInterrupt)
-                stop_group(proc)
-                fh.write(f"# stopped after {time.monotonic() - start:.1f} s\n")
-                self.log(f"  stopped {SCRIPTS.get(module, module)}; the stage resumes on the next run")
+            except BaseException:  # Ctrl-C, or SIGTERM / SIGHUP (`main` turns them into KeyboardInterrupt)
+                if proc is not None:
+                    self.log(f"  stopping {SCRIPTS.get(module, module)} ...")
+                    stop_group(proc)
+                    fh.write(f"# stopped after {time.monotonic() - start:.1f} s\n")
+                    self.log(f"  stopped {SCRIPTS.get(module, module)}; the stage resumes on the next run")
                 raise
             fh.write(f"# exit {proc.returncode}: {time.monotonic() - start:.1f} s, {_cpu_seconds() - cpu:.1f} CPU-s\n")
         if proc.returncode != 0:
@@ -450,15 +452,33 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def stop_group(proc: subprocess.Popen, grace: float = 10.0) -> None:
-    """Stop a sub-command started in its own session and every process of its group: SIGTERM, then,
-    after up to `grace` seconds for the command to exit, SIGKILL to whatever of the group is left."""
-    with contextlib.suppress(ProcessLookupError):
-        os.killpg(proc.pid, signal.SIGTERM)
-    with contextlib.suppress(subprocess.TimeoutExpired):
-        proc.wait(timeout=grace)
-    with contextlib.suppress(ProcessLookupError):
-        os.killpg(proc.pid, signal.SIGKILL)
-    proc.wait()
+    """Stop a sub-command started in its own session and every process of its group: SIGINT, as a
+    terminal's Ctrl-C would send (the commands stop cleanly on KeyboardInterrupt), then, once the
+    group is gone or after `grace` seconds, SIGKILL to whatever of it is left, also when a second
+    interrupt cuts the wait short."""
+    try:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGINT)
+        deadline = time.monotonic() + grace
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            proc.wait(timeout=grace)
+        while time.monotonic() < deadline and _group_alive(proc.pid):  # its workers, once the leader is gone
+            time.sleep(0.05)
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+
+
+def _group_alive(pgid: int) -> bool:
+    try:
+        os.killpg(pgid, 0)
+    except ProcessLookupError:
+        return False
+    return True
+
+
+STOP_SIGNALS = ("SIGTERM", "SIGHUP")  # `kill`, a closed terminal: stop as Ctrl-C does
 
 
 def _terminated(signum, frame) -> None:
@@ -466,8 +486,8 @@ def _terminated(signum, frame) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of `gcmp`. SIGTERM stops it as Ctrl-C does: the running command and its
-    workers are stopped, finished stages stay, and the next run resumes."""
+    """Entry point of `gcmp`. SIGTERM and SIGHUP stop it as Ctrl-C does: the running command and
+    its workers are stopped, finished stages stay, and the next run resumes."""
     args = parse_args_with_overrides(build_parser(), argv)
     config = args.config or CONFIGS / ("smoke.yaml" if args.smoke else "default.yaml")
     cfg = load_config(QuickstartConfig, config, args.overrides)
@@ -480,13 +500,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         previous = yaml.safe_load((out / "quickstart.yaml").read_text())
         if previous != to_dict(cfg):
             raise GcmpError(f"{out} was made with another quick start config; use --fresh or another --out")
-    main_thread = threading.current_thread() is threading.main_thread()
-    previous = signal.signal(signal.SIGTERM, _terminated) if main_thread else None
+    handled = [getattr(signal, n) for n in STOP_SIGNALS if hasattr(signal, n)]
+    if threading.current_thread() is not threading.main_thread():
+        handled = []  # signal handlers can only be set from the main thread
+    saved = {sig: signal.signal(sig, _terminated) for sig in handled}
     try:
         Quickstart(cfg, out).run_all()
     finally:
-        if main_thread:
-            signal.signal(signal.SIGTERM, previous)
+        for sig, handler in saved.items():
+            if handler is not None:  # None: set outside Python, nothing to restore
+                signal.signal(sig, handler)
     return 0
 
 

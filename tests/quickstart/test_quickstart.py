@@ -170,9 +170,12 @@ def test_bench_fixture_boxes_reads_the_boxes_of_a_kind_of_object(smoke):
     for row in fig["figures"].values():
         assert sum(row["pointed"].values()) == row["n"] and set(row["iou"]) == {"0", "2"}
         assert all(0 <= v <= 1 for v in row["iou"].values()) and all(0 <= h <= row["n"] for h in row["hits"].values())
+        assert row["true_size"][0] > 0 and row["true_size"][1] > 0 and len(row["coarse_size"]) == 2
     assert f"| bowl | {fig['figures']['bowl']['n']} |" in proc.stdout
     none = subprocess.run(args[:3] + ["--kinds", "no such shape"], capture_output=True, text=True)
     assert none.returncode == 2 and "no scene of split train holds a no such shape" in none.stderr
+    passes = subprocess.run(args[:3] + ["--passes", "2,-1"], capture_output=True, text=True)
+    assert passes.returncode == 2 and "pass counts >= 0" in passes.stderr
     bad = subprocess.run([sys.executable, str(script), str(smoke.out / "nope")], capture_output=True, text=True)
     assert bad.returncode == 2 and "not a finished quick start folder" in bad.stderr
 
