@@ -29,10 +29,10 @@ from pathlib import Path
 
 
 def iou(a, b) -> float:
-    ix = max(0.0, min(a[2], b[2]) - max(a[0], b[0]))
-    iy = max(0.0, min(a[3], b[3]) - max(a[1], b[1]))
-    union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - ix * iy
-    return ix * iy / union if union > 0 else 0.0
+    """IoU of two [x1, y1, x2, y2] boxes, by the metric every gcmp figure uses."""
+    from gcmp.eval.metrics import box_iou
+
+    return float(box_iou([a], [b])[0, 0])
 
 
 def main(argv=None) -> int:
@@ -62,17 +62,13 @@ def main(argv=None) -> int:
 
     from gcmp.data_gen.reader import load_split
     from gcmp.model.gcmp import GCMP
-    from gcmp.model.pointer_head import MASK, dense_targets, read_boxes
-
-    def cells_of(dense, box, width, height) -> set[int]:
-        """The cells whose dense box target (`dense_targets`) is `box` itself."""
-        read = read_boxes(dense[:, 1:8], range(len(dense)), width, height, grid)[0]
-        return {c for c, b in enumerate(read) if dense[c, MASK] > 0 and max(abs(u - v) for u, v in zip(b, box)) < 0.5}
+    from gcmp.model.pointer_head import MASK, dense_targets, own_cells, read_boxes
 
     model = GCMP.from_pretrained(args.quickstart / "train" / "final")
     model.eval()
     grid, shipped = model.vision.grid, model.config.pointer.refine_passes
     split = load_split(args.quickstart / "data", args.split)
+
     def askable(o, objects) -> bool:
         """An object its colour and shape name alone (another of the same look makes the ask ambiguous)."""
         return (o.get("referable", True) and o["bbox"][2] > o["bbox"][0]
@@ -94,7 +90,8 @@ def main(argv=None) -> int:
         with torch.no_grad():
             _, dense, cells, _, _, _ = model._pointer_pass([pil], [f"the {o['color']} {o['shape']}"], "box", 16)
         pointed = [c for c, _ in cells[0]][:1]
-        where.append("none" if not pointed else "own" if pointed[0] in cells_of(dense_truth, o["bbox"], w, r["height"])
+        mine = own_cells(dense_truth, o["bbox"], w, r["height"], grid)
+        where.append("none" if not pointed else "own" if pointed[0] in mine
                      else "object" if dense_truth[pointed[0], MASK] > 0 else "background")
         box = read_boxes(dense[0], pointed, w, r["height"], grid)[0] if pointed else []
         coarse.append(iou(box[0], o["bbox"]) if box else 0.0)

@@ -579,16 +579,24 @@ def _nearest(cells: np.ndarray, box: Sequence[float], cx: np.ndarray, cy: np.nda
     return int(cells[np.argmin((cx[cells] - x) ** 2 + (cy[cells] - y) ** 2)])
 
 
+def own_cells(dense: torch.Tensor, box: Sequence[float], width: float, height: float,
+              grid: tuple[int, int]) -> np.ndarray:
+    """The cells whose dense box target (`dense_targets`, mirrored or not) is `box` itself."""
+    cx, cy, cw, ch = cell_geometry(width, height, grid)
+    d = dense.numpy()
+    boxes = d[:, BOX] * np.array([cw, ch, cw, ch], dtype=np.float32) + np.stack([cx.numpy(), cy.numpy()] * 2, 1)
+    return np.flatnonzero((d[:, MASK] > 0) & (np.abs(boxes - np.asarray(box, dtype=np.float32)) < 0.05).all(1))
+
+
 def owned_cell(dense: torch.Tensor, box: Sequence[float], width: float, height: float,
                grid: tuple[int, int]) -> int:
     """The cell nearest the centre of `box` whose dense box target (`dense_targets`, mirrored or
     not) is `box` itself; the centre cell when no cell has it."""
-    cx, cy, cw, ch = cell_geometry(width, height, grid)
-    cx, cy = cx.numpy(), cy.numpy()
-    d = dense.numpy()
-    boxes = d[:, BOX] * np.array([cw, ch, cw, ch], dtype=np.float32) + np.stack([cx, cy, cx, cy], 1)
-    mine = np.flatnonzero((d[:, MASK] > 0) & (np.abs(boxes - np.asarray(box, dtype=np.float32)) < 0.05).all(1))
-    return _nearest(mine, box, cx, cy) if len(mine) else centre_cell(box, width, height, grid)
+    mine = own_cells(dense, box, width, height, grid)
+    if not len(mine):
+        return centre_cell(box, width, height, grid)
+    cx, cy, _, _ = cell_geometry(width, height, grid)
+    return _nearest(mine, box, cx.numpy(), cy.numpy())
 
 
 def mirror_dense(dense: torch.Tensor, grid: tuple[int, int]) -> torch.Tensor:
