@@ -48,6 +48,22 @@ def check_tasks(names: list[str] | None, suite) -> list[str]:
     return list(names)
 
 
+def task_draws(names: list[str], weights: dict[str, float]) -> np.ndarray | None:
+    """Cumulative draw weights of tasks `names` (`ramp_suite.task_weights`; a task it does not name
+    weighs 1), None when every task weighs the same; a weight for a task not drawn, or weights
+    that leave no task to draw, is an error naming the key."""
+    if not weights:
+        return None
+    for name in weights:
+        if name not in names:
+            raise config_error(f"ramp_suite.task_weights.{name}",
+                               f"is not one of the tasks drawn ({', '.join(dict.fromkeys(names))})")
+    cum = np.cumsum([float(weights.get(name, 1.0)) for name in names])
+    if not cum[-1] > 0:
+        raise config_error("ramp_suite.task_weights", "leave no task to draw (every weight is 0)")
+    return cum
+
+
 def check_held_out(cfg, suite) -> None:
     """The suite's L3 objects must be among the dataset's held-out objects, and no held-out object
     or combination may be one the suite shows outside L3 (`suite_looks`): a perceptor trained
@@ -102,6 +118,7 @@ class SuiteScenes:
         src = cfg.ramp_suite
         self.suite = load_suite(src.tasks_file, catalogue=catalogue)
         self.tasks = check_tasks(src.tasks, self.suite)
+        self.draws = task_draws(self.tasks, src.task_weights)
         self.held_out = self.suite.held_out_assets
         self.env = TabletopEnv(self.suite.config.env, catalogue)
 
@@ -110,7 +127,10 @@ class SuiteScenes:
         allowed = set(pool.assets) if pool.assets is not None else None
         forbidden = {tuple(c) for c in pool.forbidden}
         for _ in range(_DRAWS):
-            task = self.tasks[int(rng.integers(len(self.tasks)))]
+            if self.draws is None:
+                task = self.tasks[int(rng.integers(len(self.tasks)))]
+            else:
+                task = self.tasks[int(np.searchsorted(self.draws, rng.random() * self.draws[-1], side="right"))]
             seed = SEED_BASE + int(rng.integers(2**62))
             episode = self.suite.episode(task, seed, LEVEL)
             objects = episode.scene.spec.objects

@@ -81,11 +81,15 @@ class SuiteSourceConfig:
     Args:
         tasks_file: the task suite YAML (null: ramp_lite's configs/ramp/tasks.yaml).
         tasks: suite tasks to draw scenes from, each equally often (null: every task).
+        task_weights: weights of some of those tasks (the others weigh 1): a task of weight 3 is
+            drawn three times as often as one of weight 1, 0 never (the quick start's mix draws more
+            sweep scenes, whose zones and lines are rare and large: docs/tiny_recipe.md).
         fractions: share of the suite's scenes per split (train, val, test_suite; sums to 1).
     """
 
     tasks_file: str | None = None
     tasks: list[str] | None = None
+    task_weights: dict[str, float] = field(default_factory=dict)
     fractions: dict[str, float] = field(default_factory=lambda: {"train": 0.9, "val": 0.05, "test_suite": 0.05})
 
     def validate(self) -> None:
@@ -93,6 +97,9 @@ class SuiteSourceConfig:
             raise config_error("ramp_suite.tasks_file", f"file not found: {self.tasks_file}")
         if self.tasks is not None and not self.tasks:
             raise config_error("ramp_suite.tasks", "is an empty list (leave it out for every task)")
+        for name, weight in self.task_weights.items():
+            if isinstance(weight, bool) or not isinstance(weight, (int, float)) or not 0 <= weight < float("inf"):
+                raise config_error(f"ramp_suite.task_weights.{name}", f"a weight must be a number >= 0, got {weight!r}")
         for name, value in self.fractions.items():
             if name not in SUITE_SPLITS:
                 raise config_error(f"ramp_suite.fractions.{name}",

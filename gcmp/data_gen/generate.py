@@ -315,13 +315,13 @@ def _categories(cfg: DataConfig) -> list[tuple[str, str]]:
 
 
 def check_suite_source(cfg: DataConfig, catalogue) -> None:
-    """Load the tasks file of the `ramp_suite` source; check the tasks the config names and that
-    the suite's level-L3 objects are held out of the dataset's training splits."""
-    from ramp_lite.scene_source import check_held_out, check_tasks
+    """Load the tasks file of the `ramp_suite` source; check the tasks the config names (and their
+    weights) and that the suite's level-L3 objects are held out of the dataset's training splits."""
+    from ramp_lite.scene_source import check_held_out, check_tasks, task_draws
     from ramp_lite.tasks import load_suite
 
     suite = load_suite(cfg.ramp_suite.tasks_file, catalogue=catalogue)
-    check_tasks(cfg.ramp_suite.tasks, suite)
+    task_draws(check_tasks(cfg.ramp_suite.tasks, suite), cfg.ramp_suite.task_weights)
     check_held_out(cfg, suite)
 
 

@@ -132,7 +132,7 @@ class PointerGCMP(GCMP):
             out["pointer_loss"] = head.dense_loss(dense, dense_targets, cfg.box_weight, cfg.centre_weight)
             if head.refiner is not None and first is not None:
                 out["refine_loss"] = cfg.refine_weight * head.refine_loss(
-                    pixel_values, dense[first], dense_targets[first], self.vision.grid)
+                    pixel_values, dense[first], dense_targets[first], self.vision.grid, cfg.refine_grow)
         if crop_loss is not None:
             out["crop_loss"] = crop_loss
         return self._add_losses(out, labels, embeds, aux_labels)

@@ -66,6 +66,13 @@ class PointerConfig:
       box of the pass before (a cascade with one shared head; training is unchanged: it already
       sees jittered true boxes, which is what a refined box looks like). A box read far off, as
       on a large flat zone whose corner cell was pointed at, comes closer pass by pass.
+    refine_grow: train the refiner on a third proposal per object too: the dense head's box at a
+      random one of the object's own cells (its dense box target is the object's), moved a random
+      part of the way towards the true box. The dense head reads about one cell's box wherever it
+      is (a zone of 3 x 2 cells included), and the refiner trained only on boxes of about the
+      right size (the centre cell's, the jittered truth) learns no way from a one-cell box to a
+      large object's: the path from there to the truth, pass by pass, is what this proposal shows.
+      Use with `owned_cells` (without it a zone's centre cell holds the line's box).
     step_gate: scale the word-match term at each decoding step by a learned gate on the decoder
       state (it starts near 1), so that after reading a relation ("left of the red block") the
       decoder can turn down the pull towards the object the words name.
@@ -162,6 +169,7 @@ class PointerConfig:
     refine: bool = False
     refine_weight: float = 1.0
     refine_passes: int = 1
+    refine_grow: bool = False
     step_gate: bool = False
     word_match_heads: int = 1
     set_decoding: bool = False
@@ -194,6 +202,8 @@ class PointerConfig:
         if self.crop_image_size < 0 or (self.crop_image_size and not self.refine):
             raise config_error("model.pointer.crop_image_size", "must be 0, or a side in pixels with "
                                f"model.pointer.refine (got {self.crop_image_size})")
+        if self.refine_grow and not self.refine:
+            raise config_error("model.pointer.refine_grow", "trains the refiner: needs model.pointer.refine")
         if self.refine_passes < 1:
             raise config_error("model.pointer.refine_passes", f"must be >= 1, got {self.refine_passes}")
         if self.crop_class_match and not self.crops:
@@ -439,16 +449,23 @@ class PointerHead(nn.Module):
         return box_weight * box + centre_weight * centre_loss
 
     def refine_loss(self, pixel_values: torch.Tensor, out: torch.Tensor, targets: torch.Tensor,
-                    grid: tuple[int, int]) -> torch.Tensor:
+                    grid: tuple[int, int], grow: bool = False) -> torch.Tensor:
         """The refiner's loss on images `pixel_values` (I, 3, H, W) with their dense outputs (I, N, 7)
         and targets (I, N, 8): one proposal per object centre cell from the dense head (detached)
-        and one jittered true box (see `gcmp.model.refine`)."""
+        and one jittered true box (see `gcmp.model.refine`); with `grow` (`refine_grow`) a third,
+        the dense head's box at a random cell of the object moved a random part of the way to the truth."""
         cells = (targets[..., CENTRE] > 0) & (targets[..., MASK] > 0)
         image_index, cell = cells.nonzero(as_tuple=True)
         truth = cell_boxes(targets[image_index, cell][:, 2:8], cell, 1.0, 1.0, grid)
         coarse = cell_boxes(out[image_index, cell][:, 1:7].detach(), cell, 1.0, 1.0, grid)[:, :4]
-        proposals = torch.cat([coarse, jitter_boxes(truth[:, :4])])
-        return self.refiner.loss(pixel_values, image_index.repeat(2), proposals, truth.repeat(2, 1))
+        proposals = [coarse, jitter_boxes(truth[:, :4])]
+        if grow and len(cell):
+            other = random_own_cells(targets, image_index, truth[:, :4], grid)
+            start = cell_boxes(out[image_index, other][:, 1:7].detach(), other, 1.0, 1.0, grid)[:, :4]
+            part = torch.rand(len(cell), 1, device=start.device)
+            proposals.append(start + part * (truth[:, :4] - start))
+        n = len(proposals)
+        return self.refiner.loss(pixel_values, image_index.repeat(n), torch.cat(proposals), truth.repeat(n, 1))
 
     def refine_boxes(self, pixel_values: torch.Tensor, image_index: torch.Tensor, boxes: torch.Tensor,
                      points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -463,6 +480,20 @@ def per_prompt(values: torch.Tensor, crop_image: torch.Tensor, cells: torch.Tens
     0 at the other cells, for each prompt b about image `image_index[b]`."""
     at = torch.zeros(num_images, num_cells, values.shape[1], device=values.device, dtype=values.dtype)
     return at.index_put((crop_image, cells), values).index_select(0, image_index)
+
+
+def random_own_cells(targets: torch.Tensor, image_index: torch.Tensor, boxes: torch.Tensor,
+                     grid: tuple[int, int]) -> torch.Tensor:
+    """(K,) for each normalised box (K, 4) of an object on image `image_index[k]` of dense targets
+    (I, N, 8), a random cell (torch's global generator) whose box target is that box, as
+    `own_cells` finds them; the object's centre cell is one, so there always is one."""
+    num_cells = targets.shape[1]
+    every = torch.arange(num_cells, device=targets.device)
+    rows = targets[image_index]  # (K, N, 8)
+    absolute = cell_boxes(rows[..., 2:8].reshape(-1, 6), every.repeat(len(rows)), 1.0, 1.0, grid)
+    same = (absolute[:, :4].reshape(len(rows), num_cells, 4) - boxes[:, None].float()).abs() < 1e-4
+    own = same.all(-1) & (rows[..., MASK] > 0)
+    return torch.multinomial(own.float(), 1).squeeze(1)
 
 
 def cell_boxes(offsets: torch.Tensor, cells: torch.Tensor, width: float, height: float,
