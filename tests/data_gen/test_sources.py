@@ -16,7 +16,7 @@ from gcmp.config import from_dict
 from gcmp.data_gen.cli import main
 from gcmp.data_gen.config import DataConfig
 from gcmp.data_gen.generate import source_plan, split_plan, split_rules
-from gcmp.errors import run_cli
+from gcmp.errors import ConfigError, run_cli
 
 REPO = Path(__file__).resolve().parents[2]
 SUITE_CONFIG = REPO / "configs" / "data" / "ramp_suite.yaml"
@@ -106,11 +106,34 @@ def test_suite_scenes_avoid_held_out_objects_and_combos():
         source.close()
 
 
+def test_task_weights_draw_the_suite_tasks_as_often_as_they_say():
+    from gcmp.data_gen.expressions import ExpressionEngine
+    from gcmp.data_gen.sources import dataset_catalogue
+    from ramp_lite.scene_source import SuiteScenes, task_draws
+
+    assert task_draws(["a", "b", "c"], {}) is None
+    assert task_draws(["a", "b", "c"], {"b": 3}).tolist() == [1.0, 4.0, 5.0]
+    with pytest.raises(ConfigError, match="'ramp_suite.task_weights'"):
+        task_draws(["a", "b"], {"a": 0, "b": 0})
+    cfg = from_dict(DataConfig, {"sources": {"ramp_suite": 1.0},
+                                 "ramp_suite": {"tasks": ["visual_manipulation", "rotate"],
+                                                "task_weights": {"visual_manipulation": 0}}})
+    catalogue = dataset_catalogue(cfg)
+    rules = split_rules(cfg, catalogue, ExpressionEngine().template_ids())["train"]
+    source = SuiteScenes(cfg, catalogue)
+    try:
+        assert {source.render(np.random.default_rng(k), rules).meta["task"] for k in range(3)} == {"rotate"}
+    finally:
+        source.close()
+
+
 @pytest.mark.parametrize("override, key", [
     ("ramp_suite.tasks_file=no/such/tasks.yaml", "ramp_suite.tasks_file"),
     ("sources.ramp_suite=-0.5", "sources.ramp_suite"),
     ("sources.fancy=1", "sources.fancy"),
     ("ramp_suite.tasks=[spatial, juggling]", "ramp_suite.tasks[1]"),
+    ("ramp_suite.task_weights={spatial: -1}", "ramp_suite.task_weights.spatial"),
+    ("ramp_suite.task_weights={juggling: 2}", "ramp_suite.task_weights.juggling"),  # not a task drawn
     ("ramp_suite.fractions={train: 0.5, test: 0.5}", "ramp_suite.fractions.test"),
     ("splits.heldout_objects=[pentagon, orange]", "splits.heldout_objects"),  # the suite's L3 objects missing
     # an object or a combination the suite's L1-L4 episodes show: the planner would ask for it

@@ -293,6 +293,8 @@ def test_pointer_config_is_validated(tiny_config):
         tiny_config(**POINTER, **{"pointer.step_gate": True})
     with pytest.raises(ConfigError, match="model.pointer.word_match_heads"):
         tiny_config(**POINTER, **{"pointer.word_match": True, "pointer.word_match_heads": 2})
+    with pytest.raises(ConfigError, match="model.pointer.refine_grow"):
+        tiny_config(**POINTER, **{"pointer.refine_grow": True})
 
 
 def test_one_loading_entry_point_picks_the_class_from_the_config(tiny_config, tokenizer, tiny_model, tmp_path):

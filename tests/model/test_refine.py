@@ -53,3 +53,51 @@ def test_first_prompt_of_each_image():
     assert first_prompts(None, 3, torch.device("cpu")).tolist() == [0, 1, 2]
     assert first_prompts(torch.tensor([0, 0, 1, 1, 1, 2]), 3, torch.device("cpu")).tolist() == [0, 2, 5]
 
+
+
+def test_refine_grow_trains_from_a_one_cell_box_at_any_of_the_objects_cells_towards_its_box():
+    """`model.pointer.refine_grow`: a third proposal per object, the dense head's box at a random cell
+    whose box target is the object's (`random_own_cells`), moved a random part of the way to the truth."""
+    from gcmp.model.pointer_head import (CENTRE, MASK, PointerConfig, PointerHead, cell_boxes, dense_targets,
+                                         own_cells, random_own_cells)
+
+    grid, w, h = (4, 4), 64, 64
+    zone, line, cup = [0, 2, 56, 44], [0, 20, 56, 28], [44, 46, 60, 62]
+    objects = [{"bbox": b, "point": [(b[0] + b[2]) / 2, (b[1] + b[3]) / 2], "referable": True}
+               for b in (zone, line, cup)]
+    targets = dense_targets(objects, w, h, grid, owned=True)[None]
+    image, cell = ((targets[..., CENTRE] > 0) & (targets[..., MASK] > 0)).nonzero(as_tuple=True)
+    truth = cell_boxes(targets[image, cell][:, 2:8], cell, 1.0, 1.0, grid)[:, :4]
+    mine = [set(own_cells(targets[0], (t * w).tolist(), w, h, grid).tolist()) for t in truth]
+    assert sorted(len(m) for m in mine) == [1, 4, 8]  # the cup, the line, the zone around the line
+    torch.manual_seed(0)
+    drawn = [set() for _ in mine]
+    for _ in range(60):
+        for k, c in enumerate(random_own_cells(targets, image, truth, grid).tolist()):
+            drawn[k].add(c)
+    assert drawn == mine  # every own cell, and no other
+
+    head = PointerHead(16, PointerConfig(enabled=True, refine=True))
+    one_cell = torch.tensor([-0.5, -0.5, 0.5, 0.5, 0.0, 0.0]).repeat(1, 16, 1)  # the dense head's usual box
+    out = torch.cat([torch.zeros(1, 16, 1), one_cell], -1)
+    seen = {}
+
+    def record(pixel_values, image_index, proposals, wanted):
+        seen["proposals"], seen["wanted"] = proposals, wanted
+        return proposals.sum()
+
+    head.refiner.loss = record
+    pixels = torch.zeros(1, 3, h, w)
+    head.refine_loss(pixels, out, targets, grid)
+    assert len(seen["proposals"]) == 2 * len(truth)
+    head.refine_loss(pixels, out, targets, grid, grow=True)
+    k = len(truth)
+    assert len(seen["proposals"]) == 3 * k and torch.equal(seen["wanted"][2 * k:, :4], truth)
+    starts = cell_boxes(one_cell[0], torch.arange(16), 1.0, 1.0, grid)[:, :4]
+    for p, t, m in zip(seen["proposals"][2 * k:], truth, mine):  # on the way from one of its cells' boxes to it
+        on_path = []
+        for c in m:
+            d = t - starts[c]
+            part = float((p - starts[c]) @ d / (d @ d))
+            on_path.append(0 <= part <= 1 and torch.allclose(starts[c] + part * d, p, atol=1e-6))
+        assert any(on_path)
