@@ -48,6 +48,7 @@ def loop_figures(qs: Path) -> dict:
     cfg = yaml.safe_load((qs / "quickstart.yaml").read_text())
     data_cfg = yaml.safe_load((qs / "data" / "config.yaml").read_text())
     out: dict = {"quickstart": str(qs), "sources": data_cfg.get("sources", {"random": 1.0}),
+                 "task_weights": (data_cfg.get("ramp_suite") or {}).get("task_weights") or {},
                  "num_scenes": data_cfg["num_scenes"], "eval_limit": cfg.get("eval_limit"),
                  "ramp_episodes": cfg.get("ramp_episodes"), "stage_seconds": {}, "perceptors": {}}
     from gcmp.quickstart import STAGES
@@ -94,6 +95,7 @@ def markdown(fig: dict) -> str:
     names = [n for n in PERCEPTORS if n in fig["perceptors"]]
     lines = [f"`python bench/loop.py {fig['quickstart']}` ({fig['num_scenes']} scenes, sources "
              + ", ".join(f"{k} {v}" for k, v in fig["sources"].items())
+             + "".join(f", suite task {k} x{v:g}" for k, v in fig.get("task_weights", {}).items())
              + f"; first {fig['eval_limit']} expressions per split; {fig['ramp_episodes']} episodes per task and "
              "variant)", "",
              "| perceptor | split | n | acc@0.5 simple | attribute | spatial | knowledge | mAP@0.5 simple | complex |",

@@ -143,10 +143,12 @@ def _mix_line(qs: "Quickstart") -> str:
     cfg = yaml.safe_load(saved.read_text()) if saved.is_file() else {}
     sources = cfg.get("sources") or {"random": 1.0}
     total = sum(sources.values())
+    suite = cfg.get("ramp_suite") or {}
+    weights = "".join(f", {name} {w:g}x as often" for name, w in (suite.get("task_weights") or {}).items())
     described = {"random": "random scenes of the scene randomizer ({w}x{h} px)".format(
                      w=cfg.get("render", {}).get("width", "?"), h=cfg.get("render", {}).get("height", "?")),
                  "ramp_suite": "scenes of the ramp_lite task suite as its environment renders them "
-                               f"({(cfg.get('ramp_suite') or {}).get('tasks_file') or 'configs/ramp/tasks.yaml'}; "
+                               f"({suite.get('tasks_file') or 'configs/ramp/tasks.yaml'}{weights}; "
                                "test split `test_suite`)"}
     parts = [f"{100 * w / total:.0f}% {described.get(name, name)}" for name, w in sources.items() if w > 0]
     return "Training mix: " + "; ".join(parts) + "."

@@ -188,6 +188,19 @@ def test_only_smoke_runs_carry_the_smoke_banner():
     assert "Smoke run" not in str(real) and "Smoke run" in str(smoke) and "4 training steps" in str(smoke)
 
 
+def test_report_names_the_mix_with_its_suite_task_weights(tmp_path):
+    import yaml
+
+    from gcmp.report import _mix_line
+
+    (tmp_path / "config.yaml").write_text(yaml.safe_dump({
+        "sources": {"random": 0.7, "ramp_suite": 0.3}, "render": {"width": 128, "height": 128},
+        "ramp_suite": {"task_weights": {"sweep_without_exceeding": 3}}}, sort_keys=False))
+    line = _mix_line(SimpleNamespace(data=tmp_path))
+    assert line.startswith("Training mix: 70% random scenes of the scene randomizer (128x128 px); 30% scenes")
+    assert "sweep_without_exceeding 3x as often" in line
+
+
 def test_training_plot_puts_loss_and_accuracy_on_their_own_axes():
     from gcmp.report import training_figure
 
