@@ -7,13 +7,16 @@ num_scenes: 4000             # 2,800 random + 1,200 suite scenes; a suite scene 
 # The training mix: 70% random scenes rendered at 128x128 (what tiny_cpu's encoder reads: no
 # resizing) and 30% scenes of the ramp_lite task suite, as its environment renders them (224x224,
 # from configs/ramp/tasks.yaml: the perceptor trains on what it sees in the planner's episodes).
-data_overrides: [render.width=128, render.height=128]
+# sweep_without_exceeding, the only L1 task whose scenes hold the suite's zones and lines, is drawn
+# 3x as often as each other task (164 training scenes instead of about 57; docs/tiny_recipe.md,
+# "Zones and lines get boxes").
+data_overrides: [render.width=128, render.height=128, "ramp_suite.task_weights={sweep_without_exceeding: 3}"]
 workers: 2
 train_config: configs/train/tiny_cpu.yaml
 # 2,400 of tiny_cpu's 9,000 steps, with the object-centred crops (docs/model.md: the refiner's CNN
 # names each proposal's colour and shape from 224 px crops, trained alone first for 2,000 steps,
 # and the pointer scores the classes the words name at each proposal): on the same data they
-# moved task success from 22.6-26.2% to 36.1% for 2.4x the training time; two refiner passes
+# moved task success from 22.6-26.2% to 36.1% for 2.4x the training time; three refiner passes
 # at prediction; and "the same X as" scored from the crops' classes against the anchor's
 # (`crop_same_match`: `test` "same colour as" 35 -> 74%, task success 31.7 -> 37.7%; docs/tiny_recipe.md,
 # "The same as the anchor"). The crops' textures (`model.aux.texture=true`) lift `test` further
@@ -21,11 +24,15 @@ train_config: configs/train/tiny_cpu.yaml
 # kept apart by non-maximum suppression (`crop_nms`: the 8 likeliest cells went to the
 # neighbouring cells of a few large objects and missed small ones) and answers that go on to
 # further targets more readily (`set_more`): docs/tiny_recipe.md, "Proposals for every object".
+# Each object points at a cell of its own (`owned_cells`: a zone's centre cell is often its line's),
+# and the refiner also trains from a one-cell box at any of an object's cells towards its box
+# (`refine_grow`), so three passes at prediction reach a zone's extent (zone IoU 0.24 -> 0.57; both
+# sweep tasks 0% -> 50-100%; docs/tiny_recipe.md, "Zones and lines get boxes").
 train_overrides: [max_steps=2400, model.aux.centre_cells=true, model.pointer.crops=true, model.pointer.crop_jitters=4,
                   optim.lr_refiner=3.0e-3, model.pointer.crop_image_size=224, crop_pretrain.steps=2000,
-                  model.pointer.crop_class_match=true, model.pointer.refine_passes=2,
+                  model.pointer.crop_class_match=true, model.pointer.refine_passes=3,
                   model.pointer.crop_same_match=true, model.pointer.crop_proposals=12, model.pointer.crop_nms=0.5,
-                  model.pointer.set_more=0.25]
+                  model.pointer.set_more=0.25, model.pointer.owned_cells=true, model.pointer.refine_grow=true]
 eval_limit: 300
 eval_batch_size: 32
 eval_num_beams: 1
