@@ -95,7 +95,7 @@ def markdown(fig: dict) -> str:
     names = [n for n in PERCEPTORS if n in fig["perceptors"]]
     lines = [f"`python bench/loop.py {fig['quickstart']}` ({fig['num_scenes']} scenes, sources "
              + ", ".join(f"{k} {v}" for k, v in fig["sources"].items())
-             + "".join(f", suite task {k} x{v:g}" for k, v in fig.get("task_weights", {}).items())
+             + "".join(f", suite task {k} " + (f"x{v:g}" if v else "never") for k, v in fig.get("task_weights", {}).items())
              + f"; first {fig['eval_limit']} expressions per split; {fig['ramp_episodes']} episodes per task and "
              "variant)", "",
              "| perceptor | split | n | acc@0.5 simple | attribute | spatial | knowledge | mAP@0.5 simple | complex |",

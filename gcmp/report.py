@@ -144,7 +144,8 @@ def _mix_line(qs: "Quickstart") -> str:
     sources = cfg.get("sources") or {"random": 1.0}
     total = sum(sources.values())
     suite = cfg.get("ramp_suite") or {}
-    weights = "".join(f", {name} {w:g}x as often" for name, w in (suite.get("task_weights") or {}).items())
+    weights = "".join(f", {name} {f'{w:g}x as often' if w else 'never'}"
+                      for name, w in (suite.get("task_weights") or {}).items())
     described = {"random": "random scenes of the scene randomizer ({w}x{h} px)".format(
                      w=cfg.get("render", {}).get("width", "?"), h=cfg.get("render", {}).get("height", "?")),
                  "ramp_suite": "scenes of the ramp_lite task suite as its environment renders them "

@@ -1,5 +1,7 @@
-# The quick start (`gcmp quickstart`): every stage in at most 25 minutes on the 2-core development
-# machine, so tiny_cpu trains for 2,400 of its 9,000 steps on 4,000 scenes of the training mix.
+# The quick start (`gcmp quickstart`): meant to take at most 25 minutes on the 2-core development
+# machine, so tiny_cpu trains for 2,400 of its 9,000 steps on 4,000 scenes of the training mix
+# (19 min 09 s there before the zone fix; this default took about 42 min 40 s on the slower 2-core
+# machine of 2026-12-24 and was not timed on a machine of that speed: README.md).
 # configs/quickstart/full.yaml is the same with the whole budget (1 h 02 min on that machine).
 seed: 0
 data_config: configs/data/mix.yaml
@@ -26,8 +28,9 @@ train_config: configs/train/tiny_cpu.yaml
 # further targets more readily (`set_more`): docs/tiny_recipe.md, "Proposals for every object".
 # Each object points at a cell of its own (`owned_cells`: a zone's centre cell is often its line's),
 # and the refiner also trains from a one-cell box at any of an object's cells towards its box
-# (`refine_grow`), so three passes at prediction reach a zone's extent (zone IoU 0.24 -> 0.57; both
-# sweep tasks 0% -> 50-100%; docs/tiny_recipe.md, "Zones and lines get boxes").
+# (`refine_grow`), so passes at prediction grow a one-cell box towards a zone's (zone IoU 0.24 -> 0.54
+# at two passes, 0.57 at three; both sweep tasks succeed in some episodes now; docs/tiny_recipe.md,
+# "Zones and lines get boxes").
 train_overrides: [max_steps=2400, model.aux.centre_cells=true, model.pointer.crops=true, model.pointer.crop_jitters=4,
                   optim.lr_refiner=3.0e-3, model.pointer.crop_image_size=224, crop_pretrain.steps=2000,
                   model.pointer.crop_class_match=true, model.pointer.refine_passes=3,

@@ -485,8 +485,8 @@ def per_prompt(values: torch.Tensor, crop_image: torch.Tensor, cells: torch.Tens
 def random_own_cells(targets: torch.Tensor, image_index: torch.Tensor, boxes: torch.Tensor,
                      grid: tuple[int, int]) -> torch.Tensor:
     """(K,) for each normalised box (K, 4) of an object on image `image_index[k]` of dense targets
-    (I, N, 8), a random cell (torch's global generator) whose box target is that box, as
-    `own_cells` finds them; the object's centre cell is one, so there always is one."""
+    (I, N, 8), a random cell (torch's global generator) whose box target is that box (to 1e-4 of
+    the image side; the box is read from one of them, the centre cell, so there always is one)."""
     num_cells = targets.shape[1]
     every = torch.arange(num_cells, device=targets.device)
     rows = targets[image_index]  # (K, N, 8)

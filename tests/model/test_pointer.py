@@ -297,6 +297,23 @@ def test_pointer_config_is_validated(tiny_config):
         tiny_config(**POINTER, **{"pointer.refine_grow": True})
 
 
+@pytest.mark.parametrize("grow", [False, True])
+def test_refine_grow_reaches_the_refiners_loss(tiny_config, tokenizer, images, grow):
+    """`model.pointer.refine_grow` is what the model's forward asks of `refine_loss`."""
+    torch.manual_seed(0)
+    model = GCMP.build(tiny_config(**POINTER, **{"pointer.refine": True, "pointer.refine_grow": grow}), tokenizer)
+    grid = model.vision.grid
+    box = [20.0, 5.0, 44.0, 30.0]
+    batch = Collator(tokenizer, 32, 32, pointer_offset=model.pointer_offset)(
+        [{"prompt": "box: the red block", "target": "", "pointer_cells": pointer_cells([box], 60, 40, grid),
+          "pixel_values": model.preprocess(images[:1])[0]}])
+    asked = []
+    real = model.pointer_head.refine_loss
+    model.pointer_head.refine_loss = lambda *args: asked.append(args[4:]) or real(*args)
+    out = model(**batch, dense_targets=dense_targets([_obj(box)], 60, 40, grid)[None])
+    assert asked == [(grow,)] and "refine_loss" in out
+
+
 def test_one_loading_entry_point_picks_the_class_from_the_config(tiny_config, tokenizer, tiny_model, tmp_path):
     from gcmp.errors import GcmpError
     from gcmp.model.pointer import PointerGCMP

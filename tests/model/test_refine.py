@@ -94,10 +94,18 @@ def test_refine_grow_trains_from_a_one_cell_box_at_any_of_the_objects_cells_towa
     k = len(truth)
     assert len(seen["proposals"]) == 3 * k and torch.equal(seen["wanted"][2 * k:, :4], truth)
     starts = cell_boxes(one_cell[0], torch.arange(16), 1.0, 1.0, grid)[:, :4]
-    for p, t, m in zip(seen["proposals"][2 * k:], truth, mine):  # on the way from one of its cells' boxes to it
-        on_path = []
-        for c in m:
-            d = t - starts[c]
-            part = float((p - starts[c]) @ d / (d @ d))
-            on_path.append(0 <= part <= 1 and torch.allclose(starts[c] + part * d, p, atol=1e-6))
-        assert any(on_path)
+    parts, away = [], 0
+    for _ in range(20):
+        head.refine_loss(pixels, out, targets, grid, grow=True)
+        for p, t, m, centre in zip(seen["proposals"][2 * k:], truth, mine, cell.tolist()):
+            on_path = []  # on the way from one of its cells' boxes to it
+            for c in m:
+                d = t - starts[c]
+                part = float((p - starts[c]) @ d / (d @ d))
+                if 0 <= part <= 1 and torch.allclose(starts[c] + part * d, p, atol=1e-6):
+                    on_path.append((c, part))
+            assert on_path
+            parts += [part for _, part in on_path]
+            away += all(c != centre for c, _ in on_path)
+    assert away > 0  # not always the centre cell's box
+    assert min(parts) < 0.25 and max(parts) > 0.75 and any(0.1 < x < 0.9 for x in parts)  # all the way along
