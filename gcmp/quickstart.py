@@ -478,7 +478,10 @@ def _group_alive(pgid: int) -> bool:
     return True
 
 
-STOP_SIGNALS = ("SIGTERM", "SIGHUP")  # `kill`, a closed terminal: stop as Ctrl-C does
+# `kill`, a closed terminal: stop as Ctrl-C does. SIGINT is caught too, even where the shell started
+# the quick start with it ignored (a background job of a script): a stage command inherits an
+# ignored SIGINT and would not stop on the SIGINT `stop_group` sends it, only on the SIGKILL after.
+STOP_SIGNALS = ("SIGINT", "SIGTERM", "SIGHUP")
 
 
 def _terminated(signum, frame) -> None:
@@ -486,8 +489,9 @@ def _terminated(signum, frame) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of `gcmp`. SIGTERM and SIGHUP stop it as Ctrl-C does: the running command and
-    its workers are stopped, finished stages stay, and the next run resumes."""
+    """Entry point of `gcmp`. SIGTERM and SIGHUP stop it as Ctrl-C does (and Ctrl-C does even where
+    it was started with SIGINT ignored): the running command and its workers are stopped, finished
+    stages stay, and the next run resumes."""
     args = parse_args_with_overrides(build_parser(), argv)
     config = args.config or CONFIGS / ("smoke.yaml" if args.smoke else "default.yaml")
     cfg = load_config(QuickstartConfig, config, args.overrides)

@@ -39,6 +39,15 @@ def _gone(text: str, seconds: float = 10.0) -> bool:
     return not _processes_naming(text)
 
 
+# A command that stops on SIGINT whatever the disposition this test was started with (a
+# background job of a script starts with SIGINT ignored, and a Python child inherits that)
+STOPS_ON_SIGINT = "import signal; signal.signal(signal.SIGINT, signal.default_int_handler); "
+
+
+def _ignore_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def test_stop_group_stops_a_command_and_the_workers_that_ignore_it(tmp_path):
     """A command whose worker ignores SIGINT and SIGTERM and outlives it: `stop_group` gives the
     group `grace` seconds, then kills what is left; a command that stops on SIGINT is not waited for."""
@@ -47,7 +56,7 @@ def test_stop_group_stops_a_command_and_the_workers_that_ignore_it(tmp_path):
     mark, ready = f"worker-of-{tmp_path.name}", tmp_path / "ready"
     worker = ("import signal, sys, time; signal.signal(signal.SIGINT, signal.SIG_IGN); "
               "signal.signal(signal.SIGTERM, signal.SIG_IGN); open(sys.argv[2], 'w').close(); time.sleep(120)")
-    leader = (f"import subprocess, sys, time; subprocess.Popen([sys.executable, '-c', {worker!r}, {mark!r}, "
+    leader = (STOPS_ON_SIGINT + f"import subprocess, sys, time; subprocess.Popen([sys.executable, '-c', {worker!r}, {mark!r}, "
               f"{str(ready)!r}]); time.sleep(120)")
     proc = subprocess.Popen([sys.executable, "-c", leader], start_new_session=True)
     try:
@@ -65,7 +74,8 @@ def test_stop_group_stops_a_command_and_the_workers_that_ignore_it(tmp_path):
     assert proc.returncode not in (None, -signal.SIGKILL)  # the leader stopped on SIGINT, not killed
     assert gone and 1.0 <= took < 30, took  # the worker outlived the grace, then was killed
 
-    quick = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(120)"], start_new_session=True)
+    quick = subprocess.Popen([sys.executable, "-c", STOPS_ON_SIGINT + "import time; time.sleep(120)"],
+                             start_new_session=True)
     time.sleep(0.5)
     start = time.monotonic()
     stop_group(quick, grace=30.0)
@@ -73,9 +83,10 @@ def test_stop_group_stops_a_command_and_the_workers_that_ignore_it(tmp_path):
 
 
 def test_sigterm_stops_the_running_stage_command_and_its_processes(tmp_path):
+    """Started as a script's background job is (SIGINT ignored, which its commands would inherit)."""
     out = tmp_path / "qs"
     parent = subprocess.Popen([sys.executable, "-m", "gcmp.quickstart", "quickstart", "--smoke", "--out", str(out)],
-                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=_ignore_sigint)
     children: dict[int, str] = {}
     try:
         deadline = time.monotonic() + 300
