@@ -82,8 +82,9 @@ class SuiteSourceConfig:
         tasks_file: the task suite YAML (null: ramp_lite's configs/ramp/tasks.yaml).
         tasks: suite tasks to draw scenes from, each equally often (null: every task).
         task_weights: weights of some of those tasks (the others weigh 1): a task of weight 3 is
-            drawn three times as often as one of weight 1 (per listing, if `tasks` lists it twice), 0 never (the quick start's mix draws more
-            sweep scenes, whose zones and lines are rare and large: docs/tiny_recipe.md).
+            drawn three times as often as one of weight 1 (per listing, if `tasks` lists it twice),
+            0 never (the quick start's mix draws more sweep scenes, whose zones and lines are rare
+            and large: docs/tiny_recipe.md).
         fractions: share of the suite's scenes per split (train, val, test_suite; sums to 1).
     """
 
