@@ -146,6 +146,8 @@ def _mix_line(qs: "Quickstart") -> str:
     suite = cfg.get("ramp_suite") or {}
     weights = "".join(f", {name} {f'{w:g}x as often' if w else 'never'}"
                       for name, w in (suite.get("task_weights") or {}).items())
+    if suite.get("moved"):
+        weights += f", {100 * suite['moved']:.0f}% after 1-{suite.get('max_moves', 2)} random moves of the robot"
     described = {"random": "random scenes of the scene randomizer ({w}x{h} px)".format(
                      w=cfg.get("render", {}).get("width", "?"), h=cfg.get("render", {}).get("height", "?")),
                  "ramp_suite": "scenes of the ramp_lite task suite as its environment renders them "

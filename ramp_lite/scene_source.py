@@ -1,6 +1,7 @@
 """The task suite as a scene source of the data engine (`sources: {ramp_suite: ...}`).
 
-A scene is the first frame of an episode of a suite task: `Suite.episode` lays it out
+A scene is the first frame of an episode of a suite task (with `ramp_suite.moved`, some scenes
+after a few random pick-and-place actions of the robot): `Suite.episode` lays it out
 (the code path `ramp-lite run` plays) and `TabletopEnv` builds, settles and renders it
 with the tasks file's `env` settings, so a perceptor trained on these scenes sees what
 it will see in the planner's episodes. See `gcmp.data_gen.config.SuiteSourceConfig`.
@@ -27,7 +28,7 @@ from gcmp.errors import GcmpError
 from ramp_lite.env import TabletopEnv
 from ramp_lite.grammar import DEFAULT_SUITE, suite_assets
 from ramp_lite.task_scenes import SWEEP_GENERATORS
-from ramp_lite.tasks import ASSET_POOLS, load_suite
+from ramp_lite.tasks import ASSET_POOLS, grip_xy, load_suite
 
 # Episode seeds of dataset scenes start here; `ramp-lite run` plays seeds --seed, --seed + 1, ...
 SEED_BASE = 2**63
@@ -120,7 +121,26 @@ class SuiteScenes:
         self.tasks = check_tasks(src.tasks, self.suite)
         self.draws = task_draws(self.tasks, src.task_weights)
         self.held_out = self.suite.held_out_assets
+        self.moved, self.max_moves = src.moved, src.max_moves
         self.env = TabletopEnv(self.suite.config.env, catalogue)
+
+    def _moves(self, rng: np.random.Generator) -> int:
+        """Play 1 to `max_moves` random pick-and-place actions in the reset scene (`ramp_suite.moved`),
+        as the oracle's policies do them (`grip_xy`): each carries an object that is neither a
+        container nor a fixture into a random container or onto a free spot, half and half. The
+        number of objects carried (an action that grips nothing carries none)."""
+        env = self.env
+        movable = [i for i in range(env.num_objects) if not (env.is_container(i) or env.is_static(i))]
+        containers = [i for i in range(env.num_objects) if env.is_container(i)]
+        carried = 0
+        for _ in range(int(rng.integers(1, self.max_moves + 1)) if movable else 0):
+            held = movable[int(rng.integers(len(movable)))]
+            if containers and rng.random() < 0.5:
+                place = env.poses()[containers[int(rng.integers(len(containers)))]][0][:2]
+            else:
+                place = env.free_xy(rng)
+            carried += env.pick_place_world(grip_xy(env, held), place)
+        return carried
 
     def render(self, rng: np.random.Generator, rules: Any) -> RenderedScene:
         pool = rules.pool
@@ -138,8 +158,11 @@ class SuiteScenes:
                    or o.asset in self.held_out for o in objects):
                 continue
             self.env.reset(episode.scene)
+            moves = self._moves(rng) if self.moved and rng.random() < self.moved else 0
             obs = self.env.observe()
             meta = {**obs.graph.meta, "source": "ramp_suite", "task": task, "episode_seed": seed}
+            if self.moved:
+                meta["moves"] = moves
             return RenderedScene(image=obs.image, depth=obs.depth, masks=[], graph=obs.graph, meta=meta)
         raise GcmpError(f"ramp_suite: no episode of {', '.join(self.tasks)} in {_DRAWS} draws avoids the held-out "
                         "objects and combinations (splits.heldout_objects / heldout_combos)")

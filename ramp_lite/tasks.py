@@ -467,21 +467,21 @@ class Suite:
         env.reset(episode.scene)
         goal = episode.goal
         for i in goal.clear:
-            env.pick_place_world(_grip_xy(env, i), env.free_xy())
+            env.pick_place_world(grip_xy(env, i), env.free_xy())
         for i, degrees in goal.rotate.items():
-            env.rotate_world(_grip_xy(env, i), math.radians(degrees))
+            env.rotate_world(grip_xy(env, i), math.radians(degrees))
         for i, seq in goal.sequence.items():
             for c in seq:
-                env.pick_place_world(_grip_xy(env, i), env.poses()[c][0][:2])
+                env.pick_place_world(grip_xy(env, i), env.poses()[c][0][:2])
         for i in goal.order:
-            env.pick_place_world(_grip_xy(env, i), env.poses()[goal.into[i]][0][:2])
+            env.pick_place_world(grip_xy(env, i), env.poses()[goal.into[i]][0][:2])
         for i, xy in goal.place.items():
-            env.pick_place_world(_grip_xy(env, i), xy)
+            env.pick_place_world(grip_xy(env, i), xy)
         for i, places in goal.visit.items():
             for xy in places:
-                env.pick_place_world(_grip_xy(env, i), xy)
+                env.pick_place_world(grip_xy(env, i), xy)
         for obj, support, xy in goal.moves:
-            env.pick_place_world(_grip_xy(env, obj), xy if support is None else env.poses()[support][0][:2])
+            env.pick_place_world(grip_xy(env, obj), xy if support is None else env.poses()[support][0][:2])
         if goal.sweep is not None:
             sweep = goal.sweep
             chosen = sorted(sweep.objects[:sweep.count], key=lambda i: env.poses()[i][0][0])
@@ -515,7 +515,7 @@ _GRIP_RING = sorted(((dx, dy) for dx in np.arange(-15, 16) * 1e-3 for dy in np.a
                      if dx * dx + dy * dy <= 0.015 ** 2), key=lambda d: d[0] ** 2 + d[1] ** 2)
 
 
-def _grip_xy(env: TabletopEnv, i: int) -> np.ndarray:
+def grip_xy(env: TabletopEnv, i: int) -> np.ndarray:
     """Where the oracle puts the suction cup on object i: the nearest spot to the visible point of its
     mask (else its centre) where a vertical ray meets object i. The mask's point can lie on a side
     wall seen by the oblique camera, and a hollow shape's centre (a letter A, a ring) is table."""

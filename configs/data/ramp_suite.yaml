@@ -20,6 +20,8 @@ ramp_suite:
   tasks_file: null          # ramp_lite's configs/ramp/tasks.yaml
   tasks: null               # the L1 tasks, each equally often
   fractions: {train: 0.9, val: 0.05, test_suite: 0.05}
+  moved: 0.0                # share of scenes shown after random moves of the robot (docs/dataset_format.md)
+  max_moves: 2
 
 expressions:
   per_scene: 8

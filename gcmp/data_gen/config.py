@@ -71,8 +71,9 @@ class SplitConfig:
 class SuiteSourceConfig:
     """The `ramp_suite` source: scenes of the ramp_lite task suite, as its environment shows them.
 
-    Each scene is the first frame of an episode of a suite task (`ramp_lite.tasks.Suite.episode`,
-    the same code path `ramp-lite run` uses), built, settled and rendered by ramp_lite's
+    Each scene is the first frame (with `moved`, some scenes a later one) of an episode of a suite
+    task (`ramp_lite.tasks.Suite.episode`, the same code path `ramp-lite run` uses), built, settled
+    and rendered by ramp_lite's
     environment with the tasks file's `env.render` settings: objects, containers, distractors,
     table, camera, lighting and image size are the suite's own. Episode seeds start at 2**63,
     far from `ramp-lite run`'s (`--seed` + episode), so the dataset never holds an evaluated
@@ -86,14 +87,27 @@ class SuiteSourceConfig:
             0 never (the quick start's mix draws more sweep scenes, whose zones and lines are rare
             and large: docs/tiny_recipe.md).
         fractions: share of the suite's scenes per split (train, val, test_suite; sums to 1).
+        moved: share of the scenes shown mid-episode instead (0: first frames only): after 1 to
+            `max_moves` pick-and-place actions of the environment's robot (`pick_place_world`, what
+            the programs' `pick_place` does), each taking a random object that is neither a
+            container nor a fixture into a random container of the scene or onto a free spot, half
+            and half, so that objects lie in bowls, on pads and on each other as a program's steps
+            leave them (the planner asks for them again there: docs/tiny_recipe.md).
+        max_moves: the most actions before a mid-episode scene (an integer >= 1).
     """
 
     tasks_file: str | None = None
     tasks: list[str] | None = None
     task_weights: dict[str, float] = field(default_factory=dict)
     fractions: dict[str, float] = field(default_factory=lambda: {"train": 0.9, "val": 0.05, "test_suite": 0.05})
+    moved: float = 0.0
+    max_moves: int = 2
 
     def validate(self) -> None:
+        if isinstance(self.moved, bool) or not isinstance(self.moved, (int, float)) or not 0 <= self.moved <= 1:
+            raise config_error("ramp_suite.moved", f"must be a share from 0 to 1, got {self.moved!r}")
+        if isinstance(self.max_moves, bool) or not isinstance(self.max_moves, int) or self.max_moves < 1:
+            raise config_error("ramp_suite.max_moves", f"must be an integer >= 1, got {self.max_moves!r}")
         if self.tasks_file is not None and not Path(self.tasks_file).is_file():
             raise config_error("ramp_suite.tasks_file", f"file not found: {self.tasks_file}")
         if self.tasks is not None and not self.tasks:

@@ -127,6 +127,49 @@ def test_task_weights_draw_the_suite_tasks_as_often_as_they_say():
         source.close()
 
 
+def test_moved_scenes_show_objects_where_the_robot_put_them():
+    from gcmp.data_gen.expressions import ExpressionEngine
+    from gcmp.data_gen.sources import dataset_catalogue
+    from ramp_lite.env import TabletopEnv
+    from ramp_lite.scene_source import SuiteScenes
+    from ramp_lite.tasks import load_suite
+
+    def source(moved):
+        cfg = from_dict(DataConfig, {"sources": {"ramp_suite": 1.0},
+                                     "ramp_suite": {"tasks": ["visual_manipulation"], "moved": moved, "max_moves": 3}})
+        catalogue = dataset_catalogue(cfg)
+        return SuiteScenes(cfg, catalogue), split_rules(cfg, catalogue, ExpressionEngine().template_ids())["train"]
+
+    moved, rules = source(1.0)
+    scenes, contained = [], 0
+    try:
+        for k in range(4):
+            scenes.append(moved.render(np.random.default_rng(k), rules))
+            env = moved.env  # left in the state the scene shows
+            contained += sum(env.container_of(i) is not None for i in range(env.num_objects) if not env.is_container(i))
+        again = moved.render(np.random.default_rng(0), rules)
+    finally:
+        moved.close()
+    assert (again.image == scenes[0].image).all()  # same seed, same moves, same pixels
+    assert all(1 <= s.meta["moves"] <= 3 for s in scenes)
+    assert contained >= 1  # some object was put into a container (none starts in one in this task)
+    suite = load_suite()
+    with TabletopEnv(suite.config.env, suite.catalogue) as env:
+        for scene in scenes:
+            env.reset(suite.episode("visual_manipulation", scene.meta["episode_seed"]).scene)
+            first = env.observe()
+            assert not (first.image == scene.image).all()  # a later frame than the episode's first
+            # the boxes are those of the moved state
+            assert [o.bbox for o in scene.graph.objects] != [o.bbox for o in first.graph.objects]
+            assert sum(env.container_of(i) is not None for i in range(env.num_objects)) == 0
+    first_only, rules = source(0.0)  # no moves: the first frame, and no `moves` in the meta
+    try:
+        plain = first_only.render(np.random.default_rng(0), rules)
+    finally:
+        first_only.close()
+    assert "moves" not in plain.meta and plain.meta["episode_seed"] == scenes[0].meta["episode_seed"]
+
+
 @pytest.mark.parametrize("override, key", [
     ("ramp_suite.tasks_file=no/such/tasks.yaml", "ramp_suite.tasks_file"),
     ("sources.ramp_suite=-0.5", "sources.ramp_suite"),
@@ -135,6 +178,8 @@ def test_task_weights_draw_the_suite_tasks_as_often_as_they_say():
     ("ramp_suite.task_weights={spatial: -1}", "ramp_suite.task_weights.spatial"),
     ("ramp_suite.task_weights={juggling: 2}", "ramp_suite.task_weights.juggling"),  # not a task drawn
     ("ramp_suite.fractions={train: 0.5, test: 0.5}", "ramp_suite.fractions.test"),
+    ("ramp_suite.moved=1.5", "ramp_suite.moved"),
+    ("ramp_suite.max_moves=0", "ramp_suite.max_moves"),
     ("splits.heldout_objects=[pentagon, orange]", "splits.heldout_objects"),  # the suite's L3 objects missing
     # an object or a combination the suite's L1-L4 episodes show: the planner would ask for it
     ("splits.heldout_objects=[letter_R, diamond, hexagon, star, pallet, pan, pentagon]", "splits.heldout_objects[6]"),

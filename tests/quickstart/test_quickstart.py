@@ -198,7 +198,10 @@ def test_report_names_the_mix_with_its_suite_task_weights(tmp_path):
         "ramp_suite": {"task_weights": {"sweep_without_exceeding": 3}}}, sort_keys=False))
     line = _mix_line(SimpleNamespace(data=tmp_path))
     assert line.startswith("Training mix: 70% random scenes of the scene randomizer (128x128 px); 30% scenes")
-    assert "sweep_without_exceeding 3x as often" in line
+    assert "sweep_without_exceeding 3x as often" in line and "moves" not in line
+    (tmp_path / "config.yaml").write_text(yaml.safe_dump({
+        "sources": {"ramp_suite": 1.0}, "ramp_suite": {"moved": 0.5, "max_moves": 3}}, sort_keys=False))
+    assert "50% after 1-3 random moves of the robot" in _mix_line(SimpleNamespace(data=tmp_path))
 
 
 def test_training_plot_puts_loss_and_accuracy_on_their_own_axes():
