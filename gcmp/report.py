@@ -144,14 +144,16 @@ def _mix_line(qs: "Quickstart") -> str:
     sources = cfg.get("sources") or {"random": 1.0}
     total = sum(sources.values())
     suite = cfg.get("ramp_suite") or {}
-    weights = "".join(f", {name} {f'{w:g}x as often' if w else 'never'}"
-                      for name, w in (suite.get("task_weights") or {}).items())
+    extras = "".join(f", {name} {f'{w:g}x as often' if w else 'never'}"
+                     for name, w in (suite.get("task_weights") or {}).items())
     if suite.get("moved"):
-        weights += f", {100 * suite['moved']:.0f}% after 1-{suite.get('max_moves', 2)} random moves of the robot"
+        most = suite.get("max_moves", 2)
+        extras += f", {100 * suite['moved']:.0f}% after " + ("a random move" if most == 1 else f"1-{most} random moves") \
+            + " of the robot"
     described = {"random": "random scenes of the scene randomizer ({w}x{h} px)".format(
                      w=cfg.get("render", {}).get("width", "?"), h=cfg.get("render", {}).get("height", "?")),
                  "ramp_suite": "scenes of the ramp_lite task suite as its environment renders them "
-                               f"({suite.get('tasks_file') or 'configs/ramp/tasks.yaml'}{weights}; "
+                               f"({suite.get('tasks_file') or 'configs/ramp/tasks.yaml'}{extras}; "
                                "test split `test_suite`)"}
     parts = [f"{100 * w / total:.0f}% {described.get(name, name)}" for name, w in sources.items() if w > 0]
     return "Training mix: " + "; ".join(parts) + "."

@@ -107,7 +107,8 @@ def suite_looks(suite) -> dict[str, set[str]]:
 
 
 class SuiteScenes:
-    """Episodes' first frames of the suite's tasks, rendered by ramp_lite's environment."""
+    """Episodes' first frames of the suite's tasks (with `ramp_suite.moved`, some after random moves
+    of the robot), rendered by ramp_lite's environment."""
 
     @staticmethod
     def catalogue_extra(cfg) -> list:
@@ -126,9 +127,10 @@ class SuiteScenes:
 
     def _moves(self, rng: np.random.Generator) -> int:
         """Play 1 to `max_moves` random pick-and-place actions in the reset scene (`ramp_suite.moved`),
-        as the oracle's policies do them (`grip_xy`): each carries an object that is neither a
-        container nor a fixture into a random container or onto a free spot, half and half. The
-        number of objects carried (an action that grips nothing carries none)."""
+        gripping where the oracle's policies do (`grip_xy`): each takes a random object (drawn
+        anew each time) that is neither a container nor a fixture into a random container or
+        onto a free spot, half and half. The number of actions that carried their object (one
+        whose grip spot shows another object, e.g. one lying on it, is skipped)."""
         env = self.env
         movable = [i for i in range(env.num_objects) if not (env.is_container(i) or env.is_static(i))]
         containers = [i for i in range(env.num_objects) if env.is_container(i)]
@@ -139,7 +141,9 @@ class SuiteScenes:
                 place = env.poses()[containers[int(rng.integers(len(containers)))]][0][:2]
             else:
                 place = env.free_xy(rng)
-            carried += env.pick_place_world(grip_xy(env, held), place)
+            grip = grip_xy(env, held)
+            if env.surface(grip)[1] == held:
+                carried += env.pick_place_world(grip, place)
         return carried
 
     def render(self, rng: np.random.Generator, rules: Any) -> RenderedScene:

@@ -71,11 +71,11 @@ class SplitConfig:
 class SuiteSourceConfig:
     """The `ramp_suite` source: scenes of the ramp_lite task suite, as its environment shows them.
 
-    Each scene is the first frame (with `moved`, some scenes a later one) of an episode of a suite
-    task (`ramp_lite.tasks.Suite.episode`, the same code path `ramp-lite run` uses), built, settled
-    and rendered by ramp_lite's
-    environment with the tasks file's `env.render` settings: objects, containers, distractors,
-    table, camera, lighting and image size are the suite's own. Episode seeds start at 2**63,
+    Each scene is the first frame of an episode of a suite task (with `moved`, some scenes show it
+    after random moves of the robot; `ramp_lite.tasks.Suite.episode`, the same code path `ramp-lite
+    run` uses), built, settled and rendered by ramp_lite's environment with the tasks file's
+    `env.render` settings: objects, containers, distractors, table, camera, lighting and image
+    size are the suite's own. Episode seeds start at 2**63,
     far from `ramp-lite run`'s (`--seed` + episode), so the dataset never holds an evaluated
     episode. Scenes with a held-out object or combination (`splits.heldout_*`) are drawn again.
 
@@ -87,12 +87,13 @@ class SuiteSourceConfig:
             0 never (the quick start's mix draws more sweep scenes, whose zones and lines are rare
             and large: docs/tiny_recipe.md).
         fractions: share of the suite's scenes per split (train, val, test_suite; sums to 1).
-        moved: share of the scenes shown mid-episode instead (0: first frames only): after 1 to
-            `max_moves` pick-and-place actions of the environment's robot (`pick_place_world`, what
-            the programs' `pick_place` does), each taking a random object that is neither a
-            container nor a fixture into a random container of the scene or onto a free spot, half
-            and half, so that objects lie in bowls, on pads and on each other as a program's steps
-            leave them (the planner asks for them again there: docs/tiny_recipe.md).
+        moved: the chance that a scene is shown after random moves instead of as its first frame
+            (0: first frames only): 1 to `max_moves` pick-and-place actions of the environment's
+            robot (`pick_place_world`, what the programs' `pick_place` does), each taking a random
+            object that is neither a container nor a fixture into a random container of the scene
+            or onto a free spot, half and half, so that objects lie in bowls and on pads, and
+            elsewhere than they started, as a program's steps leave them (the planner asks for them
+            again there: docs/tiny_recipe.md).
         max_moves: the most actions before a mid-episode scene (an integer >= 1).
     """
 

@@ -127,23 +127,24 @@ def test_task_weights_draw_the_suite_tasks_as_often_as_they_say():
         source.close()
 
 
-def test_moved_scenes_show_objects_where_the_robot_put_them():
+def _suite_source(**suite):
     from gcmp.data_gen.expressions import ExpressionEngine
     from gcmp.data_gen.sources import dataset_catalogue
-    from ramp_lite.env import TabletopEnv
     from ramp_lite.scene_source import SuiteScenes
+
+    cfg = from_dict(DataConfig, {"sources": {"ramp_suite": 1.0}, "ramp_suite": {"tasks": ["visual_manipulation"], **suite}})
+    catalogue = dataset_catalogue(cfg)
+    return SuiteScenes(cfg, catalogue), split_rules(cfg, catalogue, ExpressionEngine().template_ids())["train"]
+
+
+def test_moved_scenes_show_objects_where_the_robot_put_them():
+    from ramp_lite.env import TabletopEnv
     from ramp_lite.tasks import load_suite
 
-    def source(moved):
-        cfg = from_dict(DataConfig, {"sources": {"ramp_suite": 1.0},
-                                     "ramp_suite": {"tasks": ["visual_manipulation"], "moved": moved, "max_moves": 3}})
-        catalogue = dataset_catalogue(cfg)
-        return SuiteScenes(cfg, catalogue), split_rules(cfg, catalogue, ExpressionEngine().template_ids())["train"]
-
-    moved, rules = source(1.0)
+    moved, rules = _suite_source(moved=1.0, max_moves=2)
     scenes, contained = [], 0
     try:
-        for k in range(4):
+        for k in range(6):
             scenes.append(moved.render(np.random.default_rng(k), rules))
             env = moved.env  # left in the state the scene shows
             contained += sum(env.container_of(i) is not None for i in range(env.num_objects) if not env.is_container(i))
@@ -151,23 +152,35 @@ def test_moved_scenes_show_objects_where_the_robot_put_them():
     finally:
         moved.close()
     assert (again.image == scenes[0].image).all()  # same seed, same moves, same pixels
-    assert all(1 <= s.meta["moves"] <= 3 for s in scenes)
+    assert sorted(s.meta["moves"] for s in scenes) == [1, 1, 1, 1, 1, 2]  # 1 to max_moves actions, each carrying
     assert contained >= 1  # some object was put into a container (none starts in one in this task)
     suite = load_suite()
     with TabletopEnv(suite.config.env, suite.catalogue) as env:
         for scene in scenes:
             env.reset(suite.episode("visual_manipulation", scene.meta["episode_seed"]).scene)
             first = env.observe()
-            assert not (first.image == scene.image).all()  # a later frame than the episode's first
+            assert not (first.image == scene.image).all()  # not the episode's first frame
             # the boxes are those of the moved state
             assert [o.bbox for o in scene.graph.objects] != [o.bbox for o in first.graph.objects]
             assert sum(env.container_of(i) is not None for i in range(env.num_objects)) == 0
-    first_only, rules = source(0.0)  # no moves: the first frame, and no `moves` in the meta
+        first_only, rules = _suite_source(moved=0.0)
+        try:
+            plain = first_only.render(np.random.default_rng(0), rules)
+        finally:
+            first_only.close()
+        # no moves: the same episode's first frame, and no `moves` in the meta
+        assert "moves" not in plain.meta and plain.meta["episode_seed"] == scenes[0].meta["episode_seed"]
+        env.reset(suite.episode("visual_manipulation", plain.meta["episode_seed"]).scene)
+        assert (plain.image == env.observe().image).all()
+
+
+def test_moved_share_and_most_moves_are_kept():
+    half, rules = _suite_source(moved=0.5, max_moves=1)
     try:
-        plain = first_only.render(np.random.default_rng(0), rules)
+        moves = [half.render(np.random.default_rng(k), rules).meta["moves"] for k in range(8)]
     finally:
-        first_only.close()
-    assert "moves" not in plain.meta and plain.meta["episode_seed"] == scenes[0].meta["episode_seed"]
+        half.close()
+    assert set(moves) == {0, 1}  # some scenes first frames, the others after exactly one action
 
 
 @pytest.mark.parametrize("override, key", [
