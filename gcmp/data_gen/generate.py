@@ -11,7 +11,10 @@ from __future__ import annotations
 import multiprocessing
 import os
 import shutil
+import sys
 import threading
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager, nullcontext
 from dataclasses import dataclass
 from pathlib import Path
@@ -292,16 +295,49 @@ def run_chunks(cfg: DataConfig, out_dir: Path, todo: Sequence[int], workers: int
                     _WORKER.close()
                     _WORKER = None
         else:
-            # Fork would copy an EGL context into children and deadlock: always spawn.
-            ctx = multiprocessing.get_context("spawn")
-            queue = ctx.SimpleQueue() if progress else None
-            with ctx.Pool(workers, initializer=_init_worker,
-                          initargs=(to_dict(cfg), str(out_dir), render_threads, queue.put if queue else None)) as pool:
-                with bar.from_queue(queue) if queue else nullcontext():
-                    for _ in pool.imap_unordered(_run_chunk, todo):
-                        pass
+            left = list(todo)
+            for attempt in range(1, POOL_ATTEMPTS + 1):
+                try:
+                    _run_pool(cfg, out_dir, left, workers, render_threads, bar if progress else None)
+                    break
+                except BrokenProcessPool:
+                    # A worker died without a Python error (killed, or a crash in native code): its
+                    # chunk is lost; every chunk it or the others wrote is kept.
+                    done = finished_chunks(out_dir)
+                    left = [c for c in left if c not in done]
+                    if attempt == POOL_ATTEMPTS:
+                        raise GcmpError(f"a worker process died {attempt} times while rendering scenes ({len(left)} "
+                                        f"chunks not written); the {len(done)} chunks written are kept in "
+                                        f"{out_dir / WORK_DIR}: run the same command with --resume") from None
+                    tqdm.write(f"gcmp-data: a worker process died; starting new workers for the {len(left)} "
+                               "chunks not yet written", file=sys.stderr)
     finally:
         bar.bar.close()
+
+
+POOL_ATTEMPTS = 3  # pools started before a run whose workers keep dying gives up (the chunks written stay)
+
+
+def _run_pool(cfg: DataConfig, out_dir: Path, chunks: Sequence[int], workers: int, render_threads: int | None,
+              bar: "_SceneBar | None") -> None:
+    """Write `chunks` with a pool of `workers` processes; BrokenProcessPool if one of them dies.
+
+    A process pool, not `multiprocessing.Pool`, whose `imap` waits forever for the chunk of a
+    worker that died. Fork would copy an EGL context into the children and deadlock: always spawn.
+    Each pool gets its own progress queue (a worker may have died holding the old one's lock).
+    """
+    ctx = multiprocessing.get_context("spawn")
+    queue = ctx.SimpleQueue() if bar is not None else None
+    pool = ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_worker,
+                               initargs=(to_dict(cfg), str(out_dir), render_threads, queue.put if queue else None))
+    try:
+        with bar.from_queue(queue) if bar is not None else nullcontext():
+            for future in as_completed([pool.submit(_run_chunk, chunk) for chunk in chunks]):
+                future.result()  # a worker's error is raised here
+    except BaseException:
+        pool.shutdown(wait=False, cancel_futures=True)  # an error or an interrupt: do not render the rest
+        raise
+    pool.shutdown()
 
 
 # --- the public entry points ------------------------------------------------------------

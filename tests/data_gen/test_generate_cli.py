@@ -127,6 +127,31 @@ def test_resume_after_kill(reference, tmp_path):
     assert _generate(out, "--workers", "1", "--resume", "render.width=64") == 2
 
 
+def test_a_worker_that_dies_loses_nothing(reference, tmp_path):
+    """A worker process killed mid-run (as a crash in native code would end it): new workers render
+    the chunks not yet written, and the run ends with the bytes of an undisturbed one (not a hang)."""
+    import psutil
+
+    out = tmp_path / "crash"
+    cmd = [sys.executable, "-m", "gcmp.data_gen.cli", "generate", "--config", str(DEFAULT_CONFIG), "--out", str(out),
+           "--seed", "5", *SMALL, "--workers", "2"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env={**os.environ})
+    deadline = time.time() + 120
+    while time.time() < deadline and not list((out / ".work").glob("chunk-*.parquet")):
+        time.sleep(0.05)
+    try:
+        workers = [c for c in psutil.Process(proc.pid).children() if "spawn_main" in " ".join(c.cmdline())]
+        assert len(workers) == 2
+        workers[0].send_signal(signal.SIGKILL)
+        _, err = proc.communicate(timeout=120)  # a lost chunk used to hang the run for ever
+    finally:
+        for p in [proc, *psutil.Process(proc.pid).children(recursive=True)] if proc.poll() is None else []:
+            p.kill()
+    assert proc.returncode == 0, err
+    assert "a worker process died; starting new workers" in err
+    assert _files(out) == _files(reference)
+
+
 def test_preview_and_stats_commands(reference, tmp_path, capsys):
     png = tmp_path / "p.png"
     assert run_cli(main, ["preview", str(reference), "--out", str(png), "--num-scenes", "4"]) == 0
