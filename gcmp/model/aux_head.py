@@ -231,6 +231,26 @@ def spoken_forms(kind: str, value: str) -> list[str]:
     return list(dict.fromkeys(forms))
 
 
+def fact_groups(shapes: Sequence[str]) -> list[tuple[list[str], list[int]]]:
+    """Per fact of the packaged templates that an asset of the packaged catalogue with one of
+    `shapes` holds: (its phrases, np and vp, as written and lower-cased; the 1-based indices in
+    `shapes` of those assets' shape words), in the templates' order ("for_writing" -> ["something
+    to write with", ..., "is used for writing"], [index of "pencil"]). Facts no such asset holds
+    are left out."""
+    from gcmp.data_gen.catalogue import Catalogue  # the data engine's assets
+    from gcmp.data_gen.templates import load_templates
+
+    column = {shape: i + 1 for i, shape in enumerate(shapes)}
+    assets = Catalogue.load().assets.values()
+    groups = []
+    for fact, phrases in load_templates().vocab.facts.items():
+        held = sorted({column[a.shape] for a in assets if fact in a.facts and a.shape in column})
+        if held:
+            forms = [f for p in phrases["np"] + phrases["vp"] for f in (p, p.lower())]
+            groups.append((list(dict.fromkeys(forms)), held))
+    return groups
+
+
 def target_patch_labels(boxes: Sequence[Sequence[float]], width: float, height: float,
                         grid: tuple[int, int]) -> torch.Tensor:
     """(gh*gw,) long tensor: 1 for patches whose centre lies in one of `boxes`, else 0."""

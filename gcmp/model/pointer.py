@@ -28,7 +28,7 @@ from transformers.modeling_outputs import Seq2SeqLMOutput
 
 from gcmp.model.box_codec import BoxCodec
 from gcmp.model.gcmp import GCMP, Prediction, _to_pil
-from gcmp.model.aux_head import WordTiedClassifier, spoken_forms, spoken_word
+from gcmp.model.aux_head import WordTiedClassifier, fact_groups, spoken_forms, spoken_word
 from gcmp.model.pointer_head import CENTRE, MASK, PointerHead, cell_boxes, mention_matrix, read_boxes
 from gcmp.model.refine import jitter_boxes
 
@@ -75,6 +75,16 @@ class PointerGCMP(GCMP):
                             self._mention_forms.append(ids)
                             self._mention_classes.append(first + k)
                 first += len(values) + 1
+            if config.pointer.crop_fact_match:  # one column per fact after the classes' (`attach_facts`)
+                groups = fact_groups(aux.shapes)
+                self.pointer_head.attach_facts([held for _, held in groups])
+                for phrases, _ in groups:
+                    for phrase in phrases:
+                        ids = self._word_ids(phrase)
+                        if self.tokenizer.unk_token_id not in ids:
+                            self._mention_forms.append(ids)
+                            self._mention_classes.append(first - 1)  # the column after the last so far
+                    first += 1
             self._mention_columns = first - 1
 
     @property

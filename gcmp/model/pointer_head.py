@@ -133,6 +133,13 @@ class PointerConfig:
       word embeddings and is the same for "the heart" whether the crop is a heart at 90% or at
       40%; the log-probability is large only for a crop the classes name, and the gate on the
       word's context can learn which words name the target and which an anchor.
+    crop_fact_match: with `crop_class_match`, knowledge phrases name classes too: each fact phrase
+      of the templates ("something to write with", "is used for writing"; `fact_groups`) names the
+      shape classes whose catalogue assets hold that fact (the pencil), and a proposal scores the
+      log of its crop's summed probability of those classes plus the log of the class count, as a
+      colour or shape word's. Without it the class term is silent for "something to write with"
+      and the pointer must learn the fact from patch features; on the quick start's checkpoint the
+      crops name the pencil while the pointer picks the banana (docs/tiny_recipe.md).
     crop_same_match: with `crops` and `anchors`, a term for "the same X as" that compares classes
       instead of patch features: once the decoder has pointed at anchors, each proposal cell
       scores how likely it is that its crop and the anchors' crops (their mean class
@@ -184,6 +191,7 @@ class PointerConfig:
     crop_jitters: int = 1
     crop_image_size: int = 0
     crop_class_match: bool = False
+    crop_fact_match: bool = False
     crop_same_match: bool = False
 
     def validate(self) -> None:
@@ -208,6 +216,9 @@ class PointerConfig:
             raise config_error("model.pointer.refine_passes", f"must be >= 1, got {self.refine_passes}")
         if self.crop_class_match and not self.crops:
             raise config_error("model.pointer.crop_class_match", "scores the crops' classes: needs model.pointer.crops")
+        if self.crop_fact_match and not self.crop_class_match:
+            raise config_error("model.pointer.crop_fact_match", "adds fact columns to the class term: needs "
+                               "model.pointer.crop_class_match")
         if self.crop_same_match and not (self.crops and self.anchors):
             raise config_error("model.pointer.crop_same_match", "compares the anchors' crops with the proposals': "
                                "needs model.pointer.crops and model.pointer.anchors")
@@ -255,6 +266,7 @@ class PointerHead(nn.Module):
             nn.init.zeros_(self.same.weight)
             nn.init.zeros_(self.same.bias)
         self.register_parameter("shape_groups", None)  # (shape classes, SAME_GROUPS), `attach_crop_classes`
+        self.fact_groups: list[list[int]] = []  # `crop_fact_match`: shape-class columns per fact (`attach_facts`)
         self.relative = nn.Linear(dim, RELATIVE_FEATURES) if cfg.relative else None
         if self.relative is not None:  # start without a position term
             nn.init.zeros_(self.relative.weight)
@@ -332,6 +344,11 @@ class PointerHead(nn.Module):
             init = torch.randn(len(shape.bias), SAME_GROUPS, generator=torch.Generator().manual_seed(0))
             self.shape_groups = nn.Parameter(init)
 
+    def attach_facts(self, groups: Sequence[Sequence[int]]) -> None:
+        """The shape classes (columns of the shape classifier, 0 its background) each fact names
+        (`PointerConfig.crop_fact_match`): `class_log_odds` gets one column per group after the classes'."""
+        self.fact_groups = [list(g) for g in groups]
+
     def class_probs(self, z: torch.Tensor) -> torch.Tensor:
         """(K, C) colour, shape (and texture) probabilities of crop embeddings `z` (K, D) (background
         columns included, in `class_log_odds`' order), detached (`PointerConfig.crop_same_match`)."""
@@ -374,11 +391,15 @@ class PointerHead(nn.Module):
 
     def class_log_odds(self, z: torch.Tensor) -> torch.Tensor:
         """(K, C) of crop embeddings `z` (K, D): their colour, shape (and texture) log-probabilities
-        (background columns included, as `PointerGCMP.class_mentions` numbers the classes), plus
-        the log of each classifier's class count, clipped below at -`CLASS_MATCH_FLOOR`;
-        detached (`PointerConfig.crop_class_match`)."""
+        (background columns included, as `PointerGCMP.class_mentions` numbers the classes), then
+        with `attach_facts` one column per fact (the log of its shape classes' summed probability),
+        plus the log of each classifier's class count, clipped below at -`CLASS_MATCH_FLOOR`;
+        detached (`PointerConfig.crop_class_match`, `crop_fact_match`)."""
         with torch.no_grad():
-            parts = [head(z).log_softmax(-1) + float(np.log(len(head.bias))) for head in self.crop_classes]
+            logs = [head(z).log_softmax(-1) for head in self.crop_classes]
+            counts = [float(np.log(len(head.bias))) for head in self.crop_classes]
+            parts = [lp + c for lp, c in zip(logs, counts)]
+            parts += [logs[1][:, g].logsumexp(-1, keepdim=True) + counts[1] for g in self.fact_groups]
             return torch.cat(parts, -1).clamp(min=-CLASS_MATCH_FLOOR)
 
     def crop_match(self, pixel_values: torch.Tensor, crop_image: torch.Tensor, boxes: torch.Tensor,

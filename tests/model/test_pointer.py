@@ -483,6 +483,48 @@ def test_crop_class_match_scores_the_named_classes_at_the_proposals(tiny_config,
         tiny_config(**{**POINTER, "pointer.crop_class_match": True})
 
 
+def test_crop_fact_match_scores_the_shapes_a_knowledge_phrase_names(tiny_config, tokenizer, images, tmp_path):
+    """`model.pointer.crop_fact_match`: a fact phrase of the templates ("something to write with", "is
+    used for writing") names a column after the classes' whose log-odds are the log of the crop's
+    summed probability of the shapes whose assets hold the fact (edible: apple and banana), plus the
+    log of the shape class count; a checkpoint keeps it; it needs crop_class_match."""
+    from gcmp.model.pointer_head import CLASS_MATCH_FLOOR
+
+    shapes = ["apple", "banana", "block", "pencil"]
+    config = tiny_config(**{**CROPS, "aux.shapes": shapes, "pointer.crop_class_match": True,
+                            "pointer.crop_fact_match": True})
+    torch.manual_seed(0)
+    model = GCMP.build(config, tokenizer)
+    head = model.pointer_head
+    classes = 3 + 5  # colours red, blue + background; shapes + background
+    # facts no shape here holds (can_cut, ...) get no column: edible, then for_writing (the templates' order)
+    assert head.fact_groups == [[1, 2], [4]] and model._mention_columns == classes + 2
+    prompts = model.tokenize_prompts(["something to write with", "the thing that is used for writing",
+                                      "something edible", "the red pencil"], "box")
+    said = model.class_mentions(prompts["input_ids"])
+    ends = [said[b].nonzero().tolist() for b in range(4)]
+    last = [int(prompts["attention_mask"][b].sum()) - 2 for b in range(4)]  # the token before </s>
+    assert ends[0] == [[last[0], classes + 1]] and ends[1] == [[last[1], classes + 1]]
+    assert ends[2] == [[last[2], classes]]
+    assert [c for _, c in ends[3]] == [1, 3 + 4]  # red, pencil: words still name their classes alone
+
+    pixels = model.preprocess(images[:1])
+    z = head.refiner.embed(pixels, torch.zeros(2, dtype=torch.long), torch.tensor([[0.1, 0.1, 0.4, 0.5],
+                                                                                 [0.5, 0.2, 0.9, 0.8]]))
+    odds = head.class_log_odds(z)
+    shape_log = head.crop_classes[1](z).log_softmax(-1)
+    want_edible = (shape_log[:, [1, 2]].logsumexp(-1) + np.log(5)).clamp(min=-CLASS_MATCH_FLOOR)
+    assert odds.shape == (2, classes + 2)
+    assert torch.allclose(odds[:, classes], want_edible) and torch.allclose(odds[:, classes + 1], odds[:, 3 + 4])
+
+    model.save_pretrained(tmp_path / "ckpt")
+    loaded = GCMP.from_pretrained(tmp_path / "ckpt")
+    assert loaded.pointer_head.fact_groups == head.fact_groups
+    assert torch.equal(loaded.class_mentions(prompts["input_ids"]), said)
+    with pytest.raises(ConfigError, match="model.pointer.crop_fact_match"):
+        tiny_config(**{**CROPS, "pointer.crop_fact_match": True})
+
+
 def test_crop_same_match_scores_agreement_with_the_anchors_crops(tiny_config, tokenizer, images, tmp_path):
     """`model.pointer.crop_same_match`: once an anchor with a crop was pointed at, each proposal cell
     gets the decoder-weighted log-probability that its crop's colour / shape / shape group agrees
