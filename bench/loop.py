@@ -45,12 +45,15 @@ def loop_figures(qs: Path) -> dict:
     """Every figure of the loop, as a JSON-ready dict."""
     import yaml
 
+    from gcmp.report import suite_mix_words
+
     cfg = yaml.safe_load((qs / "quickstart.yaml").read_text())
     data_cfg = yaml.safe_load((qs / "data" / "config.yaml").read_text())
     out: dict = {"quickstart": str(qs), "sources": data_cfg.get("sources", {"random": 1.0}),
                  "task_weights": (data_cfg.get("ramp_suite") or {}).get("task_weights") or {},
                  "moved": (data_cfg.get("ramp_suite") or {}).get("moved") or 0.0,
                  "max_moves": (data_cfg.get("ramp_suite") or {}).get("max_moves", 2),
+                 "suite_mix": suite_mix_words(data_cfg.get("ramp_suite") or {}),
                  "num_scenes": data_cfg["num_scenes"], "eval_limit": cfg.get("eval_limit"),
                  "ramp_episodes": cfg.get("ramp_episodes"), "stage_seconds": {}, "perceptors": {}}
     from gcmp.quickstart import STAGES
@@ -97,9 +100,7 @@ def markdown(fig: dict) -> str:
     names = [n for n in PERCEPTORS if n in fig["perceptors"]]
     lines = [f"`python bench/loop.py {fig['quickstart']}` ({fig['num_scenes']} scenes, sources "
              + ", ".join(f"{k} {v}" for k, v in fig["sources"].items())
-             + "".join(f", suite task {k} " + (f"x{v:g}" if v else "never") for k, v in fig.get("task_weights", {}).items())
-             + (f", {100 * fig['moved']:.0f}% of suite scenes after 1-{fig.get('max_moves', 2)} random moves"
-                if fig.get("moved") else "")
+             + (f" (suite scenes: {fig['suite_mix'][2:]})" if fig.get("suite_mix") else "")
              + f"; first {fig['eval_limit']} expressions per split; {fig['ramp_episodes']} episodes per task and "
              "variant)", "",
              "| perceptor | split | n | acc@0.5 simple | attribute | spatial | knowledge | mAP@0.5 simple | complex |",

@@ -137,6 +137,19 @@ def _dataset_section(qs: "Quickstart") -> list[Block]:
             _image("data/preview.png", "dataset preview")]
 
 
+def suite_mix_words(suite: dict) -> str:
+    """What a data config's `ramp_suite` section (as saved) changes in the suite's scenes, as words
+    to follow its tasks file: ", sweep_without_exceeding 3x as often, 50% after 1-2 random moves
+    of the robot"; empty for the suite as it is."""
+    words = "".join(f", {name} {f'{w:g}x as often' if w else 'never'}"
+                    for name, w in (suite.get("task_weights") or {}).items())
+    if suite.get("moved"):
+        most = suite.get("max_moves", 2)
+        words += f", {100 * suite['moved']:.0f}% after " + ("a random move" if most == 1 else f"1-{most} random moves") \
+            + " of the robot"
+    return words
+
+
 def _mix_line(qs: "Quickstart") -> str:
     """The training mix: each scene source's share, from the dataset's saved config."""
     saved = qs.data / "config.yaml"
@@ -144,12 +157,7 @@ def _mix_line(qs: "Quickstart") -> str:
     sources = cfg.get("sources") or {"random": 1.0}
     total = sum(sources.values())
     suite = cfg.get("ramp_suite") or {}
-    extras = "".join(f", {name} {f'{w:g}x as often' if w else 'never'}"
-                     for name, w in (suite.get("task_weights") or {}).items())
-    if suite.get("moved"):
-        most = suite.get("max_moves", 2)
-        extras += f", {100 * suite['moved']:.0f}% after " + ("a random move" if most == 1 else f"1-{most} random moves") \
-            + " of the robot"
+    extras = suite_mix_words(suite)
     described = {"random": "random scenes of the scene randomizer ({w}x{h} px)".format(
                      w=cfg.get("render", {}).get("width", "?"), h=cfg.get("render", {}).get("height", "?")),
                  "ramp_suite": "scenes of the ramp_lite task suite as its environment renders them "

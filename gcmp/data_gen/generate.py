@@ -39,6 +39,7 @@ from gcmp.errors import ConfigError, GcmpError
 from gcmp.io import atomic_path, atomic_write_json, atomic_write_text
 
 MAX_SCENE_ATTEMPTS = 20
+POOL_ATTEMPTS = 3  # pools started before a run whose workers keep dying gives up (the chunks written stay)
 
 
 def _allocate(fractions: dict[str, float], names: Sequence[str], n: int, stream: Sequence[int]) -> list[str]:
@@ -313,9 +314,6 @@ def run_chunks(cfg: DataConfig, out_dir: Path, todo: Sequence[int], workers: int
                                "chunks not yet written", file=sys.stderr)
     finally:
         bar.bar.close()
-
-
-POOL_ATTEMPTS = 3  # pools started before a run whose workers keep dying gives up (the chunks written stay)
 
 
 def _run_pool(cfg: DataConfig, out_dir: Path, chunks: Sequence[int], workers: int, render_threads: int | None,

@@ -178,14 +178,16 @@ class PointerGCMP(GCMP):
                    embeds: torch.Tensor, enc: torch.Tensor, prompt_mask: torch.Tensor, input_ids: torch.Tensor):
         """The crops' word-match terms (B, H, N) and embeddings (K, D) of proposals `crops`
         (image, cell, box) on `pixel_values` (prompt b, token ids `input_ids[b]`, is about image
-        `image_index[b]`)."""
+        `image_index[b]`); in eval mode the class term is scaled by `model.pointer.class_boost`."""
         n = self.vision.num_tokens
         if image_index is None:
             image_index = torch.arange(len(embeds), device=embeds.device)
         image, cell, boxes = crops
-        mentions = self.class_mentions(input_ids) if self.config.pointer.crop_class_match else None
+        cfg = self.config.pointer
+        mentions = self.class_mentions(input_ids) if cfg.crop_class_match else None
         return self.pointer_head.crop_match(pixel_values, image, boxes, cell, image_index, embeds[:, n:],
-                                            enc[:, n:], prompt_mask, n, mentions)
+                                            enc[:, n:], prompt_mask, n, mentions,
+                                            1.0 if self.training else cfg.class_boost)
 
     def _same_inputs(self, z: torch.Tensor, crops, image_index: torch.Tensor | None, num_images: int,
                      num_prompts: int):

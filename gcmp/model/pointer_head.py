@@ -140,6 +140,10 @@ class PointerConfig:
       colour or shape word's. Without it the class term is silent for "something to write with"
       and the pointer must learn the fact from patch features; on the quick start's checkpoint the
       crops name the pencil while the pointer picks the banana (docs/tiny_recipe.md).
+    class_boost: at prediction (not in training), `crop_class_match`'s term times this: the crops
+      name the shape of 85% of the suite's held-out single targets while the pointer points at 61%
+      of them (`gcmp-eval stages`), so a class term that counts for more than training weighed it
+      may pick the object the crops name. 1: as trained.
     crop_same_match: with `crops` and `anchors`, a term for "the same X as" that compares classes
       instead of patch features: once the decoder has pointed at anchors, each proposal cell
       scores how likely it is that its crop and the anchors' crops (their mean class
@@ -192,6 +196,7 @@ class PointerConfig:
     crop_image_size: int = 0
     crop_class_match: bool = False
     crop_fact_match: bool = False
+    class_boost: float = 1.0
     crop_same_match: bool = False
 
     def validate(self) -> None:
@@ -219,6 +224,9 @@ class PointerConfig:
         if self.crop_fact_match and not self.crop_class_match:
             raise config_error("model.pointer.crop_fact_match", "adds fact columns to the class term: needs "
                                "model.pointer.crop_class_match")
+        if not self.class_boost >= 0 or (self.class_boost != 1.0 and not self.crop_class_match):
+            raise config_error("model.pointer.class_boost", "scales crop_class_match's term at prediction: a number "
+                               f">= 0 with model.pointer.crop_class_match (got {self.class_boost})")
         if self.crop_same_match and not (self.crops and self.anchors):
             raise config_error("model.pointer.crop_same_match", "compares the anchors' crops with the proposals': "
                                "needs model.pointer.crops and model.pointer.anchors")
@@ -405,12 +413,12 @@ class PointerHead(nn.Module):
     def crop_match(self, pixel_values: torch.Tensor, crop_image: torch.Tensor, boxes: torch.Tensor,
                    cells: torch.Tensor, image_index: torch.Tensor, text_embeds: torch.Tensor,
                    text_states: torch.Tensor, text_mask: torch.Tensor, num_cells: int,
-                   mentions: torch.Tensor | None = None):
+                   mentions: torch.Tensor | None = None, class_boost: float = 1.0):
         """The crops' word-match terms (B, H, N) (zero outside the proposal cells) and the crop
         embeddings (K, D). Proposal k: normalised box `boxes[k]` on image `crop_image[k]` of
         `pixel_values`, at cell `cells[k]` (one cell holds one proposal per image); prompt b is
         about image `image_index[b]` (see `PointerConfig.crops`). With `crop_class_match`,
-        `mentions` (B, L, C) (`mention_matrix` of the prompts) adds its class term."""
+        `mentions` (B, L, C) (`mention_matrix` of the prompts) adds its class term, times `class_boost`."""
         z = self.refiner.embed(pixel_values, crop_image, boxes)  # (K, D)
         bias = self._cosine_match(z, len(pixel_values), crop_image, cells, image_index, text_embeds, text_states,
                                   text_mask, num_cells)
@@ -420,7 +428,7 @@ class PointerHead(nn.Module):
             odds = per_prompt(self.class_log_odds(z), crop_image, cells, image_index, len(pixel_values), num_cells)
             said = odds @ mentions.float().transpose(1, 2)  # (B, N, L): each word's class at each cell
             gate = torch.sigmoid(self.class_gate(text_states.float())) * text_mask.float()[..., None]  # (B, L, H)
-            bias = bias + self.class_scale[None, :, None] * (said @ gate).transpose(1, 2)
+            bias = bias + class_boost * self.class_scale[None, :, None] * (said @ gate).transpose(1, 2)
         return bias, z
 
     def _cosine_match(self, z: torch.Tensor, num_images: int, crop_image: torch.Tensor, cells: torch.Tensor,

@@ -525,6 +525,35 @@ def test_crop_fact_match_scores_the_shapes_a_knowledge_phrase_names(tiny_config,
         tiny_config(**{**CROPS, "pointer.crop_fact_match": True})
 
 
+def test_class_boost_scales_the_class_term_at_prediction_only(tiny_config, tokenizer, images):
+    """`model.pointer.class_boost`: in eval mode `crop_class_match`'s term is that many times what
+    training adds; training is unchanged; it is a number >= 0 and needs crop_class_match."""
+    torch.manual_seed(0)
+    model = GCMP.build(tiny_config(**{**CROPS, "pointer.crop_class_match": True}), tokenizer)
+    with torch.no_grad():
+        model.pointer_head.crop_scale.zero_()  # the cosine term off: what is left is the class term
+    prompts = model.tokenize_prompts(["the red block"], "box")
+    pixels = model.preprocess(images[:1])
+    crops = (torch.tensor([0, 0]), torch.tensor([2, 5]), torch.tensor([[0.1, 0.1, 0.4, 0.5], [0.5, 0.2, 0.9, 0.8]]))
+
+    def class_term():
+        embeds, mask = model.encoder_inputs(prompts["input_ids"], prompts["attention_mask"], pixels, None)
+        enc, _ = model._encode(embeds, mask, prompts["attention_mask"])
+        return model._crop_bias(pixels, crops, None, embeds, enc, prompts["attention_mask"], prompts["input_ids"])[0]
+
+    model.config.pointer.class_boost = 3.0
+    with torch.no_grad():
+        model.train()
+        trained = class_term()
+        model.eval()
+        boosted = class_term()
+    assert trained.abs().sum() > 0 and torch.allclose(boosted, 3.0 * trained, atol=1e-6)
+    for bad in ({**CROPS, "pointer.crop_class_match": True, "pointer.class_boost": -1.0},
+                {**CROPS, "pointer.class_boost": 2.0}):
+        with pytest.raises(ConfigError, match="model.pointer.class_boost"):
+            tiny_config(**bad)
+
+
 def test_crop_same_match_scores_agreement_with_the_anchors_crops(tiny_config, tokenizer, images, tmp_path):
     """`model.pointer.crop_same_match`: once an anchor with a crop was pointed at, each proposal cell
     gets the decoder-weighted log-probability that its crop's colour / shape / shape group agrees

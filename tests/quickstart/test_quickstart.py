@@ -148,8 +148,40 @@ def test_bench_loop_reads_the_finished_quick_start(smoke):
     assert calls["asked"] > 0 and calls["answerable"] > 0
     assert f"{100 * calls['top_hit']:.1f} / {100 * calls['complete']:.1f} (n={calls['answerable']})" in text
     assert "Stage times: data" in text and "oracle" in text
+    assert "(suite scenes: sweep_without_exceeding 3x as often)" in text.splitlines()[0]  # the report's words
     bad = subprocess.run([sys.executable, str(script), str(smoke.out / "nope")], capture_output=True, text=True)
     assert bad.returncode == 2 and "not a quick start folder" in bad.stderr
+
+
+@SMOKE_TIMEOUT
+@pytest.mark.slow
+def test_bench_prediction_settings_runs_the_planner_with_and_without_them(smoke, tmp_path):
+    """`python bench/prediction_settings.py CKPT --set KEY=VALUE`: the checkpoint as trained and a copy
+    with its model config changed, each through `ramp-lite perceive` and `ramp-lite run`; the
+    original is left as it is; a key the model config lacks is an error before anything runs."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[2] / "bench" / "prediction_settings.py"
+    ckpt = smoke.out / "train" / "final"
+    before = (ckpt / "config.json").read_text()
+    cmd = [sys.executable, str(script), str(ckpt), "--set", "model.pointer.crop_nms=0.3", "--set",
+           "pointer.crop_proposals=5", "--only", "visual_manipulation", "--episodes", "1", "--out", str(tmp_path / "ps")]
+    proc = subprocess.run(cmd, capture_output=True, text=True, check=True)
+    fig = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert set(fig["rows"]) == {"baseline", "settings"}
+    for row in fig["rows"].values():
+        assert row["queries"] > 0 and 0 <= row["hits"] <= row["queries"]
+        assert set(row["variants"]["plain"]["tasks"]) == {"visual_manipulation"}
+    pointer = json.loads((tmp_path / "ps" / "settings" / "checkpoint" / "config.json").read_text())["config"]["pointer"]
+    assert (pointer["crop_nms"], pointer["crop_proposals"]) == (0.3, 5)
+    assert (ckpt / "config.json").read_text() == before
+    ran = json.loads((tmp_path / "ps" / "settings" / "run" / "results.json").read_text())["config"]
+    assert "settings/checkpoint" in json.dumps(ran)  # the copy was the perceptor
+    bad = subprocess.run(cmd[:3] + ["--set", "pointer.nope=1", "--out", str(tmp_path / "bad")],
+                         capture_output=True, text=True)
+    assert bad.returncode == 2 and "pointer.nope" in bad.stderr and not (tmp_path / "bad").exists()
 
 
 @SMOKE_TIMEOUT

@@ -1,0 +1,119 @@
+"""Prediction-time model settings of a trained checkpoint, measured in the planner: `ramp-lite
+perceive` and `ramp-lite run` with the checkpoint as trained (the baseline, in the same run) and
+with settings of its model config changed, nothing retrained.
+
+    python bench/prediction_settings.py CKPT --set pointer.crop_fact_match=true [--set KEY=VALUE ...]
+        [--episodes 2] [--only TASK,TASK] [--variants plain] --out DIR
+
+Keys are those of the checkpoint's model config (`model.` in front is allowed: `model.pointer.crop_nms=0.4`),
+values YAML. The settings that make sense here change no weights: `pointer.crop_nms`,
+`crop_proposals`, `set_more`, `refine_passes`, `crop_fact_match` (a setting the weights do not fit
+fails to load, with the loader's error). Each row gets a copy of the checkpoint under DIR with its
+config.json changed, then both commands (their outputs under DIR/baseline and DIR/settings).
+Prints a table of suite queries hit, run-time calls whose top box is right and task success
+(mean over tasks), the ratios settings / baseline, then one JSON line. An unknown key or a value of
+the wrong type is a one-line error (exit 2) before anything runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+
+def changed_config(checkpoint: Path, settings: list[str]) -> dict:
+    """The checkpoint's config.json with `settings` (KEY=VALUE) applied, validated as a model config."""
+    from gcmp.config import deep_merge, from_dict, parse_overrides
+    from gcmp.model import GCMPConfig
+
+    meta = json.loads((checkpoint / "config.json").read_text())
+    overrides = parse_overrides([s.removeprefix("model.") for s in settings])
+    meta["config"] = deep_merge(meta["config"], overrides)
+    from_dict(GCMPConfig, meta["config"])  # unknown keys, wrong types, invalid combinations: ConfigError
+    return meta
+
+
+def _ramp(args: list[str]) -> None:
+    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    proc = subprocess.run([sys.executable, "-m", "ramp_lite.cli", *args], cwd=REPO, env=env,
+                          capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise SystemExit(f"prediction_settings: `ramp-lite {' '.join(args)}` failed:\n{proc.stderr[-2000:]}")
+
+
+def measure(checkpoint: Path, out: Path, episodes: int, only: str | None, variants: str) -> dict:
+    """Suite queries hit (`ramp-lite perceive`), run-time calls and task success (`ramp-lite run`)."""
+    common = ["--perceptor", f"gcmp:{checkpoint}", "--episodes", str(episodes)] + (["--only", only] if only else [])
+    _ramp(["perceive", *common, "--out", str(out / "perceive")])
+    _ramp(["run", *common, "--variants", variants, "--out", str(out / "run")])
+    seen = json.loads((out / "perceive" / "perception.json").read_text())["all"]
+    summary = json.loads((out / "run" / "results.json").read_text())["summary"]
+    rows = {"queries": seen["answerable"], "hits": seen["hits"], "variants": {}}
+    for variant in variants.split(","):
+        s = summary[variant]
+        rows["variants"][variant] = {"success": s["average"], "calls_top": s["queries"]["top_hit"],
+                                     "calls_whole": s["queries"]["complete"], "calls": s["queries"]["answerable"],
+                                     "tasks": {t: r["success"] for t, r in s["tasks"].items()}}
+    return rows
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("checkpoint", type=Path)
+    parser.add_argument("--set", dest="settings", action="append", required=True, metavar="KEY=VALUE")
+    parser.add_argument("--episodes", type=int, default=2, help="episodes (seeds) per task and level (default 2)")
+    parser.add_argument("--only", default=None, help="comma-separated task names (default: the whole suite)")
+    parser.add_argument("--variants", default="plain", help="instruction variants (default plain)")
+    parser.add_argument("--out", type=Path, required=True)
+    args = parser.parse_args(argv)
+    from gcmp.errors import GcmpError
+
+    try:
+        if not (args.checkpoint / "config.json").is_file():
+            raise GcmpError(f"{args.checkpoint}: not a GCMP checkpoint folder (no config.json)")
+        meta = changed_config(args.checkpoint, args.settings)
+    except GcmpError as exc:
+        print(f"prediction_settings: {exc}", file=sys.stderr)
+        return 2
+    args.out.mkdir(parents=True, exist_ok=True)
+    copy = args.out / "settings" / "checkpoint"
+    if copy.exists():
+        shutil.rmtree(copy)
+    shutil.copytree(args.checkpoint, copy)
+    (copy / "config.json").write_text(json.dumps(meta, indent=2))
+    rows = {"baseline": measure(args.checkpoint.resolve(), args.out / "baseline", args.episodes, args.only,
+                                args.variants),
+            "settings": measure(copy.resolve(), args.out / "settings", args.episodes, args.only, args.variants)}
+    print(f"`python bench/prediction_settings.py {args.checkpoint} "
+          + " ".join(f"--set {s}" for s in args.settings) + f"` ({args.episodes} episodes per task and level)\n")
+    print("| row | suite queries hit | variant | run-time calls top / whole % | task success % |")
+    print("|---|---:|---|---:|---:|")
+    for name, r in rows.items():
+        for variant, v in r["variants"].items():
+            print(f"| {name} | {r['hits']}/{r['queries']} | {variant} | {100 * v['calls_top']:.1f} / "
+                  f"{100 * v['calls_whole']:.1f} (n={v['calls']}) | {100 * v['success']:.1f} |")
+    base, new = rows["baseline"], rows["settings"]
+    ratios = {"hits": new["hits"] / max(base["hits"], 1)}
+    for variant in new["variants"]:
+        b, n = base["variants"][variant], new["variants"][variant]
+        ratios[f"success_{variant}"] = n["success"] / b["success"] if b["success"] else None
+        moved = {t: (b["tasks"][t], s) for t, s in n["tasks"].items() if s != b["tasks"].get(t)}
+        print(f"\n{variant}: tasks that moved (baseline -> settings): "
+              + (", ".join(f"{t} {x:.2f} -> {y:.2f}" for t, (x, y) in sorted(moved.items())) or "none"))
+    print("\nratios settings / baseline: " + ", ".join(f"{k} {v:.3f}" if v is not None else f"{k} -"
+                                                        for k, v in ratios.items()))
+    print(json.dumps({"checkpoint": str(args.checkpoint), "settings": args.settings, "episodes": args.episodes,
+                      "only": args.only, "rows": rows, "ratios": ratios}, sort_keys=True))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
