@@ -8,8 +8,9 @@ with settings of its model config changed, nothing retrained.
 Keys are those of the checkpoint's model config (`model.` in front is allowed: `model.pointer.crop_nms=0.4`),
 values YAML. The settings that make sense here change no weights: `pointer.crop_nms`,
 `crop_proposals`, `set_more`, `refine_passes`, `crop_fact_match` (a setting the weights do not fit
-fails to load, with the loader's error). Each row gets a copy of the checkpoint under DIR with its
-config.json changed, then both commands (their outputs under DIR/baseline and DIR/settings).
+fails to load, with the loader's error, before anything runs). The settings row gets a copy of the
+checkpoint under DIR/settings/checkpoint with its config.json changed; both rows run both commands
+(their outputs under DIR/baseline and DIR/settings).
 Prints a table of suite queries hit, run-time calls whose top box is right and task success
 (mean over tasks), the ratios settings / baseline, then one JSON line. An unknown key or a value of
 the wrong type is a one-line error (exit 2) before anything runs.
@@ -19,7 +20,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import shutil
 import subprocess
 import sys
@@ -32,28 +32,36 @@ sys.path.insert(0, str(REPO))
 def changed_config(checkpoint: Path, settings: list[str]) -> dict:
     """The checkpoint's config.json with `settings` (KEY=VALUE) applied, validated as a model config."""
     from gcmp.config import deep_merge, from_dict, parse_overrides
+    from gcmp.errors import GcmpError
     from gcmp.model import GCMPConfig
 
-    meta = json.loads((checkpoint / "config.json").read_text())
+    try:
+        meta = json.loads((checkpoint / "config.json").read_text())
+        meta["config"]
+    except (json.JSONDecodeError, KeyError, TypeError) as exc:
+        raise GcmpError(f"{checkpoint / 'config.json'}: not a GCMP checkpoint config ({exc})") from None
     overrides = parse_overrides([s.removeprefix("model.") for s in settings])
     meta["config"] = deep_merge(meta["config"], overrides)
     from_dict(GCMPConfig, meta["config"])  # unknown keys, wrong types, invalid combinations: ConfigError
     return meta
 
 
+def _pct(value) -> str:
+    return "-" if value is None else f"{100 * value:.1f}"
+
+
 def _ramp(args: list[str]) -> None:
-    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
-    proc = subprocess.run([sys.executable, "-m", "ramp_lite.cli", *args], cwd=REPO, env=env,
-                          capture_output=True, text=True)
+    proc = subprocess.run([sys.executable, "-m", "ramp_lite.cli", *args], cwd=REPO, capture_output=True, text=True)
     if proc.returncode != 0:
         raise SystemExit(f"prediction_settings: `ramp-lite {' '.join(args)}` failed:\n{proc.stderr[-2000:]}")
 
 
 def measure(checkpoint: Path, out: Path, episodes: int, only: str | None, variants: str) -> dict:
     """Suite queries hit (`ramp-lite perceive`), run-time calls and task success (`ramp-lite run`)."""
-    common = ["--perceptor", f"gcmp:{checkpoint}", "--episodes", str(episodes)] + (["--only", only] if only else [])
+    common = ["--perceptor", f"gcmp:{checkpoint}", "--episodes", str(episodes), "--variants", variants] \
+        + (["--only", only] if only else [])
     _ramp(["perceive", *common, "--out", str(out / "perceive")])
-    _ramp(["run", *common, "--variants", variants, "--out", str(out / "run")])
+    _ramp(["run", *common, "--out", str(out / "run")])
     seen = json.loads((out / "perceive" / "perception.json").read_text())["all"]
     summary = json.loads((out / "run" / "results.json").read_text())["summary"]
     rows = {"queries": seen["answerable"], "hits": seen["hits"], "variants": {}}
@@ -89,6 +97,13 @@ def main(argv: list[str] | None = None) -> int:
         shutil.rmtree(copy)
     shutil.copytree(args.checkpoint, copy)
     (copy / "config.json").write_text(json.dumps(meta, indent=2))
+    try:  # weights that do not fit the settings fail here, not after the baseline's episodes
+        from gcmp.model import GCMP
+
+        GCMP.from_pretrained(copy)
+    except (GcmpError, RuntimeError) as exc:
+        print(f"prediction_settings: the checkpoint does not load with {args.settings}: {exc}", file=sys.stderr)
+        return 2
     rows = {"baseline": measure(args.checkpoint.resolve(), args.out / "baseline", args.episodes, args.only,
                                 args.variants),
             "settings": measure(copy.resolve(), args.out / "settings", args.episodes, args.only, args.variants)}
@@ -98,16 +113,16 @@ def main(argv: list[str] | None = None) -> int:
     print("|---|---:|---|---:|---:|")
     for name, r in rows.items():
         for variant, v in r["variants"].items():
-            print(f"| {name} | {r['hits']}/{r['queries']} | {variant} | {100 * v['calls_top']:.1f} / "
-                  f"{100 * v['calls_whole']:.1f} (n={v['calls']}) | {100 * v['success']:.1f} |")
+            print(f"| {name} | {r['hits']}/{r['queries']} | {variant} | {_pct(v['calls_top'])} / "
+                  f"{_pct(v['calls_whole'])} (n={v['calls']}) | {_pct(v['success'])} |")
     base, new = rows["baseline"], rows["settings"]
-    ratios = {"hits": new["hits"] / max(base["hits"], 1)}
+    ratios = {"hits": new["hits"] / base["hits"] if base["hits"] else None}
     for variant in new["variants"]:
         b, n = base["variants"][variant], new["variants"][variant]
         ratios[f"success_{variant}"] = n["success"] / b["success"] if b["success"] else None
-        moved = {t: (b["tasks"][t], s) for t, s in n["tasks"].items() if s != b["tasks"].get(t)}
+        moved = {t: (b["tasks"].get(t), s) for t, s in n["tasks"].items() if s != b["tasks"].get(t)}
         print(f"\n{variant}: tasks that moved (baseline -> settings): "
-              + (", ".join(f"{t} {x:.2f} -> {y:.2f}" for t, (x, y) in sorted(moved.items())) or "none"))
+              + (", ".join(f"{t} {_pct(x)} -> {_pct(y)}" for t, (x, y) in sorted(moved.items())) or "none"))
     print("\nratios settings / baseline: " + ", ".join(f"{k} {v:.3f}" if v is not None else f"{k} -"
                                                         for k, v in ratios.items()))
     print(json.dumps({"checkpoint": str(args.checkpoint), "settings": args.settings, "episodes": args.episodes,

@@ -22,6 +22,7 @@ regression targets of a scene.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, Sequence
 
@@ -140,7 +141,8 @@ class PointerConfig:
       colour or shape word's. Without it the class term is silent for "something to write with"
       and the pointer must learn the fact from patch features; on the quick start's checkpoint the
       crops name the pencil while the pointer picks the banana (docs/tiny_recipe.md).
-    class_boost: at prediction (not in training), `crop_class_match`'s term times this: the crops
+    class_boost: in eval mode (prediction, and the trainer's validation; not the training steps),
+      `crop_class_match`'s term times this: the crops
       name the shape of 85% of the suite's held-out single targets while the pointer points at 61%
       of them (`gcmp-eval stages`), so a class term that counts for more than training weighed it
       may pick the object the crops name. 1: as trained.
@@ -224,7 +226,8 @@ class PointerConfig:
         if self.crop_fact_match and not self.crop_class_match:
             raise config_error("model.pointer.crop_fact_match", "adds fact columns to the class term: needs "
                                "model.pointer.crop_class_match")
-        if not self.class_boost >= 0 or (self.class_boost != 1.0 and not self.crop_class_match):
+        if not (math.isfinite(self.class_boost) and self.class_boost >= 0) or \
+                (self.class_boost != 1.0 and not self.crop_class_match):
             raise config_error("model.pointer.class_boost", "scales crop_class_match's term at prediction: a number "
                                f">= 0 with model.pointer.crop_class_match (got {self.class_boost})")
         if self.crop_same_match and not (self.crops and self.anchors):

@@ -517,6 +517,15 @@ def test_crop_fact_match_scores_the_shapes_a_knowledge_phrase_names(tiny_config,
     assert odds.shape == (2, classes + 2)
     assert torch.allclose(odds[:, classes], want_edible) and torch.allclose(odds[:, classes + 1], odds[:, 3 + 4])
 
+    textured = GCMP.build(tiny_config(**{**CROPS, "aux.shapes": shapes, "aux.texture": True,
+                                         "aux.textures": ["plain", "swirl"], "pointer.crop_class_match": True,
+                                         "pointer.crop_fact_match": True}), tokenizer)
+    after = classes + 3  # the texture classifier's columns come before the facts'
+    assert textured._mention_columns == after + 2
+    assert textured.class_mentions(prompts["input_ids"][:1])[0].nonzero().tolist() == [[last[0], after + 1]]
+    assert textured.pointer_head.class_log_odds(textured.pointer_head.refiner.embed(
+        pixels, torch.zeros(1, dtype=torch.long), torch.tensor([[0.1, 0.1, 0.4, 0.5]]))).shape == (1, after + 2)
+
     model.save_pretrained(tmp_path / "ckpt")
     loaded = GCMP.from_pretrained(tmp_path / "ckpt")
     assert loaded.pointer_head.fact_groups == head.fact_groups
