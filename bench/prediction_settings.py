@@ -9,8 +9,9 @@ Keys are those of the checkpoint's model config (`model.` in front is allowed: `
 values YAML. The settings that make sense here change no weights: `pointer.crop_nms`,
 `crop_proposals`, `set_more`, `refine_passes`, `crop_fact_match` (a setting the weights do not fit
 fails to load, with the loader's error, before anything runs). The settings row gets a copy of the
-checkpoint under DIR/settings/checkpoint with its config.json changed; both rows run both commands
-(their outputs under DIR/baseline and DIR/settings).
+checkpoint under DIR/settings/checkpoint with its config.json changed (`gcmp.model.settings`, what the
+quick start's `predict_overrides` write); both rows run both commands (outputs under DIR/baseline and
+DIR/settings).
 Prints a table of suite queries hit, run-time calls whose top box is right and task success
 (mean over tasks), the ratios settings / baseline, then one JSON line. An unknown key or a value of
 the wrong type is a one-line error (exit 2) before anything runs.
@@ -27,23 +28,6 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
-
-
-def changed_config(checkpoint: Path, settings: list[str]) -> dict:
-    """The checkpoint's config.json with `settings` (KEY=VALUE) applied, validated as a model config."""
-    from gcmp.config import deep_merge, from_dict, parse_overrides
-    from gcmp.errors import GcmpError
-    from gcmp.model import GCMPConfig
-
-    try:
-        meta = json.loads((checkpoint / "config.json").read_text())
-        meta["config"]
-    except (json.JSONDecodeError, KeyError, TypeError) as exc:
-        raise GcmpError(f"{checkpoint / 'config.json'}: not a GCMP checkpoint config ({exc})") from None
-    overrides = parse_overrides([s.removeprefix("model.") for s in settings])
-    meta["config"] = deep_merge(meta["config"], overrides)
-    from_dict(GCMPConfig, meta["config"])  # unknown keys, wrong types, invalid combinations: ConfigError
-    return meta
 
 
 def _pct(value) -> str:
@@ -83,26 +67,20 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, required=True)
     args = parser.parse_args(argv)
     from gcmp.errors import GcmpError
+    from gcmp.model import GCMP
+    from gcmp.model.settings import copy_with_settings
 
-    try:
-        if not (args.checkpoint / "config.json").is_file():
-            raise GcmpError(f"{args.checkpoint}: not a GCMP checkpoint folder (no config.json)")
-        meta = changed_config(args.checkpoint, args.settings)
-    except GcmpError as exc:
-        print(f"prediction_settings: {exc}", file=sys.stderr)
-        return 2
     args.out.mkdir(parents=True, exist_ok=True)
     copy = args.out / "settings" / "checkpoint"
-    if copy.exists():
-        shutil.rmtree(copy)
-    shutil.copytree(args.checkpoint, copy)
-    (copy / "config.json").write_text(json.dumps(meta, indent=2))
-    try:  # weights that do not fit the settings fail here, not after the baseline's episodes
-        from gcmp.model import GCMP
-
+    try:  # a bad key, a value of the wrong type or weights that do not fit: before the baseline's episodes
+        copy_with_settings(args.checkpoint, copy, args.settings)
         GCMP.from_pretrained(copy)
     except (GcmpError, RuntimeError) as exc:
-        print(f"prediction_settings: the checkpoint does not load with {args.settings}: {exc}", file=sys.stderr)
+        print(f"prediction_settings: {exc}", file=sys.stderr)
+        shutil.rmtree(copy, ignore_errors=True)  # earlier results under --out stay
+        for folder in (copy.parent, args.out):
+            if folder.is_dir() and not any(folder.iterdir()):
+                folder.rmdir()
         return 2
     rows = {"baseline": measure(args.checkpoint.resolve(), args.out / "baseline", args.episodes, args.only,
                                 args.variants),

@@ -62,6 +62,10 @@ class QuickstartConfig:
         workers: generator worker processes.
         train_config: training config YAML.
         train_overrides: `key=value` overrides of the training config (e.g. max_steps=...).
+        predict_overrides: `model.key=value` settings of the trained model for evaluation and the
+            planner, not for training (`gcmp.model.settings`): the train stage then writes
+            `train/predict`, `train/final` with these in its config.json, and the later stages
+            use it. For settings that change no weights (`model.pointer.crop_fact_match=true`).
         eval_limit: expressions per test split the trained model predicts (null = all).
         eval_batch_size: prediction batch size.
         eval_num_beams: beam width of the predictions.
@@ -81,6 +85,7 @@ class QuickstartConfig:
     workers: int = 2
     train_config: str = "configs/train/tiny_cpu.yaml"
     train_overrides: list[str] = field(default_factory=list)
+    predict_overrides: list[str] = field(default_factory=list)
     eval_limit: int | None = 300
     eval_batch_size: int = 32
     eval_num_beams: int = 1
@@ -94,6 +99,16 @@ class QuickstartConfig:
         """Called by the config loader."""
         if self.threads is not None and self.threads < 1:
             raise config_error("threads", f"must be >= 1 or null, got {self.threads}")
+        if self.predict_overrides:
+            from gcmp.model.settings import with_settings
+
+            bad = [s for s in self.predict_overrides if not s.startswith("model.")]
+            if bad:
+                raise config_error("predict_overrides", f"settings of the model config, model.KEY=VALUE: {bad[0]!r}")
+            try:  # on the training config's model section, as the trained checkpoint will have it
+                with_settings(_train_config(self).get("model") or {}, self.predict_overrides)
+            except GcmpError as exc:
+                raise config_error("predict_overrides", str(exc)) from None
 
 
 @dataclass
@@ -198,7 +213,9 @@ class Quickstart:
         self.log = log or (lambda line: print(line, flush=True))  # flushed: sub-commands write to the same terminal
         self.timing = timing or load_config(Timing, CONFIGS / "timing.yaml")
         self.data, self.train, self.eval, self.ramp = out / "data", out / "train", out / "eval", out / "ramp"
-        self.checkpoint = self.train / "final"
+        self.final = self.train / "final"
+        # what evaluation and the planner use: the trained model, with `predict_overrides` if any
+        self.checkpoint = self.train / "predict" if cfg.predict_overrides else self.final
         self._stage: str | None = None
         self._commands: list[str] = []
 
@@ -303,8 +320,13 @@ class Quickstart:
         if self.train.exists():  # an interrupted stage: continue that run (from step 0 without a checkpoint)
             args.append("--resume")
         self._run("gcmp.train", *args)
+        if self.cfg.predict_overrides:
+            from gcmp.model.settings import copy_with_settings
+
+            copy_with_settings(self.final, self.checkpoint, self.cfg.predict_overrides)
         last = _last_metrics(self.train / "metrics.jsonl")
-        return f"{last.get('step', '?')} steps, final loss {last.get('loss', float('nan')):.3f}"
+        return f"{last.get('step', '?')} steps, final loss {last.get('loss', float('nan')):.3f}" + (
+            f"; predicting with {', '.join(self.cfg.predict_overrides)}" if self.cfg.predict_overrides else "")
 
     def run_eval(self) -> str:
         self.eval.mkdir(parents=True, exist_ok=True)

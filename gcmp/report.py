@@ -174,7 +174,10 @@ def _training_section(qs: "Quickstart") -> list[Block]:
             f"`gcmp-train --config {qs.cfg.train_config}` "
             + " ".join(f"`{o}`" for o in qs.cfg.train_overrides)
             + f": {plural(last['steps'], 'optimizer step')}; last {figures} (`train/metrics.jsonl`). "
-            "Checkpoint: `train/final/`.", "",
+            "Checkpoint: `train/final/`" + (
+                "; evaluation and the planner use `train/predict/`, the same weights with "
+                + ", ".join(f"`{o}`" for o in qs.cfg.predict_overrides) if qs.cfg.predict_overrides else "")
+            + ".", "",
             _image("training.png", "training curves")]
 
 

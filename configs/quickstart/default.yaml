@@ -36,6 +36,11 @@ train_overrides: [max_steps=2400, model.aux.centre_cells=true, model.pointer.cro
                   model.pointer.crop_class_match=true, model.pointer.refine_passes=3,
                   model.pointer.crop_same_match=true, model.pointer.crop_proposals=12, model.pointer.crop_nms=0.5,
                   model.pointer.set_more=0.25, model.pointer.owned_cells=true, model.pointer.refine_grow=true]
+# Evaluated and planned with knowledge phrases naming the crops' classes (`crop_fact_match`, no new
+# weights: train/predict is train/final with it in its config.json): on this recipe's checkpoint the
+# knowledge task went 0 -> 50% and nothing else moved, while training with it on lowered the other
+# tasks (docs/tiny_recipe.md, "Knowledge phrases name the crops' classes").
+predict_overrides: [model.pointer.crop_fact_match=true]
 eval_limit: 300
 eval_batch_size: 32
 eval_num_beams: 1

@@ -91,6 +91,15 @@ def test_smoke_quickstart_writes_the_whole_report(smoke, capsys):
         task, miss = missed[0]
         assert f"| {task} | {miss['seed']} | {miss['query']} |" in md
 
+    # `predict_overrides`: evaluation and the planner read train/predict, train/final's weights with them
+    final, predict = (json.loads((out / "train" / n / "config.json").read_text())["config"]["pointer"]
+                      for n in ("final", "predict"))
+    assert predict["crop_fact_match"] is True and final["crop_fact_match"] is False
+    assert "gcmp:" + str(out / "train" / "predict") == json.loads(
+        (out / "ramp" / "gcmp" / "results.json").read_text())["config"]["perceptor"]
+    assert "evaluation and the planner use `train/predict/`" in md
+    assert "--checkpoint train/predict" in smoke.stdout
+
     capsys.readouterr()
     assert run_cli(main, ["quickstart", "--smoke", "--out", str(out)]) == 0  # finished stages are reused
     assert capsys.readouterr().out.count("done before") == len(STAGES)
@@ -210,6 +219,19 @@ def test_bench_fixture_boxes_reads_the_boxes_of_a_kind_of_object(smoke):
     assert passes.returncode == 2 and "pass counts >= 0" in passes.stderr
     bad = subprocess.run([sys.executable, str(script), str(smoke.out / "nope")], capture_output=True, text=True)
     assert bad.returncode == 2 and "not a finished quick start folder" in bad.stderr
+
+
+def test_predict_overrides_are_model_settings_checked_before_anything_runs(tmp_path, capsys):
+    """A `predict_overrides` entry that is not `model.KEY=VALUE`, names a key the model config lacks or
+    does not fit the training config (crop_fact_match without crop_class_match) is exit 2 naming
+    `predict_overrides`, with nothing written."""
+    out = tmp_path / "qs"
+    for bad, said in [("[pointer.crop_nms=0.3]", "model.KEY=VALUE"), ("[model.pointer.nope=1]", "pointer.nope"),
+                      ("[model.pointer.crop_fact_match=true, model.pointer.crop_class_match=false]", "crop_fact_match")]:
+        capsys.readouterr()
+        assert run_cli(main, ["quickstart", "--smoke", "--out", str(out), f"predict_overrides={bad}"]) == 2, bad
+        err = capsys.readouterr().err
+        assert "predict_overrides" in err and said in err and not out.exists(), (bad, err)
 
 
 def test_only_smoke_runs_carry_the_smoke_banner():
