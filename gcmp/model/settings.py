@@ -18,21 +18,14 @@ from typing import Sequence
 
 from gcmp.config import deep_merge, from_dict, parse_overrides
 from gcmp.errors import GcmpError
-
-CONFIG_FILE = "config.json"
-
-
-def model_overrides(settings: Sequence[str]) -> dict:
-    """`KEY=VALUE` settings of a model config (`model.` in front allowed) as a nested dict."""
-    return parse_overrides([s.removeprefix("model.") for s in settings])
+from gcmp.model.gcmp import CONFIG_FILE, GCMPConfig
 
 
 def with_settings(config: dict, settings: Sequence[str]) -> dict:
-    """Model config dict `config` with `settings` applied, checked as a `GCMPConfig` (unknown keys,
-    wrong types and invalid combinations raise ConfigError naming the key)."""
-    from gcmp.model import GCMPConfig
-
-    merged = deep_merge(config, model_overrides(settings))
+    """Model config dict `config` with `KEY=VALUE` `settings` (`model.` in front allowed) applied,
+    checked as a `GCMPConfig` (unknown keys, wrong types and invalid combinations raise ConfigError
+    naming the key)."""
+    merged = deep_merge(config, parse_overrides([s.removeprefix("model.") for s in settings]))
     from_dict(GCMPConfig, merged)
     return merged
 
