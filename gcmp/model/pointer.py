@@ -29,7 +29,8 @@ from transformers.modeling_outputs import Seq2SeqLMOutput
 from gcmp.model.box_codec import BoxCodec
 from gcmp.model.gcmp import GCMP, Prediction, _to_pil
 from gcmp.model.aux_head import WordTiedClassifier, fact_groups, spoken_forms, spoken_word
-from gcmp.model.pointer_head import CENTRE, MASK, PointerHead, cell_boxes, mention_matrix, read_boxes
+from gcmp.model.pointer_head import (CENTRE, MASK, PointerHead, cell_boxes, mention_matrix, proposal_groups,
+                                     read_boxes)
 from gcmp.model.refine import jitter_boxes
 
 
@@ -175,10 +176,12 @@ class PointerGCMP(GCMP):
         return (image, cell, boxes), aux_labels[image, cell][:, :classes], extra
 
     def _crop_bias(self, pixel_values: torch.Tensor, crops, image_index: torch.Tensor | None,
-                   embeds: torch.Tensor, enc: torch.Tensor, prompt_mask: torch.Tensor, input_ids: torch.Tensor):
+                   embeds: torch.Tensor, enc: torch.Tensor, prompt_mask: torch.Tensor, input_ids: torch.Tensor,
+                   groups: torch.Tensor | None = None):
         """The crops' word-match terms (B, H, N) and embeddings (K, D) of proposals `crops`
         (image, cell, box) on `pixel_values` (prompt b, token ids `input_ids[b]`, is about image
-        `image_index[b]`); in eval mode the class term is scaled by `model.pointer.class_boost`."""
+        `image_index[b]`); in eval mode the class term is scaled by `model.pointer.class_boost`;
+        `groups` (`proposal_groups`) share their crop embeddings."""
         n = self.vision.num_tokens
         if image_index is None:
             image_index = torch.arange(len(embeds), device=embeds.device)
@@ -187,7 +190,7 @@ class PointerGCMP(GCMP):
         mentions = self.class_mentions(input_ids) if cfg.crop_class_match else None
         return self.pointer_head.crop_match(pixel_values, image, boxes, cell, image_index, embeds[:, n:],
                                             enc[:, n:], prompt_mask, n, mentions,
-                                            1.0 if self.training else cfg.class_boost)
+                                            1.0 if self.training else cfg.class_boost, groups)
 
     def _same_inputs(self, z: torch.Tensor, crops, image_index: torch.Tensor | None, num_images: int,
                      num_prompts: int):
@@ -315,8 +318,10 @@ class PointerGCMP(GCMP):
         same = None
         if self.pointer_head.crop_classes is not None:
             crops = self._prediction_crops(pixel_values, dense)
+            iou = self.config.pointer.crop_group
+            groups = proposal_groups(crops[0], crops[2], iou) if iou else None
             crop_bias, z = self._crop_bias(pixel_values, crops, None, embeds, enc, prompts["attention_mask"],
-                                           prompts["input_ids"])
+                                           prompts["input_ids"], groups)
             bias = bias + crop_bias
             same = self._same_inputs(z, crops, None, len(pixel_values), len(exprs))
         cells, words = self._decode_pointers(enc, mask, bias, max_new_tokens, same)

@@ -30,6 +30,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
+from torchvision.ops import box_iou
 
 from gcmp.config import config_error
 from gcmp.model.aux_head import cell_geometry, centre_cell, mirror_cells, visible_largest_first
@@ -123,6 +124,12 @@ class PointerConfig:
       (greedy non-maximum suppression over the centre map's likeliest 4 x `crop_proposals` cells),
       so the `crop_proposals` crops go to that many objects and not to the neighbouring cells of
       one. Training is unchanged (every object's centre cell gets a crop there). 0: off.
+    crop_group: at prediction, with an IoU in (0, 1), a proposal whose refined box overlaps a
+      likelier proposal's by at least this shares that one's crop: the crop embeddings of such a
+      group (the cells around one object that `crop_nms` kept, whose refined boxes meet) are
+      averaged, so each of its cells gets the same crop terms from several looks at the object
+      instead of one look each (a look-alike letter named differently at neighbouring cells).
+      Training is unchanged. 0: off.
     crop_weight: weight of the crops' class cross-entropies (logged as `crop_loss`).
     crop_class_match: with `crops`, a second crop term that knows the classes: for each colour or
       shape word the prompt says (any form the templates use: "grey", "cubes"; `mention_matrix`),
@@ -193,6 +200,7 @@ class PointerConfig:
     crops: bool = False
     crop_proposals: int = 8
     crop_nms: float = 0.0
+    crop_group: float = 0.0
     crop_weight: float = 1.0
     crop_jitters: int = 1
     crop_image_size: int = 0
@@ -242,6 +250,9 @@ class PointerConfig:
             raise config_error("model.pointer.set_more", f"must be > 0, got {self.set_more}")
         if not 0.0 <= self.crop_nms < 1.0:
             raise config_error("model.pointer.crop_nms", f"is an IoU in [0, 1) (0: off), got {self.crop_nms}")
+        if not 0.0 <= self.crop_group < 1.0 or (self.crop_group and not self.crops):
+            raise config_error("model.pointer.crop_group", "is an IoU in [0, 1) (0: off) that groups the crops' "
+                               f"proposals: needs model.pointer.crops (got {self.crop_group})")
 
 
 class PointerHead(nn.Module):
@@ -416,13 +427,18 @@ class PointerHead(nn.Module):
     def crop_match(self, pixel_values: torch.Tensor, crop_image: torch.Tensor, boxes: torch.Tensor,
                    cells: torch.Tensor, image_index: torch.Tensor, text_embeds: torch.Tensor,
                    text_states: torch.Tensor, text_mask: torch.Tensor, num_cells: int,
-                   mentions: torch.Tensor | None = None, class_boost: float = 1.0):
+                   mentions: torch.Tensor | None = None, class_boost: float = 1.0,
+                   groups: torch.Tensor | None = None):
         """The crops' word-match terms (B, H, N) (zero outside the proposal cells) and the crop
         embeddings (K, D). Proposal k: normalised box `boxes[k]` on image `crop_image[k]` of
         `pixel_values`, at cell `cells[k]` (one cell holds one proposal per image); prompt b is
         about image `image_index[b]` (see `PointerConfig.crops`). With `crop_class_match`,
-        `mentions` (B, L, C) (`mention_matrix` of the prompts) adds its class term, times `class_boost`."""
+        `mentions` (B, L, C) (`mention_matrix` of the prompts) adds its class term, times `class_boost`.
+        With `groups` (K,) (`proposal_groups`), each proposal's embedding is its group's mean."""
         z = self.refiner.embed(pixel_values, crop_image, boxes)  # (K, D)
+        if groups is not None:
+            sums = torch.zeros_like(z).index_add_(0, groups, z)
+            z = (sums / torch.bincount(groups, minlength=len(z)).clamp(min=1)[:, None].to(z.dtype))[groups]
         bias = self._cosine_match(z, len(pixel_values), crop_image, cells, image_index, text_embeds, text_states,
                                   text_mask, num_cells)
         if self.class_gate is not None:
@@ -504,6 +520,21 @@ class PointerHead(nn.Module):
         """Refined normalised boxes (K, 4) (corners sorted) and points (K, 2) of coarse ones."""
         out = self.refiner(pixel_values, image_index, boxes, points).clamp(0.0, 1.0)
         return sorted_corners(out[:, :4]), out[:, 4:]
+
+
+def proposal_groups(crop_image: torch.Tensor, boxes: torch.Tensor, iou: float) -> torch.Tensor:
+    """(K,) the group of each proposal (`PointerConfig.crop_group`): proposals on images `crop_image`
+    (K,) with normalised `boxes` (K, 4), each image's likeliest first; a proposal joins the
+    likeliest earlier group leader of its image whose box it overlaps by IoU >= `iou`, else leads
+    its own group. A group is named by its leader's index."""
+    overlap = box_iou(boxes, boxes) >= iou
+    overlap &= crop_image[:, None] == crop_image[None, :]
+    groups = list(range(len(boxes)))
+    for k in range(len(boxes)):
+        leaders = [j for j in range(k) if groups[j] == j and overlap[j, k]]
+        if leaders:
+            groups[k] = leaders[0]
+    return torch.tensor(groups, dtype=torch.long, device=boxes.device)
 
 
 def per_prompt(values: torch.Tensor, crop_image: torch.Tensor, cells: torch.Tensor, image_index: torch.Tensor,

@@ -8,7 +8,8 @@ import torch
 
 from gcmp.errors import ConfigError
 from gcmp.model import GCMP, BoxCodec
-from gcmp.model.pointer_head import CENTRE, MASK, cell_boxes, centre_cell, dense_targets, pointer_cells, read_boxes
+from gcmp.model.pointer_head import (CENTRE, MASK, cell_boxes, centre_cell, dense_targets, pointer_cells, proposal_groups,
+                                     read_boxes)
 from gcmp.train.data import Collator
 
 POINTER = {"pointer.enabled": True}
@@ -560,6 +561,41 @@ def test_class_boost_scales_the_class_term_at_prediction_only(tiny_config, token
     for bad in ({**CROPS, "pointer.crop_class_match": True, "pointer.class_boost": -1.0},
                 {**CROPS, "pointer.class_boost": 2.0}):
         with pytest.raises(ConfigError, match="model.pointer.class_boost"):
+            tiny_config(**bad)
+
+
+def test_crop_group_shares_one_crop_among_the_proposals_of_one_object(tiny_config, tokenizer, images, monkeypatch):
+    """`model.pointer.crop_group`: a proposal whose box overlaps a likelier group leader's of its
+    image by the IoU joins that group, and a group's proposals get the mean of its crop embeddings;
+    prediction passes the groups, training and crop_group 0 do not; an IoU in [0, 1) with crops."""
+    boxes = torch.tensor([[0.1, 0.1, 0.3, 0.3], [0.11, 0.1, 0.31, 0.3], [0.6, 0.6, 0.8, 0.8],
+                          [0.1, 0.1, 0.3, 0.3], [0.1, 0.11, 0.3, 0.31], [0.13, 0.1, 0.33, 0.3]])
+    image = torch.tensor([0, 0, 0, 1, 1, 0])
+    assert proposal_groups(image, boxes, 0.7).tolist() == [0, 0, 2, 3, 3, 0]  # another image: its own group
+    assert proposal_groups(image, boxes, 0.8).tolist() == [0, 0, 2, 3, 3, 5]  # IoU of the last with 0: 0.74
+    torch.manual_seed(0)
+    model = GCMP.build(tiny_config(**{**CROPS, "pointer.crop_group": 0.7}), tokenizer).eval()
+    prompts = model.tokenize_prompts(["the red block"], "box")
+    pixels = model.preprocess(images[:1])
+    crops = (torch.zeros(3, dtype=torch.long), torch.tensor([2, 5, 9]), boxes[:3])
+    with torch.no_grad():
+        embeds, mask = model.encoder_inputs(prompts["input_ids"], prompts["attention_mask"], pixels, None)
+        enc, _ = model._encode(embeds, mask, prompts["attention_mask"])
+        args = (pixels, crops, None, embeds, enc, prompts["attention_mask"], prompts["input_ids"])
+        _, alone = model._crop_bias(*args)
+        _, grouped = model._crop_bias(*args, torch.tensor([0, 0, 2]))
+    assert not torch.equal(alone[0], alone[1])
+    assert torch.allclose(grouped[0], (alone[0] + alone[1]) / 2, atol=1e-6) and torch.equal(grouped[0], grouped[1])
+    assert torch.equal(grouped[2], alone[2])
+    seen = []
+    match = model.pointer_head.crop_match
+    monkeypatch.setattr(model.pointer_head, "crop_match", lambda *a: seen.append(a[-1]) or match(*a))
+    model.predict(images[:1], ["the red block"], mode="box")
+    model.config.pointer.crop_group = 0.0
+    model.predict(images[:1], ["the red block"], mode="box")
+    assert seen[0] is not None and len(seen[0]) == model.config.pointer.crop_proposals and seen[1] is None
+    for bad in ({**CROPS, "pointer.crop_group": 1.0}, {**POINTER, "pointer.crop_group": 0.5}):
+        with pytest.raises(ConfigError, match="model.pointer.crop_group"):
             tiny_config(**bad)
 
 
