@@ -124,10 +124,10 @@ class PointerConfig:
       (greedy non-maximum suppression over the centre map's likeliest 4 x `crop_proposals` cells),
       so the `crop_proposals` crops go to that many objects and not to the neighbouring cells of
       one. Training is unchanged (every object's centre cell gets a crop there). 0: off.
-    crop_group: at prediction, with an IoU in (0, 1), a proposal whose refined box overlaps a
-      likelier proposal's by at least this shares that one's crop: the crop embeddings of such a
-      group (the cells around one object that `crop_nms` kept, whose refined boxes meet) are
-      averaged, so each of its cells gets the same crop terms from several looks at the object
+    crop_group: at prediction, with an IoU in (0, 1), a proposal whose refined box overlaps that of
+      a likelier group leader (a proposal that joined no group) by at least this joins its group
+      (`proposal_groups`): the crop embeddings of a group (the cells around one object that
+      `crop_nms` kept, whose refined boxes meet) are averaged, so each of its cells gets the same crop terms from several looks at the object
       instead of one look each (a look-alike letter named differently at neighbouring cells).
       Training is unchanged. 0: off.
     crop_weight: weight of the crops' class cross-entropies (logged as `crop_loss`).
