@@ -6,9 +6,9 @@ with settings of its model config changed, nothing retrained.
         [--episodes 2] [--only TASK,TASK] [--variants plain] --out DIR
 
 Keys are those of the checkpoint's model config (`model.` in front is allowed: `model.pointer.crop_nms=0.4`),
-values YAML. The settings that make sense here change no weights: `pointer.crop_nms`,
-`crop_proposals`, `set_more`, `refine_passes`, `crop_fact_match` (a setting the weights do not fit
-fails to load, with the loader's error, before anything runs). The settings row gets a copy of the
+values YAML. The settings that make sense here change no weights: `pointer.crop_nms`, `crop_group`,
+`crop_proposals`, `set_more`, `refine_passes`, `crop_fact_match`, `class_boost` (a setting the weights
+do not fit fails to load, with the loader's error, before anything runs). The settings row gets a copy of the
 checkpoint under DIR/settings/checkpoint with its config.json changed (`gcmp.model.settings`, what the
 quick start's `predict_overrides` write); both rows run both commands (outputs under DIR/baseline and
 DIR/settings).

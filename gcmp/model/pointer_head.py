@@ -127,8 +127,9 @@ class PointerConfig:
     crop_group: at prediction, with an IoU in (0, 1), a proposal whose refined box overlaps that of
       a likelier group leader (a proposal that joined no group) by at least this joins its group
       (`proposal_groups`): the crop embeddings of a group (the cells around one object that
-      `crop_nms` kept, whose refined boxes meet) are averaged, so each of its cells gets the same crop terms from several looks at the object
-      instead of one look each (a look-alike letter named differently at neighbouring cells).
+      `crop_nms` kept, whose refined boxes meet) are averaged, so each of its cells gets the same
+      crop terms from several looks at the object instead of one look each (a look-alike letter
+      named differently at neighbouring cells).
       Training is unchanged. 0: off.
     crop_weight: weight of the crops' class cross-entropies (logged as `crop_loss`).
     crop_class_match: with `crops`, a second crop term that knows the classes: for each colour or
@@ -527,13 +528,13 @@ def proposal_groups(crop_image: torch.Tensor, boxes: torch.Tensor, iou: float) -
     (K,) with normalised `boxes` (K, 4), each image's likeliest first; a proposal joins the
     likeliest earlier group leader of its image whose box it overlaps by IoU >= `iou`, else leads
     its own group. A group is named by its leader's index."""
-    overlap = box_iou(boxes, boxes) >= iou
-    overlap &= crop_image[:, None] == crop_image[None, :]
-    groups = list(range(len(boxes)))
-    for k in range(len(boxes)):
-        leaders = [j for j in range(k) if groups[j] == j and overlap[j, k]]
-        if leaders:
-            groups[k] = leaders[0]
+    overlap = ((box_iou(boxes, boxes) >= iou) & (crop_image[:, None] == crop_image[None, :])).tolist()
+    leaders: list[int] = []
+    groups = []
+    for k, row in enumerate(overlap):
+        groups.append(next((j for j in leaders if row[j]), k))
+        if groups[k] == k:
+            leaders.append(k)
     return torch.tensor(groups, dtype=torch.long, device=boxes.device)
 
 

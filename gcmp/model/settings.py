@@ -1,8 +1,8 @@
 """Prediction settings of a trained checkpoint: a copy whose model config has some keys changed.
 
 Some model settings change no weights and act only when the model predicts
-(`model.pointer.crop_fact_match`, `crop_nms`, `crop_proposals`, `set_more`, `refine_passes`,
-`class_boost`). `copy_with_settings` writes a checkpoint folder that is `src` with its
+(`model.pointer.crop_fact_match`, `crop_nms`, `crop_group`, `crop_proposals`, `set_more`,
+`refine_passes`, `class_boost`). `copy_with_settings` writes a checkpoint folder that is `src` with its
 config.json changed, so that the same weights are evaluated under other settings without
 training again (the quick start's `predict_overrides`, `bench/prediction_settings.py`). The
 copy loads through `GCMP.from_pretrained`; settings the weights do not fit fail there.

@@ -8,8 +8,8 @@ import torch
 
 from gcmp.errors import ConfigError
 from gcmp.model import GCMP, BoxCodec
-from gcmp.model.pointer_head import (CENTRE, MASK, cell_boxes, centre_cell, dense_targets, pointer_cells, proposal_groups,
-                                     read_boxes)
+from gcmp.model.pointer_head import (CENTRE, MASK, cell_boxes, centre_cell, dense_targets, pointer_cells,
+                                     proposal_groups, read_boxes)
 from gcmp.train.data import Collator
 
 POINTER = {"pointer.enabled": True}
@@ -567,7 +567,7 @@ def test_class_boost_scales_the_class_term_at_prediction_only(tiny_config, token
 def test_crop_group_shares_one_crop_among_the_proposals_of_one_object(tiny_config, tokenizer, images, monkeypatch):
     """`model.pointer.crop_group`: a proposal whose box overlaps a likelier group leader's of its
     image by the IoU joins that group, and a group's proposals get the mean of its crop embeddings;
-    prediction passes the groups, training and crop_group 0 do not; an IoU in [0, 1) with crops."""
+    prediction passes the groups and crop_group 0 does not; an IoU in [0, 1) with crops."""
     boxes = torch.tensor([[0.1, 0.1, 0.3, 0.3], [0.11, 0.1, 0.31, 0.3], [0.6, 0.6, 0.8, 0.8],
                           [0.1, 0.1, 0.3, 0.3], [0.1, 0.11, 0.3, 0.31], [0.13, 0.1, 0.33, 0.3]])
     image = torch.tensor([0, 0, 0, 1, 1, 0])
