@@ -13,6 +13,10 @@
 - `perceive --perceptor P --episodes N --out DIR` scores the perceptor alone on the
   queries of the planned programs (top-1 box vs the oracle on the first frame) and writes
   `perception.json` and `perception.md` (`ramp_lite.perception_check`).
+- `compare A B [--names NAME_A,NAME_B] [--out DIR]` pairs two `run` results on the same
+  episodes: episodes only one run won, the exact sign test of those, success per task, why
+  each discordant episode was lost (`ramp_lite.compare`); prints `comparison.md`, and with
+  `--out` writes it and `comparison.json` there.
 """
 
 from __future__ import annotations
@@ -29,7 +33,7 @@ EXIT_EPISODE_FAILED = 1
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    """Add the `exec`, `run`, `ablate` and `perceive` subcommands."""
+    """Add the `exec`, `run`, `ablate`, `perceive` and `compare` subcommands."""
     ex = subparsers.add_parser("exec", help="run one program in one episode, print JSON with success and error")
     ex.add_argument("--program", required=True, help="Python file with the program")
     ex.add_argument("--task", required=True, help="task of the suite")
@@ -66,6 +70,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     pe.add_argument("--episodes", type=int, default=5, help="episodes (seeds) per task (default 5)")
     pe.add_argument("--out", required=True, help="output folder")
     pe.set_defaults(func=run_perceive)
+
+    co = subparsers.add_parser("compare", help="pair two `run` results on the same episodes: who won which, "
+                                               "sign test, why the loser lost")
+    co.add_argument("a", help="results.json of `ramp-lite run`, or its --out folder (A)")
+    co.add_argument("b", help="the same for the run to compare with (B)")
+    co.add_argument("--names", default=None, help="NAME_A,NAME_B (default: the runs' perceptors)")
+    co.add_argument("--out", default=None, help="folder for comparison.json and comparison.md (default: print only)")
+    co.set_defaults(func=run_compare)
 
 
 def _common(p: argparse.ArgumentParser, many: bool = True) -> None:
@@ -235,4 +247,22 @@ def run_perceive(args: argparse.Namespace) -> int:
     rate = "-" if total["hit_rate"] is None else f"{100 * total['hit_rate']:.1f}%"
     emit(f"{report['perceptor']}: {total['hits']}/{total['answerable']} queries answered right ({rate}); "
          f"wrote {Path(args.out) / 'perception.json'} and perception.md")
+    return 0
+
+
+def run_compare(args: argparse.Namespace) -> int:
+    from ramp_lite.compare import compare_runs, comparison_markdown, load_run, run_name, write_comparison
+
+    a, b = load_run(args.a), load_run(args.b)
+    names = _split(args.names)
+    if names is not None and len(names) != 2:
+        raise GcmpError(f"--names takes two names, NAME_A,NAME_B; got {args.names!r}")
+    if names is None:
+        names = [run_name(a, args.a), run_name(b, args.b)]
+        if names[0] == names[1]:  # two runs of one perceptor (two checkpoints by one name, two planners)
+            names = [str(args.a), str(args.b)]
+    report = compare_runs(a, b, (names[0], names[1]))
+    if args.out is not None:
+        write_comparison(args.out, report, {"a": str(args.a), "b": str(args.b)})
+    emit(comparison_markdown(report).rstrip("\n"))
     return 0
