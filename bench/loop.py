@@ -4,7 +4,8 @@ own queries, and task success through the planner, for the trained GCMP against 
 Reads the quick start's own outputs (no model runs): per test split, the predictions of
 `eval/` scored per reference type (the quick start scores all test splits together), the
 `ramp-lite perceive` reports and the `ramp-lite run` results. The ratios are GCMP against
-the name-only baseline measured in the same quick start.
+the name-only baseline measured in the same quick start; `paired` counts the episodes only one
+of them won and their sign test (`ramp-lite compare`, `ramp_lite.compare`).
 
     python bench/loop.py runs/quickstart          # Markdown tables, then one JSON line
 
@@ -92,6 +93,13 @@ def loop_figures(qs: Path) -> dict:
         summary = json.loads(oracle.read_text())["summary"]
         out["oracle_success"] = {v: s["average"] for v, s in summary.items() if isinstance(s, dict) and "average" in s}
         out["oracle_levels"] = {lv: r["average"] for lv, r in summary.get("plain", {}).get("levels", {}).items()}
+    runs = [qs / "ramp" / name / "results.json" for name in PERCEPTORS]
+    if all(r.is_file() for r in runs):
+        from ramp_lite.compare import compare_runs, load_run
+
+        report = compare_runs(load_run(runs[0]), load_run(runs[1]), PERCEPTORS)
+        out["paired"] = {v: {"episodes": r["episodes"], **r["counts"], "p_value": r["p_value"]}
+                         for v, r in report["variants"].items()}
     return out
 
 
@@ -137,6 +145,11 @@ def markdown(fig: dict) -> str:
                 f"{_pct(lv[x]['average'])} (n={lv[x]['episodes']})" if x in lv else "-" for x in levels) + " |")
         if fig.get("oracle_levels"):
             lines.append("| oracle | " + " | ".join(_pct(fig["oracle_levels"].get(x)) for x in levels) + " |")
+    if fig.get("paired"):
+        a, b = PERCEPTORS
+        lines += ["", f"Paired on the same episodes (`ramp-lite compare ramp/{a} ramp/{b}`): " + "; ".join(
+            f"{v}: only {a} won {r[f'only {a}']}, only {b} {r[f'only {b}']} of {r['episodes']} "
+            f"(sign test p = {r['p_value']:.3f})" for v, r in fig["paired"].items()) + "."]
     misses = {n: fig["perceptors"][n]["perceive"].get("misses") for n in names if "perceive" in fig["perceptors"][n]}
     if any(misses.values()):
         lines += ["", "Missed suite queries by what the top box was (`perception.md` lists each): " + "; ".join(

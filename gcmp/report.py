@@ -265,7 +265,7 @@ def _ramp_section(qs: "Quickstart") -> list[Block]:
         *_level_section(summaries, order, variants),
         "### Per task (all levels)", "",
         Table("", ["task"] + variants * len(order), rows, groups=[("", 1)] + [(n, len(variants)) for n in order]),
-        *_perceive_section(qs)]
+        *_paired_section(qs), *_perceive_section(qs)]
     ablation = qs.ramp / "ablate" / "ablation.md"
     if ablation.is_file():
         body = ablation.read_text().split("\n", 1)[1]  # drop its top-level title
@@ -292,6 +292,34 @@ def _level_section(summaries: dict, order: list[str], variants: list[str]) -> li
             "(no demonstration of the task in the codebase); success % = mean over the level's tasks, n = episodes. "
             "The paper reports RoboMP2 89.0 / 85.9 / 86.8 / 68.0 (average 82.4) on VIMA-Bench itself.", "",
             level_table(rows), ""]
+
+
+def _paired_section(qs: "Quickstart") -> list[Block]:
+    """GCMP against name-only on the same episodes (`ramp_lite.compare`): who alone won which, the sign test."""
+    from ramp_lite.compare import compare_runs, load_run
+
+    names = ("gcmp", "name-only")
+    paths = [qs.ramp / n / "results.json" for n in names]
+    if not all(p.is_file() for p in paths):
+        return []
+    report = compare_runs(load_run(paths[0]), load_run(paths[1]), names)
+    rows, lost = [], []
+    for variant, v in report["variants"].items():
+        c = v["counts"]
+        rows.append([variant, str(v["episodes"]), _pct(v["success"]["gcmp"]), _pct(v["success"]["name-only"]),
+                     str(c["both"]), str(c["only gcmp"]), str(c["only name-only"]), str(c["neither"]),
+                     f"{v['p_value']:.3f}"])
+        lost += [[variant, d["task"], d["level"], str(d["seed"]), d["won_by"], d["loser_reason"] or "–",
+                  ", ".join(d["loser_missed"]) or "–"] for d in v["discordant"]]
+    return ["### GCMP against name-only, episode by episode", "",
+            "The same episodes, paired (`ramp-lite compare ramp/gcmp ramp/name-only`): how many both, only one or "
+            "neither perceptor won, and the exact two-sided sign test of those only one won (p: the chance of a split "
+            "at least this uneven if neither were better). Below, each such episode with the loser's failure and "
+            "the perception calls whose answer missed.", "",
+            Table("", ["instructions", "episodes", "gcmp %", "name-only %", "both", "only gcmp", "only name-only",
+                       "neither", "p"], rows),
+            Table("", ["instructions", "task", "level", "seed", "won by", "the loser's failure",
+                       "the loser's missed calls"], lost, fold_after=10)]
 
 
 def _perceive_section(qs: "Quickstart") -> list[Block]:

@@ -63,6 +63,7 @@ def test_smoke_quickstart_writes_the_whole_report(smoke, capsys):
     page = (out / "report.html").read_text()
     for heading in ["Dataset", "Training", "Perception", "Simple perception", "End-to-end task success",
                     "Perception on the task suite's own queries", "Levels (layout of the paper", "Planner ablations",
+                    "GCMP against name-only, episode by episode",
                     "Provenance", "GCMP examples, right and wrong", "Smoke run", "From the dataset to the planner"]:
         assert heading in page, heading
     assert page.count("<table>") >= 7
@@ -98,6 +99,14 @@ def test_smoke_quickstart_writes_the_whole_report(smoke, capsys):
     assert "gcmp:" + str(out / "train" / "predict") == json.loads(
         (out / "ramp" / "gcmp" / "results.json").read_text())["config"]["perceptor"]
     assert "evaluation and the planner use `train/predict/`" in md
+    # GCMP and name-only paired on their episodes: the episodes each alone won, counted from results.json
+    runs = {n: {(e["task"], e["level"], e["seed"], e["variant"]): e["success"] for e in
+                json.loads((out / "ramp" / n / "results.json").read_text())["episodes"]} for n in ("gcmp", "name-only")}
+    for variant in ("plain", "enriched"):
+        keys = [k for k in runs["gcmp"] if k[3] == variant]
+        alone = [sum(runs[a][k] and not runs[b][k] for k in keys) for a, b in (("gcmp", "name-only"), ("name-only", "gcmp"))]
+        assert re.search(rf"^\| {variant} \| {len(keys)} \| [\d.]+ \| [\d.]+ \| \d+ \| {alone[0]} \| {alone[1]} \| \d+ \| "
+                         r"[\d.]+ \|$", md.split("episode by episode")[1], re.M), variant
     assert "--checkpoint train/predict" in smoke.stdout
 
     capsys.readouterr()
@@ -157,6 +166,11 @@ def test_bench_loop_reads_the_finished_quick_start(smoke):
     assert calls["asked"] > 0 and calls["answerable"] > 0
     assert f"{100 * calls['top_hit']:.1f} / {100 * calls['complete']:.1f} (n={calls['answerable']})" in text
     assert "Stage times: data" in text and "oracle" in text
+    assert set(fig["paired"]) == set(gcmp["success"]) and fig["paired"]
+    for variant, r in fig["paired"].items():  # GCMP and name-only paired on their episodes (`ramp-lite compare`)
+        assert r["both"] + r["only gcmp"] + r["only name-only"] + r["neither"] == r["episodes"] > 0
+        assert f"{variant}: only gcmp won {r['only gcmp']}, only name-only {r['only name-only']} of {r['episodes']} " \
+               f"(sign test p = {r['p_value']:.3f})" in text
     assert "(suite scenes: sweep_without_exceeding 3x as often)" in text.splitlines()[0]  # the report's words
     bad = subprocess.run([sys.executable, str(script), str(smoke.out / "nope")], capture_output=True, text=True)
     assert bad.returncode == 2 and "not a quick start folder" in bad.stderr
