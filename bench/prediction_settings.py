@@ -13,8 +13,9 @@ checkpoint under DIR/settings/checkpoint with its config.json changed (`gcmp.mod
 quick start's `predict_overrides` write); both rows run both commands (outputs under DIR/baseline and
 DIR/settings).
 Prints a table of suite queries hit, run-time calls whose top box is right and task success
-(mean over tasks), the ratios settings / baseline, then one JSON line. An unknown key or a value of
-the wrong type is a one-line error (exit 2) before anything runs.
+(mean over tasks), the episodes only one row won and their sign test (`ramp-lite compare`: both
+rows play the same episodes), the ratios settings / baseline, then one JSON line. An unknown key
+or a value of the wrong type is a one-line error (exit 2) before anything runs.
 """
 
 from __future__ import annotations
@@ -101,10 +102,21 @@ def main(argv: list[str] | None = None) -> int:
         moved = {t: (b["tasks"].get(t), s) for t, s in n["tasks"].items() if s != b["tasks"].get(t)}
         print(f"\n{variant}: tasks that moved (baseline -> settings): "
               + (", ".join(f"{t} {_pct(x)} -> {_pct(y)}" for t, (x, y) in sorted(moved.items())) or "none"))
+    from ramp_lite.compare import compare_runs, load_run
+
+    paired = compare_runs(load_run(args.out / "settings" / "run"), load_run(args.out / "baseline" / "run"),
+                          ("settings", "baseline"))["variants"]
+    for variant, r in paired.items():
+        c = r["counts"]
+        print(f"{variant}, paired on the same episodes (`ramp-lite compare`): only settings won "
+              f"{c['only settings']}, only baseline {c['only baseline']} of {r['episodes']} "
+              f"(sign test p = {r['p_value']:.3f})")
     print("\nratios settings / baseline: " + ", ".join(f"{k} {v:.3f}" if v is not None else f"{k} -"
                                                         for k, v in ratios.items()))
     print(json.dumps({"checkpoint": str(args.checkpoint), "settings": args.settings, "episodes": args.episodes,
-                      "only": args.only, "rows": rows, "ratios": ratios}, sort_keys=True))
+                      "only": args.only, "rows": rows, "ratios": ratios,
+                      "paired": {v: {**r["counts"], "episodes": r["episodes"], "p_value": r["p_value"]}
+                                 for v, r in paired.items()}}, sort_keys=True))
     return 0
 
 

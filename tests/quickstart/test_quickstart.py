@@ -202,6 +202,14 @@ def test_bench_prediction_settings_runs_the_planner_with_and_without_them(smoke,
     assert (ckpt / "config.json").read_text() == before
     ran = json.loads((tmp_path / "ps" / "settings" / "run" / "results.json").read_text())["config"]
     assert "settings/checkpoint" in json.dumps(ran)  # the copy was the perceptor
+    runs = [{(e["task"], e["level"], e["seed"]): e["success"] for e in
+             json.loads((tmp_path / "ps" / row / "run" / "results.json").read_text())["episodes"]}
+            for row in ("settings", "baseline")]
+    paired = fig["paired"]["plain"]  # the rows paired on their episodes (`ramp-lite compare`)
+    assert (paired["only settings"], paired["only baseline"], paired["episodes"]) == (
+        sum(runs[0][k] and not runs[1][k] for k in runs[0]), sum(runs[1][k] and not runs[0][k] for k in runs[0]),
+        len(runs[0]))
+    assert f"only settings won {paired['only settings']}, only baseline {paired['only baseline']}" in proc.stdout
     bad = subprocess.run(cmd[:3] + ["--set", "pointer.nope=1", "--out", str(tmp_path / "bad")],
                          capture_output=True, text=True)
     assert bad.returncode == 2 and "pointer.nope" in bad.stderr and not (tmp_path / "bad").exists()
