@@ -53,6 +53,8 @@ def _episodes(data: dict, name: str) -> dict[tuple, dict]:
             raise GcmpError(f"run {name}: an episode without task, seed or variant ({err})") from err
         if key in out:
             raise GcmpError(f"run {name}: episode {_name(key)} is listed twice")
+        if not isinstance(episode.get("success"), bool):
+            raise GcmpError(f"run {name}: episode {_name(key)} has no success true/false")
         out[key] = episode
     return out
 
@@ -92,6 +94,8 @@ def compare_runs(a: dict, b: dict, names: tuple[str, str]) -> dict[str, Any]:
     if names[0] == names[1]:
         raise GcmpError(f"the two runs need different names, both are {names[0]!r} (--names A,B)")
     ea, eb = _episodes(a, names[0]), _episodes(b, names[1])
+    if not ea:
+        raise GcmpError(f"run {names[0]} has no episodes")
     only_a, only_b = sorted(set(ea) - set(eb)), sorted(set(eb) - set(ea))
     if only_a or only_b:
         first = only_a[0] if only_a else only_b[0]

@@ -87,6 +87,13 @@ def test_compare_bad_input_is_a_one_line_error(tmp_path, capsys):
     code = cli.run_cli(cli.main, ["compare", str(a), str(a), "--names", "x,x"])
     assert code == 2 and "need different names" in capsys.readouterr().err
 
+    broken = _results(tmp_path / "broken", [("rotate", 0, True), ("rotate", 1, None)])
+    code = cli.run_cli(cli.main, ["compare", str(a), str(broken)])
+    assert code == 2 and "episode rotate L1 seed 1 plain has no success true/false" in capsys.readouterr().err
+    empty = _results(tmp_path / "empty", [])
+    code = cli.run_cli(cli.main, ["compare", str(empty), str(empty), "--names", "x,y"])
+    assert code == 2 and "run x has no episodes" in capsys.readouterr().err
+
     # two runs of one perceptor are told apart by their paths
     same = _results(tmp_path / "same", [("rotate", 0, False), ("rotate", 1, False)])
     assert cli.main(["compare", str(a), str(same)]) == 0
