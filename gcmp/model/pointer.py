@@ -29,8 +29,8 @@ from transformers.modeling_outputs import Seq2SeqLMOutput
 from gcmp.model.box_codec import BoxCodec
 from gcmp.model.gcmp import GCMP, Prediction, _to_pil
 from gcmp.model.aux_head import WordTiedClassifier, fact_groups, spoken_forms, spoken_word
-from gcmp.model.pointer_head import (CENTRE, MASK, PointerHead, cell_boxes, mention_matrix, proposal_groups,
-                                     read_boxes)
+from gcmp.model.pointer_head import (CENTRE, MASK, PointerHead, cell_boxes, centred_on_cells, mention_matrix,
+                                     proposal_groups, read_boxes)
 from gcmp.model.refine import jitter_boxes
 
 
@@ -143,7 +143,8 @@ class PointerGCMP(GCMP):
             out["pointer_loss"] = head.dense_loss(dense, dense_targets, cfg.box_weight, cfg.centre_weight)
             if head.refiner is not None and first is not None:
                 out["refine_loss"] = cfg.refine_weight * head.refine_loss(
-                    pixel_values, dense[first], dense_targets[first], self.vision.grid, cfg.refine_grow)
+                    pixel_values, dense[first], dense_targets[first], self.vision.grid, cfg.refine_grow,
+                    cfg.refine_from_cell)
         if crop_loss is not None:
             out["crop_loss"] = crop_loss
         return self._add_losses(out, labels, embeds, aux_labels)
@@ -448,6 +449,9 @@ class PointerGCMP(GCMP):
         image_index = torch.tensor([i for i, pointed in enumerate(cells) for _ in pointed], device=device)
         boxes = torch.tensor([x for r in read for x in r[0]], device=device)
         points = torch.tensor([x for r in read for x in r[1]], device=device)
+        if self.config.pointer.refine_from_cell:  # the refiner starts at the pointed cell's centre, as it trained
+            flat = torch.tensor([c for pointed in cells for c in pointed], dtype=torch.long)
+            boxes = centred_on_cells(boxes, flat, self.vision.grid)
         for _ in range(self.config.pointer.refine_passes):  # `model.pointer.refine_passes`
             boxes, points = self.pointer_head.refine_boxes(pixel_values, image_index, boxes, points)
         boxes, points = boxes.cpu().tolist(), points.cpu().tolist()

@@ -75,6 +75,13 @@ class PointerConfig:
       right size (the centre cell's, the jittered truth) learns no way from a one-cell box to a
       large object's: the path from there to the truth, pass by pass, is what this proposal shows.
       Use with `owned_cells` (without it a zone's centre cell holds the line's box).
+    refine_from_cell: every box the refiner starts from (training's proposals, and the first pass at
+      prediction) is moved so that its centre is the centre of its cell (sizes kept), so the refiner
+      reads "the box of this cell's object" from where it starts. Without it, a container holding an
+      object at its centre trains the refiner on two proposals that look the same, the container's
+      jittered true box and the dense head's container-sized box at the object's cell, both centred on
+      the object, with two targets; with it (and `owned_cells`) the container's start at the cell it
+      owns, off its centre.
     step_gate: scale the word-match term at each decoding step by a learned gate on the decoder
       state (it starts near 1), so that after reading a relation ("left of the red block") the
       decoder can turn down the pull towards the object the words name.
@@ -191,6 +198,7 @@ class PointerConfig:
     refine_weight: float = 1.0
     refine_passes: int = 1
     refine_grow: bool = False
+    refine_from_cell: bool = False
     step_gate: bool = False
     word_match_heads: int = 1
     set_decoding: bool = False
@@ -228,6 +236,9 @@ class PointerConfig:
                                f"model.pointer.refine (got {self.crop_image_size})")
         if self.refine_grow and not self.refine:
             raise config_error("model.pointer.refine_grow", "trains the refiner: needs model.pointer.refine")
+        if self.refine_from_cell and not self.refine:
+            raise config_error("model.pointer.refine_from_cell", "moves the refiner's start boxes: needs "
+                               "model.pointer.refine")
         if self.refine_passes < 1:
             raise config_error("model.pointer.refine_passes", f"must be >= 1, got {self.refine_passes}")
         if self.crop_class_match and not self.crops:
@@ -498,19 +509,24 @@ class PointerHead(nn.Module):
         return box_weight * box + centre_weight * centre_loss
 
     def refine_loss(self, pixel_values: torch.Tensor, out: torch.Tensor, targets: torch.Tensor,
-                    grid: tuple[int, int], grow: bool = False) -> torch.Tensor:
+                    grid: tuple[int, int], grow: bool = False, from_cell: bool = False) -> torch.Tensor:
         """The refiner's loss on images `pixel_values` (I, 3, H, W) with their dense outputs (I, N, 7)
         and targets (I, N, 8): one proposal per object centre cell from the dense head (detached)
         and one jittered true box (see `gcmp.model.refine`); with `grow` (`refine_grow`) a third,
-        the dense head's box at a random cell of the object moved a random part of the way to the truth."""
+        the dense head's box at a random cell of the object moved a random part of the way to the truth;
+        with `from_cell` (`refine_from_cell`) each start box is first centred on its cell (`centred_on_cells`)."""
         cells = (targets[..., CENTRE] > 0) & (targets[..., MASK] > 0)
         image_index, cell = cells.nonzero(as_tuple=True)
         truth = cell_boxes(targets[image_index, cell][:, 2:8], cell, 1.0, 1.0, grid)
         coarse = cell_boxes(out[image_index, cell][:, 1:7].detach(), cell, 1.0, 1.0, grid)[:, :4]
         proposals = [coarse, jitter_boxes(truth[:, :4])]
+        if from_cell:
+            proposals = [centred_on_cells(p, cell, grid) for p in proposals]
         if grow and len(cell):
             other = random_own_cells(targets, image_index, truth[:, :4], grid)
             start = cell_boxes(out[image_index, other][:, 1:7].detach(), other, 1.0, 1.0, grid)[:, :4]
+            if from_cell:
+                start = centred_on_cells(start, other, grid)
             part = torch.rand(len(cell), 1, device=start.device)
             proposals.append(start + part * (truth[:, :4] - start))
         n = len(proposals)
@@ -569,6 +585,16 @@ def cell_boxes(offsets: torch.Tensor, cells: torch.Tensor, width: float, height:
     centres = torch.stack([cx[cells], cy[cells]] * 3, 1).to(offsets.device)
     xy = centres + offsets.float() * torch.tensor([cw, ch] * 3, device=offsets.device)
     return torch.cat([sorted_corners(xy[:, :4]), xy[:, 4:]], 1)
+
+
+def centred_on_cells(boxes: torch.Tensor, cells: torch.Tensor, grid: tuple[int, int]) -> torch.Tensor:
+    """Normalised boxes (K, 4) moved so that each one's centre is the centre of its cell `cells[k]`,
+    sizes kept (`PointerConfig.refine_from_cell`)."""
+    cx, cy, _, _ = cell_geometry(1.0, 1.0, grid)
+    cells = cells.to(cx.device)
+    centre = torch.stack([cx[cells], cy[cells]], 1).to(boxes.device, boxes.dtype)
+    half = (boxes[:, 2:] - boxes[:, :2]) / 2
+    return torch.cat([centre - half, centre + half], 1)
 
 
 def sorted_corners(boxes: torch.Tensor) -> torch.Tensor:

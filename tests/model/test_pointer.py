@@ -296,13 +296,16 @@ def test_pointer_config_is_validated(tiny_config):
         tiny_config(**POINTER, **{"pointer.word_match": True, "pointer.word_match_heads": 2})
     with pytest.raises(ConfigError, match="model.pointer.refine_grow"):
         tiny_config(**POINTER, **{"pointer.refine_grow": True})
+    with pytest.raises(ConfigError, match="model.pointer.refine_from_cell"):
+        tiny_config(**POINTER, **{"pointer.refine_from_cell": True})
 
 
-@pytest.mark.parametrize("grow", [False, True])
-def test_refine_grow_reaches_the_refiners_loss(tiny_config, tokenizer, images, grow):
-    """`model.pointer.refine_grow` is what the model's forward asks of `refine_loss`."""
+@pytest.mark.parametrize("grow, from_cell", [(False, False), (True, False), (False, True)])
+def test_refine_grow_reaches_the_refiners_loss(tiny_config, tokenizer, images, grow, from_cell):
+    """`model.pointer.refine_grow` and `refine_from_cell` are what the model's forward asks of `refine_loss`."""
     torch.manual_seed(0)
-    model = GCMP.build(tiny_config(**POINTER, **{"pointer.refine": True, "pointer.refine_grow": grow}), tokenizer)
+    model = GCMP.build(tiny_config(**POINTER, **{"pointer.refine": True, "pointer.refine_grow": grow,
+                                                 "pointer.refine_from_cell": from_cell}), tokenizer)
     grid = model.vision.grid
     box = [20.0, 5.0, 44.0, 30.0]
     batch = Collator(tokenizer, 32, 32, pointer_offset=model.pointer_offset)(
@@ -312,7 +315,7 @@ def test_refine_grow_reaches_the_refiners_loss(tiny_config, tokenizer, images, g
     real = model.pointer_head.refine_loss
     model.pointer_head.refine_loss = lambda *args: asked.append(args[4:]) or real(*args)
     out = model(**batch, dense_targets=dense_targets([_obj(box)], 60, 40, grid)[None])
-    assert asked == [(grow,)] and "refine_loss" in out
+    assert asked == [(grow, from_cell)] and "refine_loss" in out
 
 
 def test_one_loading_entry_point_picks_the_class_from_the_config(tiny_config, tokenizer, tiny_model, tmp_path):
@@ -806,6 +809,38 @@ def test_refine_passes_run_the_refiner_again_on_its_own_boxes(tiny_config, token
     assert [p for r in twice for p in r[1]] == again[1].tolist()
     with pytest.raises(ConfigError, match="model.pointer.refine_passes"):
         tiny_config(**{**POINTER, "pointer.refine_passes": 0})
+
+
+def test_refine_from_cell_starts_the_first_pass_at_the_pointed_cells_centre(tiny_config, tokenizer, images):
+    """`model.pointer.refine_from_cell`: at prediction the refiner's first pass starts from the dense
+    head's box moved onto the centre of the cell it was read at; later passes from the pass before."""
+    from gcmp.model.pointer_head import cell_boxes, centred_on_cells
+
+    torch.manual_seed(0)
+    model = GCMP.build(tiny_config(**{**POINTER, "pointer.refine": True, "pointer.refine_passes": 2}),
+                       tokenizer).eval()
+    head = model.pointer_head
+    with torch.no_grad():
+        head.refiner.fc[-1].weight.normal_(0, 0.05)
+    pixels = model.preprocess(images[:2])
+    dense = head.dense_outputs(_encoded(model, images[:2], "box: the red block")[0]).detach()
+    cells, grid = [[3, 9], [5]], model.vision.grid
+    flat = torch.tensor([3, 9, 5])
+    coarse = cell_boxes(dense[[0, 0, 1], flat, 1:7], flat, 1.0, 1.0, grid)
+    with torch.no_grad():
+        plain = model._read_boxes(pixels, dense, cells)
+        model.config.pointer.refine_from_cell = True
+        moved = model._read_boxes(pixels, dense, cells)
+        start = centred_on_cells(coarse[:, :4], flat, grid)
+        b, p = start, coarse[:, 4:]
+        for _ in range(2):
+            b, p = head.refine_boxes(pixels, torch.tensor([0, 0, 1]), b, p)
+    assert [x for r in moved for x in r[0]] == b.tolist() != [x for r in plain for x in r[0]]
+    gh, gw = grid
+    centres = start.view(-1, 2, 2).mean(1)  # tolerance below: float32 rounding of corners moved and averaged
+    assert torch.allclose(centres, torch.tensor([[(c % gw + 0.5) / gw, (c // gw + 0.5) / gh] for c in [3, 9, 5]]),
+                          atol=1e-6)
+    assert torch.allclose(start[:, 2:] - start[:, :2], coarse[:, 2:4] - coarse[:, :2], atol=1e-6)  # sizes kept
 
 
 def test_crops_config_needs_the_refiner_word_match_and_the_aux_classes(tiny_config):

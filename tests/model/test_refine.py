@@ -109,3 +109,30 @@ def test_refine_grow_trains_from_a_one_cell_box_at_any_of_the_objects_cells_towa
             away += all(c != centre for c, _ in on_path)
     assert away > 0  # not always the centre cell's box
     assert min(parts) < 0.25 and max(parts) > 0.75 and any(0.1 < x < 0.9 for x in parts)  # all the way along
+
+    # refine_from_cell: every start box is centred on its cell, its size kept; the grow proposals go
+    # from there towards the truth
+    from gcmp.model.pointer_head import centred_on_cells
+    cell_centres = torch.stack([(cell % grid[1] + 0.5) / grid[1], (cell // grid[1] + 0.5) / grid[0]], 1)
+    torch.manual_seed(1)
+    head.refine_loss(pixels, out, targets, grid, grow=True)
+    torch.manual_seed(1)
+    head.refine_loss(pixels, out, targets, grid, grow=True, from_cell=True)
+    coarse, jittered = seen["proposals"][:k], seen["proposals"][k:2 * k]
+    assert torch.equal(coarse, centred_on_cells(starts[cell], cell, grid))
+    for boxes in (coarse, jittered):  # tolerance: float32 rounding of the centre, (x1 + x2) / 2
+        assert torch.allclose((boxes[:, :2] + boxes[:, 2:]) / 2, cell_centres, atol=1e-6)
+    torch.manual_seed(1)
+    head.refine_loss(pixels, out, targets, grid, grow=True)
+    unmoved = seen["proposals"][k:2 * k]
+    assert torch.allclose(jittered[:, 2:] - jittered[:, :2], unmoved[:, 2:] - unmoved[:, :2], atol=1e-6)
+    torch.manual_seed(1)
+    head.refine_loss(pixels, out, targets, grid, grow=True, from_cell=True)
+    for p, t, m in zip(seen["proposals"][2 * k:], truth, mine):  # on the way from a centred own cell's box
+        on_path = False
+        for c in m:
+            start = centred_on_cells(starts[[c]], torch.tensor([c]), grid)[0]
+            d = t - start
+            part = float((p - start) @ d / (d @ d))
+            on_path |= bool(torch.allclose(start + part * d, p, atol=1e-5))
+        assert on_path
