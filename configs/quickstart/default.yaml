@@ -1,9 +1,8 @@
 # The quick start (`gcmp quickstart`): meant to take at most 25 minutes on the 2-core development
 # machine, so tiny_cpu trains for 2,400 of its 9,000 steps on 4,000 scenes of the training mix
-# (19 min 09 s there before the zone fix; this default took about 42 min 40 s on the slower 2-core
-# machine of 2026-12-24 and was not timed on a machine of that speed, and its training config took
-# 42 min 57 s end to end on a later, slower one, runs/qsK: README.md).
-# configs/quickstart/full.yaml is the same with the whole budget (1 h 02 min on that machine).
+# (15 min 42 s end to end on the 2-core machine of 2026-12-24's seventh session, runs/qs; about
+# 42 min 40 s on the slower 2-core machines of that day's earlier sessions: README.md).
+# configs/quickstart/full.yaml is the same with the whole budget (1 h 02 min on the machine of 2026-12-15).
 seed: 0
 data_config: configs/data/mix.yaml
 num_scenes: 4000             # 2,800 random + 1,200 suite scenes; a suite scene costs about 4x a random one
