@@ -80,8 +80,9 @@ class PointerConfig:
       reads "the box of this cell's object" from where it starts. Without it, a container holding an
       object at its centre trains the refiner on two proposals that look the same, the container's
       jittered true box and the dense head's container-sized box at the object's cell, both centred on
-      the object, with two targets; with it (and `owned_cells`) the container's start at the cell it
-      owns, off its centre.
+      the object, with two targets; with it (and `owned_cells`) the container's proposals start at the
+      cell it owns, off its centre. Measured in the quick start: no better box for such objects, and
+      lower task success (docs/model.md); off.
     step_gate: scale the word-match term at each decoding step by a learned gate on the decoder
       state (it starts near 1), so that after reading a relation ("left of the red block") the
       decoder can turn down the pull towards the object the words name.
