@@ -95,11 +95,9 @@ def loop_figures(qs: Path) -> dict:
         out["oracle_levels"] = {lv: r["average"] for lv, r in summary.get("plain", {}).get("levels", {}).items()}
     runs = [qs / "ramp" / name / "results.json" for name in PERCEPTORS]
     if all(r.is_file() for r in runs):
-        from ramp_lite.compare import compare_runs, load_run
+        from ramp_lite.compare import compare_runs, load_run, paired_counts
 
-        report = compare_runs(load_run(runs[0]), load_run(runs[1]), PERCEPTORS)
-        out["paired"] = {v: {"episodes": r["episodes"], **r["counts"], "p_value": r["p_value"]}
-                         for v, r in report["variants"].items()}
+        out["paired"] = paired_counts(compare_runs(load_run(runs[0]), load_run(runs[1]), PERCEPTORS))
     return out
 
 

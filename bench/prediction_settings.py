@@ -102,21 +102,19 @@ def main(argv: list[str] | None = None) -> int:
         moved = {t: (b["tasks"].get(t), s) for t, s in n["tasks"].items() if s != b["tasks"].get(t)}
         print(f"\n{variant}: tasks that moved (baseline -> settings): "
               + (", ".join(f"{t} {_pct(x)} -> {_pct(y)}" for t, (x, y) in sorted(moved.items())) or "none"))
-    from ramp_lite.compare import compare_runs, load_run
+    from ramp_lite.compare import compare_runs, load_run, paired_counts
 
-    paired = compare_runs(load_run(args.out / "settings" / "run"), load_run(args.out / "baseline" / "run"),
-                          ("settings", "baseline"))["variants"]
-    for variant, r in paired.items():
-        c = r["counts"]
+    paired = paired_counts(compare_runs(load_run(args.out / "settings" / "run"),
+                                        load_run(args.out / "baseline" / "run"), ("settings", "baseline")))
+    for variant, c in paired.items():
         print(f"{variant}, paired on the same episodes (`ramp-lite compare`): only settings won "
-              f"{c['only settings']}, only baseline {c['only baseline']} of {r['episodes']} "
-              f"(sign test p = {r['p_value']:.3f})")
+              f"{c['only settings']}, only baseline {c['only baseline']} of {c['episodes']} "
+              f"(sign test p = {c['p_value']:.3f})")
     print("\nratios settings / baseline: " + ", ".join(f"{k} {v:.3f}" if v is not None else f"{k} -"
                                                         for k, v in ratios.items()))
     print(json.dumps({"checkpoint": str(args.checkpoint), "settings": args.settings, "episodes": args.episodes,
                       "only": args.only, "rows": rows, "ratios": ratios,
-                      "paired": {v: {**r["counts"], "episodes": r["episodes"], "p_value": r["p_value"]}
-                                 for v, r in paired.items()}}, sort_keys=True))
+                      "paired": paired}, sort_keys=True))
     return 0
 
 

@@ -73,14 +73,6 @@ def sign_test(wins_a: int, wins_b: int) -> float:
     return min(1.0, 2 * tail)
 
 
-def _task_average(episodes: list[dict]) -> float:
-    """Success averaged over tasks (each task's episodes first), as `ramp-lite run`'s summary averages."""
-    tasks: dict[str, list[bool]] = {}
-    for e in episodes:
-        tasks.setdefault(e["task"], []).append(bool(e["success"]))
-    return sum(sum(v) / len(v) for v in tasks.values()) / len(tasks)
-
-
 def _missed(episode: dict) -> list[str]:
     """The perception calls of an episode whose answer was not the wanted objects (`score_query`)."""
     return [f"{q['call']}(\"{q['query']}\")" for q in episode.get("queries", [])
@@ -125,12 +117,20 @@ def compare_runs(a: dict, b: dict, names: tuple[str, str]) -> dict[str, Any]:
             mine = [k for k in keys if k[0] == task]
             tasks[task] = {"episodes": len(mine), **{n: sum(bool(e[k]["success"]) for k in mine) / len(mine)
                                                      for n, e in zip(names, (ea, eb))}}
-        success = {n: _task_average([e[k] for k in keys]) for n, e in zip(names, (ea, eb))}
+        # averaged over tasks, each task's episodes first, as `ramp-lite run`'s summary averages
+        success = {n: sum(t[n] for t in tasks.values()) / len(tasks) for n in names}
         variants[variant] = {"episodes": len(keys), "counts": counts, "success": success,
                              "difference": success[names[0]] - success[names[1]],
                              "p_value": sign_test(counts[f"only {names[0]}"], counts[f"only {names[1]}"]),
                              "tasks": tasks, "discordant": discordant}
     return {"runs": list(names), "variants": variants}
+
+
+def paired_counts(report: dict) -> dict[str, dict]:
+    """Per variant of a `compare_runs` report: its episodes, the both / only / neither counts and p,
+    flat (what `bench/loop.py` and `bench/prediction_settings.py` print in their JSON lines)."""
+    return {v: {"episodes": r["episodes"], **r["counts"], "p_value": r["p_value"]}
+            for v, r in report["variants"].items()}
 
 
 def run_name(data: dict, path: str | Path) -> str:

@@ -11,13 +11,15 @@ from ramp_lite.compare import sign_test
 def test_compare_pairs_two_runs_on_their_episodes(tmp_path, capsys):
     """The oracle wins the spatial episodes that name-only (no relations) loses: compare counts each
     episode from the two results.json files, tests the discordant ones and says why name-only lost."""
-    runs = {}
+    runs, averages = {}, {}
     for perceptor in ("oracle", "name-only"):
         out = tmp_path / perceptor
         assert cli.main(["run", "--perceptor", perceptor, "--generator", "template", "--episodes", "2",
                          "--level", "L1", "--variants", "plain", "--only", "spatial,visual_manipulation",
                          "--out", str(out)]) == 0
-        runs[perceptor] = {(e["task"], e["seed"]): e for e in json.loads((out / "results.json").read_text())["episodes"]}
+        results = json.loads((out / "results.json").read_text())
+        runs[perceptor] = {(e["task"], e["seed"]): e for e in results["episodes"]}
+        averages[perceptor] = results["summary"]["plain"]["average"]
     capsys.readouterr()
     assert cli.main(["compare", str(tmp_path / "oracle"), str(tmp_path / "name-only" / "results.json"),
                      "--out", str(tmp_path / "cmp")]) == 0
@@ -35,6 +37,7 @@ def test_compare_pairs_two_runs_on_their_episodes(tmp_path, capsys):
     assert plain["p_value"] == sign_test(wins["only oracle"], wins["only name-only"])
     spatial = [oracle[("spatial", s)]["success"] for s in (0, 1)], [names[("spatial", s)]["success"] for s in (0, 1)]
     assert plain["tasks"]["spatial"] == {"episodes": 2, "oracle": sum(spatial[0]) / 2, "name-only": sum(spatial[1]) / 2}
+    assert plain["success"] == averages  # averaged over tasks as `ramp-lite run` averages them
     assert plain["difference"] == plain["success"]["oracle"] - plain["success"]["name-only"]
     lost = [d for d in plain["discordant"] if d["won_by"] == "oracle"]
     assert len(lost) == wins["only oracle"]
