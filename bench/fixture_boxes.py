@@ -88,7 +88,7 @@ def main(argv=None) -> int:
         pil, w = r["image"].convert("RGB"), r["width"]
         dense_truth = dense_targets(r["objects"], w, r["height"], grid, owned=owned)
         with torch.no_grad():
-            _, dense, cells, _, _, _ = model._pointer_pass([pil], [f"the {o['color']} {o['shape']}"], "box", 16)
+            _, dense, cells, _, _, _, _ = model._pointer_pass([pil], [f"the {o['color']} {o['shape']}"], "box", 16)
         pointed = [c for c, _ in cells[0]][:1]
         mine = own_cells(dense_truth, o["bbox"], w, r["height"], grid)
         where.append("none" if not pointed else "own" if pointed[0] in mine

@@ -34,6 +34,11 @@ from gcmp.model.pointer_head import (CENTRE, MASK, PointerHead, cell_boxes, cent
 from gcmp.model.refine import jitter_boxes
 
 
+INNER_SIDE = 0.6  # `inner_proposals`: the inner box's side in cells (objects lying in the suite's
+# containers are 0.6-0.8 cells across at 224 px; from a one-cell box or one refined `refine_passes`
+# times, the refiner grows the box to the container's: docs/tiny_recipe.md, "Inner proposals")
+
+
 def first_prompts(image_index: torch.Tensor | None, num_images: int, device: torch.device) -> torch.Tensor:
     """(num_images,) index of the first prompt about each image (`image_index` None: prompt i is image i)."""
     if image_index is None:
@@ -226,6 +231,54 @@ class PointerGCMP(GCMP):
         boxes = torch.tensor([b for r in read for b in r[0]], device=device)
         return image, cell, boxes
 
+    def _inner_crops(self, pixel_values: torch.Tensor, crops):
+        """`model.pointer.inner_proposals`: the inner proposals (image, cell, box) of prediction
+        proposals `crops` (image, cell, refined box) and the index in `crops` of each one's holder:
+        for each box at least `inner_proposals` cells wide and tall, a box `INNER_SIDE` cells square
+        on its centre, refined once, at the cell of that centre; one per image and cell (the
+        likelier holder's). None when off or no box is that large."""
+        side = self.config.pointer.inner_proposals
+        if not side:
+            return None
+        image, _, boxes = crops
+        rows, cols = self.vision.grid
+        large = ((boxes[:, 2] - boxes[:, 0]) * cols >= side) & ((boxes[:, 3] - boxes[:, 1]) * rows >= side)
+        centre = (boxes[large, :2] + boxes[large, 2:]) / 2
+        col = (centre[:, 0] * cols).long().clamp(0, cols - 1)
+        row = (centre[:, 1] * rows).long().clamp(0, rows - 1)
+        seen, first = set(), []  # the likeliest large proposal of each (image, cell): proposals come likeliest first
+        for k, key in enumerate(zip(image[large].tolist(), (row * cols + col).tolist())):
+            if key not in seen:
+                seen.add(key)
+                first.append(k)
+        if not first:
+            return None
+        keep = torch.tensor(first, dtype=torch.long, device=boxes.device)
+        image = image[large][keep]
+        cell = (row * cols + col)[keep]
+        half = torch.tensor([INNER_SIDE / cols, INNER_SIDE / rows], device=boxes.device, dtype=boxes.dtype) / 2
+        start = torch.cat([centre[keep] - half, centre[keep] + half], 1)
+        refined, _ = self.pointer_head.refine_boxes(pixel_values, image, start, centre[keep])
+        return (image, cell, refined), large.nonzero()[:, 0][keep]
+
+    def _answer_boxes(self, pixel_values: torch.Tensor, dense: torch.Tensor, cells: list[list[int]], inner):
+        """`_read_boxes` of the pointed `cells`, where `inner` (`_pointer_pass`: the (B, N) cells whose
+        inner proposal won for each prompt, and those proposals) gives a pointed cell the inner
+        proposal's refined box and its centre as the point."""
+        read = self._read_boxes(pixel_values, dense, cells)
+        if inner is None:
+            return read
+        wins, (image, cell, boxes) = inner
+        at = {(i, c): b for i, c, b in zip(image.tolist(), cell.tolist(), boxes.cpu().tolist())}
+        out = []
+        for b, (pointed, (read_b, points_b)) in enumerate(zip(cells, read)):
+            swap = [bool(wins[b, c]) for c in pointed]
+            box_list = [at[(b, c)] if s else r for c, r, s in zip(pointed, read_b, swap)]
+            point_list = [[(at[(b, c)][0] + at[(b, c)][2]) / 2, (at[(b, c)][1] + at[(b, c)][3]) / 2] if s else p
+                          for c, p, s in zip(pointed, points_b, swap)]
+            out.append((box_list, point_list))
+        return out
+
     def _suppressed(self, dense: torch.Tensor, m: int) -> list[int]:
         """`_prediction_crops`' cells of one image's dense outputs (N, 7) under `crop_nms`: greedy
         non-maximum suppression of the coarse boxes of the likeliest 4 x `m` cells, then the
@@ -294,8 +347,8 @@ class PointerGCMP(GCMP):
         """Greedy decoding over words + pointers (`num_beams` does not apply); boxes/points read
         from the pointed cells' dense outputs. A box's score is its pointer's probability at the
         step it was chosen."""
-        pixel_values, dense, cells, words, _, _ = self._pointer_pass(pils, exprs, mode, max_new_tokens)
-        read = self._read_boxes(pixel_values, dense, [[c for c, _ in pointed] for pointed in cells])
+        pixel_values, dense, cells, words, _, _, inner = self._pointer_pass(pils, exprs, mode, max_new_tokens)
+        read = self._answer_boxes(pixel_values, dense, [[c for c, _ in pointed] for pointed in cells], inner)
         preds = []
         for pil, (boxes, points), pointed, said in zip(pils, read, cells, words):
             w, h = pil.width, pil.height
@@ -310,23 +363,39 @@ class PointerGCMP(GCMP):
 
     def _pointer_pass(self, pils, exprs, mode, max_new_tokens):
         """Model inputs and greedy pointers of a batch: pixel values, dense outputs (B, N, 7) (CPU),
-        `_decode_pointers`' (cells, words), and the LM encoder's input embeddings and outputs."""
+        `_decode_pointers`' (cells, words), the LM encoder's input embeddings and outputs, and with
+        `inner_proposals` the (B, N) cells whose inner proposal won for each prompt (CPU) with the
+        inner proposals (`_inner_crops`), else None."""
         pixel_values = self.preprocess(pils).to(self.device)
         prompts = self.tokenize_prompts(exprs, mode).to(self.device)
         embeds, mask = self.encoder_inputs(prompts["input_ids"], prompts["attention_mask"], pixel_values, None)
         enc, bias = self._encode(embeds, mask, prompts["attention_mask"])
         dense = self.pointer_head.dense_outputs(self._dense_inputs(enc, embeds)).cpu()
-        same = None
+        same = inner = None
         if self.pointer_head.crop_classes is not None:
             crops = self._prediction_crops(pixel_values, dense)
             iou = self.config.pointer.crop_group
             groups = proposal_groups(crops[0], crops[2], iou) if iou else None
             crop_bias, z = self._crop_bias(pixel_values, crops, None, embeds, enc, prompts["attention_mask"],
                                            prompts["input_ids"], groups)
+            found = self._inner_crops(pixel_values, crops)
+            if found is not None:  # `inner_proposals`: per prompt and cell, the crop whose terms are larger
+                inner, source = found
+                inner_bias, inner_z = self._crop_bias(pixel_values, inner, None, embeds, enc,
+                                                      prompts["attention_mask"], prompts["input_ids"])
+                shape = self.pointer_head.crop_classes[1]  # 0: background
+                with torch.no_grad():
+                    seen = shape(inner_z).argmax(-1)
+                    other = (seen != 0) & (seen != shape(z[source]).argmax(-1))  # another object than its holder
+                has = torch.zeros(len(pixel_values), self.vision.num_tokens, dtype=torch.bool, device=enc.device)
+                has[inner[0][other], inner[1][other]] = True
+                wins = has & (inner_bias.sum(1) > crop_bias.sum(1))  # (B, N); prompt b is about image b
+                crop_bias = torch.where(wins[:, None, :], inner_bias, crop_bias)
+                inner = (wins.cpu(), inner)
             bias = bias + crop_bias
             same = self._same_inputs(z, crops, None, len(pixel_values), len(exprs))
         cells, words = self._decode_pointers(enc, mask, bias, max_new_tokens, same)
-        return pixel_values, dense, cells, words, embeds, enc
+        return pixel_values, dense, cells, words, embeds, enc, inner
 
     @torch.no_grad()
     def pointer_readout(self, images, expressions: Sequence[str], cells: Sequence[int],
@@ -343,9 +412,9 @@ class PointerGCMP(GCMP):
         self.eval()
         try:
             pils = [_to_pil(im) for im in images]
-            pixel_values, dense, pointed, _, embeds, enc = self._pointer_pass(pils, list(expressions), "box",
-                                                                               max_new_tokens)
-            answers = self._read_boxes(pixel_values, dense, [[c for c, _ in p] for p in pointed])
+            pixel_values, dense, pointed, _, embeds, enc, inner = self._pointer_pass(pils, list(expressions), "box",
+                                                                                      max_new_tokens)
+            answers = self._answer_boxes(pixel_values, dense, [[c for c, _ in p] for p in pointed], inner)
             at_cell = self._read_boxes(pixel_values, dense, [[int(c)] for c in cells])
             aux, crop = self._classes_at(pils, pixel_values, enc if self.config.aux.on == "encoder" else embeds,
                                          cells, boxes)

@@ -139,6 +139,16 @@ class PointerConfig:
       crop terms from several looks at the object instead of one look each (a look-alike letter
       named differently at neighbouring cells).
       Training is unchanged. 0: off.
+    inner_proposals: at prediction, with a side in cells > 0, each proposal whose refined box is at
+      least that many cells wide and tall (a container, a pad, a zone) gets a second, inner
+      proposal at the cell of its box's centre: a box `gcmp.model.pointer.INNER_SIDE` cells square
+      on that centre (an object's size), refined once. The dense head reads one box per cell, and
+      an object lying in a bowl or on a pad shares the container's centre: the box read there is
+      the container's and its crop shows the container, so the object gets no crop of its own.
+      An inner crop whose likeliest shape is its holder's or the background shows the holder's
+      middle, not an object in it, and is dropped; where one is kept, each prompt takes at its
+      cell the crop (the cell's own or the inner one) whose crop terms, summed over the heads, are
+      larger, and an answer pointing at the cell gets that crop's box. Training is unchanged. 0: off.
     crop_weight: weight of the crops' class cross-entropies (logged as `crop_loss`).
     crop_class_match: with `crops`, a second crop term that knows the classes: for each colour or
       shape word the prompt says (any form the templates use: "grey", "cubes"; `mention_matrix`),
@@ -211,6 +221,7 @@ class PointerConfig:
     crop_proposals: int = 8
     crop_nms: float = 0.0
     crop_group: float = 0.0
+    inner_proposals: float = 0.0
     crop_weight: float = 1.0
     crop_jitters: int = 1
     crop_image_size: int = 0
@@ -266,6 +277,10 @@ class PointerConfig:
         if not 0.0 <= self.crop_group < 1.0 or (self.crop_group and not self.crops):
             raise config_error("model.pointer.crop_group", "is an IoU in [0, 1) (0: off) that groups the crops' "
                                f"proposals: needs model.pointer.crops (got {self.crop_group})")
+        if not (math.isfinite(self.inner_proposals) and self.inner_proposals >= 0) or \
+                (self.inner_proposals and not self.crops):
+            raise config_error("model.pointer.inner_proposals", "is a box side in cells (0: off) above which a "
+                               f"proposal gets an inner one: needs model.pointer.crops (got {self.inner_proposals})")
 
 
 class PointerHead(nn.Module):

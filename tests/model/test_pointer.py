@@ -877,3 +877,69 @@ def test_crop_nms_gives_the_proposals_to_separate_objects(tiny_config, tokenizer
     assert image.tolist() == [0, 1, 1, 1] and cell.tolist() == [0, 0, 1, 2] and boxes.shape == (4, 4)
     with pytest.raises(ConfigError, match="model.pointer.crop_nms"):
         tiny_config(**{**CROPS, "pointer.crop_nms": 1.0})
+
+
+def test_inner_proposals_give_a_large_box_a_second_crop_at_its_centre(tiny_config, tokenizer, images, monkeypatch):
+    """`model.pointer.inner_proposals`: a proposal box at least that many cells wide and tall gets a
+    box `INNER_SIDE` cells square on its centre, refined once, at the cell of that centre (one per
+    image and cell, the likelier proposal's); where a prompt's inner crop terms beat the main ones,
+    the pointer sees the inner terms and an answer pointing at that cell gets the inner box; a side
+    no box reaches predicts as off."""
+    from gcmp.model.pointer import INNER_SIDE
+
+    torch.manual_seed(0)
+    model = GCMP.build(tiny_config(**{**CROPS, "pointer.inner_proposals": 1.5, "pointer.refine_passes": 3}),
+                       tokenizer).eval()
+    head, (rows, cols) = model.pointer_head, model.vision.grid
+    with torch.no_grad():
+        head.refiner.fc[-1].weight.normal_(0, 0.05)  # not the identity it starts as
+    pixels = model.preprocess(images[:2])
+    wide, tall = 2.0 / cols, 2.0 / rows  # normalised sides of 2 cells
+    boxes = torch.tensor([[0.01, 0.01, wide + 0.01, tall + 0.01], [0.0, 0.0, wide + 0.03, tall + 0.03],  # one centre cell
+                          [0.5, 0.5, 0.5 + 0.5 / cols, 0.5 + tall], [0.51, 0.51, 0.51 + wide, 0.51 + tall]])
+    crops = (torch.tensor([0, 0, 0, 1]), torch.tensor([0, 1, 2, 3]), boxes)
+    with torch.no_grad():
+        (image, cell, inner), holder = model._inner_crops(pixels, crops)
+        centres = torch.stack([(boxes[0, :2] + boxes[0, 2:]) / 2, (boxes[3, :2] + boxes[3, 2:]) / 2])
+        at = [int(y * rows) * cols + int(x * cols) for x, y in centres.tolist()]
+        assert image.tolist() == [0, 1] and cell.tolist() == at  # the thin box gets none, the second shares a cell
+        assert holder.tolist() == [0, 3]
+        half = torch.tensor([INNER_SIDE / cols, INNER_SIDE / rows]) / 2
+        once, _ = head.refine_boxes(pixels, image, torch.cat([centres - half, centres + half], 1), centres)
+        assert inner.tolist() == once.tolist()
+        assert model._inner_crops(pixels, (crops[0][2:3], crops[1][2:3], boxes[2:3])) is None
+    # Crop terms: the main crops add nothing, the first inner crop a lot. Crop shapes: a crop's
+    # embedding says it (column 0 > 0: a block, else background), the holders are background.
+    real_bias, real_inner, made = model._crop_bias, model._inner_crops, []
+    monkeypatch.setattr(model, "_inner_crops", lambda *a: made.append(real_inner(*a)) or made[-1])
+    monkeypatch.setattr(head.crop_classes[1], "forward", lambda z: torch.stack([-z[:, 0], z[:, 0]], 1))
+    inner_shape = [1.0]
+
+    def biased(pixel_values, crops, *args):
+        bias, z = real_bias(pixel_values, crops, *args)
+        bias, z = torch.zeros_like(bias), z.clone()
+        z[:, 0] = -1.0
+        if made and crops is made[-1][0]:
+            bias[:, :, crops[1][0]] = 1e3
+            z[:, 0] = inner_shape[0]
+        return bias, z
+
+    monkeypatch.setattr(model, "_crop_bias", biased)
+    model.config.pointer.inner_proposals = 0.01  # every proposal gets one
+    pred = model.predict(images[:1], ["the red block"], mode="box")[0]
+    (_, _, inner), _ = made[-1]
+    h, w = images[0].shape[:2]
+    assert pred.boxes[0] == [inner[0, 0].item() * w, inner[0, 1].item() * h, inner[0, 2].item() * w,
+                             inner[0, 3].item() * h]  # the inner box, as `_pixels` scales it
+    inner_shape[0] = -1.0  # the inner crop shows what its holder shows: dropped
+    same = model.predict(images[:1], ["the red block"], mode="box")[0]
+    model.config.pointer.inner_proposals = 0.0
+    assert same == model.predict(images[:1], ["the red block"], mode="box")[0] != pred
+    monkeypatch.setattr(model, "_crop_bias", real_bias)
+    model.config.pointer.inner_proposals = 100.0  # no box is that large
+    reached = model.predict(images[:1], ["the red block"], mode="box")[0]
+    model.config.pointer.inner_proposals = 0.0
+    assert reached == model.predict(images[:1], ["the red block"], mode="box")[0]
+    for bad in ({**CROPS, "pointer.inner_proposals": -1.0}, {**POINTER, "pointer.inner_proposals": 1.5}):
+        with pytest.raises(ConfigError, match="model.pointer.inner_proposals"):
+            tiny_config(**bad)
