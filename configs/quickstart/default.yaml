@@ -39,11 +39,12 @@ train_overrides: [max_steps=2400, model.aux.centre_cells=true, model.pointer.cro
 # Evaluated and planned with knowledge phrases naming the crops' classes (`crop_fact_match`, no new
 # weights: train/predict is train/final with it in its config.json): on this recipe's checkpoint the
 # knowledge task went 0 -> 50% and nothing else moved, while training with it on lowered the other
-# tasks (docs/tiny_recipe.md, "Knowledge phrases name the crops' classes"). And a second, object-sized
-# crop inside each proposal box of 1.2 cells and more (`inner_proposals`: an object lying in a bowl or
-# on a pad shares the container's cell): run-time calls 11 more right and 2 fewer on two checkpoints
-# at six episodes per task and level, task success within one episode (docs/tiny_recipe.md, "Inner proposals").
-predict_overrides: [model.pointer.crop_fact_match=true, model.pointer.inner_proposals=1.2]
+# tasks (docs/tiny_recipe.md, "Knowledge phrases name the crops' classes"). A second, object-sized crop
+# inside each large proposal (`model.pointer.inner_proposals=1.2`: an object lying in a bowl or on a
+# pad shares the container's cell) got run-time calls 11 more right and 2 fewer on two checkpoints and
+# task success within one episode, but `test` mAP@0.5 complex 0.568 -> 0.542: not added here
+# (docs/tiny_recipe.md, "The README's command again, inner proposals and longer crop pretraining").
+predict_overrides: [model.pointer.crop_fact_match=true]
 eval_limit: 300
 eval_batch_size: 32
 eval_num_beams: 1

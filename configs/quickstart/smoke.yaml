@@ -14,7 +14,7 @@ train_overrides: [max_steps=4, eval.every=0, eval.val_samples=8, checkpoint_ever
                   model.pointer.refine_passes=3, model.pointer.crop_same_match=true, model.pointer.crop_proposals=12,
                   model.pointer.crop_nms=0.5, model.pointer.set_more=0.25, model.pointer.owned_cells=true,
                   model.pointer.refine_grow=true]
-predict_overrides: [model.pointer.crop_fact_match=true, model.pointer.inner_proposals=1.2]
+predict_overrides: [model.pointer.crop_fact_match=true]
 eval_limit: 16
 eval_batch_size: 16
 eval_num_beams: 1

@@ -35,8 +35,9 @@ from gcmp.model.refine import jitter_boxes
 
 
 INNER_SIDE = 0.6  # `inner_proposals`: the inner box's side in cells (objects lying in the suite's
-# containers are 0.6-0.8 cells across at 224 px; from a one-cell box or one refined `refine_passes`
-# times, the refiner grows the box to the container's: docs/tiny_recipe.md, "Inner proposals")
+# containers are 0.6-0.8 cells across at 224 px; from a one-cell box refined `refine_passes` times
+# the refiner grows the box to the container's: docs/tiny_recipe.md, "The README's command again,
+# inner proposals and longer crop pretraining")
 
 
 def first_prompts(image_index: torch.Tensor | None, num_images: int, device: torch.device) -> torch.Tensor:
@@ -345,8 +346,9 @@ class PointerGCMP(GCMP):
     # ---- prediction ---------------------------------------------------------------------------
     def _predict_batch(self, pils, exprs, mode, num_beams, max_new_tokens) -> list[Prediction]:
         """Greedy decoding over words + pointers (`num_beams` does not apply); boxes/points read
-        from the pointed cells' dense outputs. A box's score is its pointer's probability at the
-        step it was chosen."""
+        from the pointed cells' dense outputs (or, with `inner_proposals`, a winning inner
+        proposal's box: `_answer_boxes`). A box's score is its pointer's probability at the step
+        it was chosen."""
         pixel_values, dense, cells, words, _, _, inner = self._pointer_pass(pils, exprs, mode, max_new_tokens)
         read = self._answer_boxes(pixel_values, dense, [[c for c, _ in pointed] for pointed in cells], inner)
         preds = []
@@ -403,7 +405,8 @@ class PointerGCMP(GCMP):
         """What the pointer does with each expression and what it could have answered: per (image,
         expression, cell) triple, `pointed` (the target cells it points at, in order), `boxes`
         (the answer's boxes, pixels of the image, one per pointed cell, as `predict` gives them),
-        `box_at_cell` (the box read and refined at `cells[i]`, the cell it should point at), `aux`
+        `box_at_cell` (the box read and refined at `cells[i]`, the cell it should point at, or
+        the inner proposal's there where it won, as for an answer), `aux`
         (the aux head's [colour, shape] classes at that cell; None without the aux head) and
         `crop` (the crops' [colour, shape] classes for the pixel box `boxes[i]`; None without
         `model.pointer.crops` or `boxes`); classes as in `model.aux` (0: background);
@@ -415,7 +418,7 @@ class PointerGCMP(GCMP):
             pixel_values, dense, pointed, _, embeds, enc, inner = self._pointer_pass(pils, list(expressions), "box",
                                                                                       max_new_tokens)
             answers = self._answer_boxes(pixel_values, dense, [[c for c, _ in p] for p in pointed], inner)
-            at_cell = self._read_boxes(pixel_values, dense, [[int(c)] for c in cells])
+            at_cell = self._answer_boxes(pixel_values, dense, [[int(c)] for c in cells], inner)
             aux, crop = self._classes_at(pils, pixel_values, enc if self.config.aux.on == "encoder" else embeds,
                                          cells, boxes)
         finally:

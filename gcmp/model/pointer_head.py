@@ -148,7 +148,10 @@ class PointerConfig:
       An inner crop whose likeliest shape is its holder's or the background shows the holder's
       middle, not an object in it, and is dropped; where one is kept, each prompt takes at its
       cell the crop (the cell's own or the inner one) whose crop terms, summed over the heads, are
-      larger, and an answer pointing at the cell gets that crop's box. Training is unchanged. 0: off.
+      larger (a cell with no crop of its own counts 0; with `step_gate` the sum is what the terms
+      weigh before each step's gates), and an answer pointing at the cell gets that crop's box.
+      `crop_same_match` still reads the cell's own crop's classes there, and the inner box starts
+      on its holder's centre with `refine_from_cell` too. Training is unchanged. 0: off.
     crop_weight: weight of the crops' class cross-entropies (logged as `crop_loss`).
     crop_class_match: with `crops`, a second crop term that knows the classes: for each colour or
       shape word the prompt says (any form the templates use: "grey", "cubes"; `mention_matrix`),

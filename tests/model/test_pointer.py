@@ -908,33 +908,64 @@ def test_inner_proposals_give_a_large_box_a_second_crop_at_its_centre(tiny_confi
         once, _ = head.refine_boxes(pixels, image, torch.cat([centres - half, centres + half], 1), centres)
         assert inner.tolist() == once.tolist()
         assert model._inner_crops(pixels, (crops[0][2:3], crops[1][2:3], boxes[2:3])) is None
-    # Crop terms: the main crops add nothing, the first inner crop a lot. Crop shapes: a crop's
-    # embedding says it (column 0 > 0: a block, else background), the holders are background.
+    # Two images, three container-sized proposals each (centre cells 5, 7, 13 of the 4 x 4 grid, which
+    # are also their own cells). Crop shapes are what a crop's embedding says in its column 0 (0:
+    # background, 1: block, 2: bowl); every holder is a bowl. Image 0's inner crops: a block (terms
+    # 1e3, against 500 for the cell's own crop), a bowl like its holder (5e3) and background (4e3):
+    # only the block counts. Image 1's: a block at cell 5 (1e3) where the cell's own crop scores 2e3:
+    # the cell's own crop wins.
+    model = GCMP.build(tiny_config(**{**CROPS, "aux.shapes": ["block", "bowl"], "pointer.inner_proposals": 1.5,
+                                      "pointer.refine_passes": 3, "pointer.max_targets": 1}), tokenizer).eval()
+    head = model.pointer_head
+    assert model.vision.grid == (4, 4)
+    with torch.no_grad():
+        head.refiner.fc[-1].weight.normal_(0, 0.05)
+    big = torch.tensor([[0.01, 0.01, 0.51, 0.51], [0.51, 0.01, 1.0, 0.51], [0.01, 0.51, 0.51, 1.0]])
+    main = (torch.tensor([0, 0, 0, 1, 1, 1]), torch.tensor([5, 7, 13] * 2), torch.cat([big, big]))
+    monkeypatch.setattr(model, "_prediction_crops",  # the proposals of the images predicted
+                        lambda pixel_values, dense: tuple(t[main[0] < len(pixel_values)] for t in main))
     real_bias, real_inner, made = model._crop_bias, model._inner_crops, []
     monkeypatch.setattr(model, "_inner_crops", lambda *a: made.append(real_inner(*a)) or made[-1])
-    monkeypatch.setattr(head.crop_classes[1], "forward", lambda z: torch.stack([-z[:, 0], z[:, 0]], 1))
-    inner_shape = [1.0]
+    monkeypatch.setattr(head.crop_classes[1], "forward",
+                        lambda z: -(torch.arange(3, dtype=z.dtype)[None] - z[:, :1]).abs())
+    terms = {"main": {(0, 5): 500.0, (1, 5): 2e3}, "inner": {(0, 5): 1e3, (0, 7): 5e3, (0, 13): 4e3, (1, 5): 1e3}}
+    shapes = {"main": {}, "inner": {(0, 5): 1.0, (0, 7): 2.0, (0, 13): 0.0, (1, 5): 1.0, (1, 7): 1.0, (1, 13): 1.0}}
 
     def biased(pixel_values, crops, *args):
         bias, z = real_bias(pixel_values, crops, *args)
+        kind = "inner" if made and made[-1] is not None and crops is made[-1][0] else "main"
         bias, z = torch.zeros_like(bias), z.clone()
-        z[:, 0] = -1.0
-        if made and crops is made[-1][0]:
-            bias[:, :, crops[1][0]] = 1e3
-            z[:, 0] = inner_shape[0]
+        for k, key in enumerate(zip(crops[0].tolist(), crops[1].tolist())):
+            z[k, 0] = shapes[kind].get(key, 2.0)  # a main crop: a bowl
+            bias[key[0], :, key[1]] = terms[kind].get(key, 0.0) / bias.shape[1]
         return bias, z
 
     monkeypatch.setattr(model, "_crop_bias", biased)
-    model.config.pointer.inner_proposals = 0.01  # every proposal gets one
-    pred = model.predict(images[:1], ["the red block"], mode="box")[0]
+    two = images[:2]
+    preds = model.predict(two, ["the red block"] * 2, mode="box")
+    (image, cell, inner), holder = made[-1]
+    assert list(zip(image.tolist(), cell.tolist())) == [(0, 5), (0, 7), (0, 13), (1, 5), (1, 7), (1, 13)]
+    assert holder.tolist() == [0, 1, 2, 3, 4, 5]
+    h, w = two[0].shape[:2]
+    scale = [w, h, w, h]
+    assert preds[0].boxes[0] == [v * s for v, s in zip(inner[0].tolist(), scale)]  # image 0's block, inside
+    with torch.no_grad():
+        dense = head.dense_outputs(_encoded(model, two, "box: the red block")[0]).detach()
+        own = model._read_boxes(model.preprocess(two), dense, [[5]] * 2)
+    assert preds[1].boxes[0] == [v * s for v, s in zip(own[1][0][0], scale)]  # image 1: the cell's own crop
+    point = model.predict(two[:1], ["the red block"], mode="point")[0].points[0]
     (_, _, inner), _ = made[-1]
-    h, w = images[0].shape[:2]
-    assert pred.boxes[0] == [inner[0, 0].item() * w, inner[0, 1].item() * h, inner[0, 2].item() * w,
-                             inner[0, 3].item() * h]  # the inner box, as `_pixels` scales it
-    inner_shape[0] = -1.0  # the inner crop shows what its holder shows: dropped
-    same = model.predict(images[:1], ["the red block"], mode="box")[0]
-    model.config.pointer.inner_proposals = 0.0
-    assert same == model.predict(images[:1], ["the red block"], mode="box")[0] != pred
+    assert point == [(inner[0, 0].item() + inner[0, 2].item()) / 2 * w, (inner[0, 1].item() + inner[0, 3].item()) / 2 * h]
+    readout = model.pointer_readout(two[:1], ["the red block"], [5])[0]
+    (_, _, inner), _ = made[-1]
+    assert readout["pointed"][0] == 5
+    assert readout["boxes"][0] == readout["box_at_cell"] == [v * s for v, s in zip(inner[0].tolist(), scale)]
+    model.config.pointer.inner_proposals = 0.0  # off: the cell's own box
+    with torch.no_grad():
+        dense = head.dense_outputs(_encoded(model, two[:1], "box: the red block")[0]).detach()
+        own = model._read_boxes(model.preprocess(two[:1]), dense, [[5]])
+    assert model.predict(two[:1], ["the red block"], mode="box")[0].boxes[0] == \
+        [v * s for v, s in zip(own[0][0][0], scale)]
     monkeypatch.setattr(model, "_crop_bias", real_bias)
     model.config.pointer.inner_proposals = 100.0  # no box is that large
     reached = model.predict(images[:1], ["the red block"], mode="box")[0]

@@ -96,7 +96,6 @@ def test_smoke_quickstart_writes_the_whole_report(smoke, capsys):
     final, predict = (json.loads((out / "train" / n / "config.json").read_text())["config"]["pointer"]
                       for n in ("final", "predict"))
     assert predict["crop_fact_match"] is True and final["crop_fact_match"] is False
-    assert predict["inner_proposals"] == 1.2 and final["inner_proposals"] == 0.0
     assert "gcmp:" + str(out / "train" / "predict") == json.loads(
         (out / "ramp" / "gcmp" / "results.json").read_text())["config"]["perceptor"]
     assert "evaluation and the planner use `train/predict/`" in md
