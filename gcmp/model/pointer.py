@@ -243,24 +243,23 @@ class PointerGCMP(GCMP):
             return None
         image, _, boxes = crops
         rows, cols = self.vision.grid
-        large = ((boxes[:, 2] - boxes[:, 0]) * cols >= side) & ((boxes[:, 3] - boxes[:, 1]) * rows >= side)
+        wide = ((boxes[:, 2] - boxes[:, 0]) * cols >= side) & ((boxes[:, 3] - boxes[:, 1]) * rows >= side)
+        large = wide.nonzero()[:, 0]  # indices into `crops`
         centre = (boxes[large, :2] + boxes[large, 2:]) / 2
-        col = (centre[:, 0] * cols).long().clamp(0, cols - 1)
-        row = (centre[:, 1] * rows).long().clamp(0, rows - 1)
+        cells = (centre[:, 1] * rows).long().clamp(0, rows - 1) * cols + (centre[:, 0] * cols).long().clamp(0, cols - 1)
         seen, first = set(), []  # the likeliest large proposal of each (image, cell): proposals come likeliest first
-        for k, key in enumerate(zip(image[large].tolist(), (row * cols + col).tolist())):
+        for k, key in enumerate(zip(image[large].tolist(), cells.tolist())):
             if key not in seen:
                 seen.add(key)
                 first.append(k)
         if not first:
             return None
         keep = torch.tensor(first, dtype=torch.long, device=boxes.device)
-        image = image[large][keep]
-        cell = (row * cols + col)[keep]
+        image, centre = image[large][keep], centre[keep]
         half = torch.tensor([INNER_SIDE / cols, INNER_SIDE / rows], device=boxes.device, dtype=boxes.dtype) / 2
-        start = torch.cat([centre[keep] - half, centre[keep] + half], 1)
-        refined, _ = self.pointer_head.refine_boxes(pixel_values, image, start, centre[keep])
-        return (image, cell, refined), large.nonzero()[:, 0][keep]
+        refined, _ = self.pointer_head.refine_boxes(pixel_values, image, torch.cat([centre - half, centre + half], 1),
+                                                    centre)
+        return (image, cells[keep], refined), large[keep]
 
     def _answer_boxes(self, pixel_values: torch.Tensor, dense: torch.Tensor, cells: list[list[int]], inner):
         """`_read_boxes` of the pointed `cells`, where `inner` (`_pointer_pass`: the (B, N) cells whose
@@ -271,14 +270,12 @@ class PointerGCMP(GCMP):
             return read
         wins, (image, cell, boxes) = inner
         at = {(i, c): b for i, c, b in zip(image.tolist(), cell.tolist(), boxes.cpu().tolist())}
-        out = []
-        for b, (pointed, (read_b, points_b)) in enumerate(zip(cells, read)):
-            swap = [bool(wins[b, c]) for c in pointed]
-            box_list = [at[(b, c)] if s else r for c, r, s in zip(pointed, read_b, swap)]
-            point_list = [[(at[(b, c)][0] + at[(b, c)][2]) / 2, (at[(b, c)][1] + at[(b, c)][3]) / 2] if s else p
-                          for c, p, s in zip(pointed, points_b, swap)]
-            out.append((box_list, point_list))
-        return out
+        for b, (pointed, (read_boxes_b, read_points_b)) in enumerate(zip(cells, read)):
+            for j, c in enumerate(pointed):
+                if wins[b, c]:
+                    box = at[(b, c)]
+                    read_boxes_b[j], read_points_b[j] = box, [(box[0] + box[2]) / 2, (box[1] + box[3]) / 2]
+        return read
 
     def _suppressed(self, dense: torch.Tensor, m: int) -> list[int]:
         """`_prediction_crops`' cells of one image's dense outputs (N, 7) under `crop_nms`: greedy
