@@ -111,6 +111,9 @@ class CropPretrainConfig:
     steps: optimizer steps (0: none).
     batch: crops per step.
     copies: crops per object in a pool, each of its true box jittered on its own.
+    held_copies: further crops per object lying in or on another (`gcmp.train.crop_pretrain.held`: the
+      object in its bowl or on its pad, rare in the training mix and misnamed by crops trained without
+      more of them).
     chunk: training scenes per pool of crops (float16 crops of 6 KB: about 100 KB a scene at copies 4,
       so 4096 scenes hold about 420 MB).
     epochs: shuffled passes over each pool before the next is cut.
@@ -121,14 +124,15 @@ class CropPretrainConfig:
     steps: int = 0
     batch: int = 128
     copies: int = 4
+    held_copies: int = 0
     chunk: int = 4096
     epochs: int = 4
     lr: float = 3e-3
     weight_decay: float = 0.01
 
     def validate(self) -> None:
-        for key in ("steps", "batch", "copies", "chunk", "epochs"):
-            value, least = getattr(self, key), 0 if key == "steps" else 1
+        for key in ("steps", "batch", "copies", "held_copies", "chunk", "epochs"):
+            value, least = getattr(self, key), 0 if key in ("steps", "held_copies") else 1
             if not isinstance(value, int) or value < least:
                 raise config_error(f"crop_pretrain.{key}", f"must be an integer >= {least}, got {value}")
         for key in ("lr", "weight_decay"):

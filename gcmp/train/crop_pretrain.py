@@ -8,7 +8,8 @@ shapes (docs/tiny_recipe.md). The same CNN and classes trained alone on the same
 after 2,000 steps of 128 crops. So, with `crop_pretrain.steps`, training starts with that:
 
     training scenes in a seeded order, `chunk` at a time -> the model's pixel values -> every
-    referable object's true box jittered `copies` times, each on its own -> RoI crops (a pool,
+    referable object's true box jittered `copies` times (an object lying in or on another
+    `held_copies` times more, `held`), each on its own -> RoI crops (a pool,
     kept as crops, not images) -> `epochs` shuffled passes of `batch` crops over the pool ->
     refiner.embed_crops -> crop classes -> cross-entropy against [colour, shape (, texture)]; next chunk
     (after the last, a new order and new jitter)
@@ -42,6 +43,23 @@ def crop_parameters(model) -> list[torch.nn.Parameter]:
     return [p for p in params if p.requires_grad]
 
 
+HELD_AREA = 2.0  # a holder's box is at least this many times the held object's box area
+
+
+def held(objects: list[dict]) -> list[bool]:
+    """For each object (dataset rows' `objects`), whether it lies in or on another: its point is
+    inside the box of another object at least `HELD_AREA` times its box area whose position is lower
+    (the object in its bowl, on its pad, on top of a block; image boxes, world heights)."""
+    def area(o):
+        x0, y0, x1, y1 = o["bbox"]
+        return (x1 - x0) * (y1 - y0)
+
+    return [any(h is not o and h["bbox"][0] <= o["point"][0] <= h["bbox"][2]
+                and h["bbox"][1] <= o["point"][1] <= h["bbox"][3]
+                and area(h) >= HELD_AREA * area(o) and h["position"][2] < o["position"][2] for h in objects)
+            for o in objects]
+
+
 def crop_pools(model, train_ds, cfg, seed: int) -> Iterator[tuple[torch.Tensor, torch.Tensor]]:
     """Endless pools of (crops (K, 3, size, size) in float16, [colour, shape (, texture)] labels (K, 2 or 3)) of `cfg.chunk`
     training scenes each (see the module docstring); labels are 1 + vocabulary index, -100 for a
@@ -62,13 +80,16 @@ def crop_pools(model, train_ds, cfg, seed: int) -> Iterator[tuple[torch.Tensor, 
             crops, labels = [], []
             for row in rows.select(order[start:start + cfg.chunk]):
                 objs = visible_largest_first(row["objects"])
+                # every object `copies` times, then each held one `held_copies` times (jittered after,
+                # so that without held objects the pool is what it was without the key)
+                picks = [objs * cfg.copies, [o for o, h in zip(objs, held(objs)) if h] * cfg.held_copies]
                 scale = torch.tensor([row["width"], row["height"]] * 2, dtype=torch.float32)
-                truth = torch.tensor([o["bbox"] for o in objs], dtype=torch.float32) / scale
-                boxes = jitter_boxes(truth.repeat(cfg.copies, 1), generator=generator).clamp(0.0, 1.0)
+                boxes = torch.cat([jitter_boxes(torch.tensor([o["bbox"] for o in part], dtype=torch.float32) / scale,
+                                                generator=generator) for part in picks if part]).clamp(0.0, 1.0)
+                picks = picks[0] + picks[1]
                 pixels = model.preprocess([row["image"]])
                 crops.append(refiner.crops(pixels, torch.zeros(len(boxes), dtype=torch.long), refiner.regions(boxes)).half())
-                labels.append(torch.tensor([[table.get(o.get(key), IGNORE) for key, table in tables]
-                                            for o in objs]).repeat(cfg.copies, 1))
+                labels.append(torch.tensor([[table.get(o.get(key), IGNORE) for key, table in tables] for o in picks]))
             yield torch.cat(crops), torch.cat(labels)
 
 

@@ -1,6 +1,7 @@
 """Crop pretraining (`crop_pretrain`, `gcmp.train.crop_pretrain`) through the real `gcmp-train`: it
 trains the crops' CNN and classes and nothing else, lowers their loss, is logged at step 0, runs
-once (a resumed run does not run it again) and refuses bad values with the key."""
+once (a resumed run does not run it again), cuts more crops of objects lying in or on others with
+`held_copies`, and refuses bad values with the key."""
 
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ from gcmp.errors import run_cli
 from gcmp.model import GCMP
 from gcmp.train.config import CropPretrainConfig
 from gcmp.train.cli import main
-from gcmp.train.crop_pretrain import crop_parameters, crop_pools
+from gcmp.train.crop_pretrain import crop_parameters, crop_pools, held
 
 CROPS = ("model.pointer.enabled=true", "model.pointer.refine=true", "model.pointer.word_match=true",
          "model.pointer.crops=true", "model.aux.enabled=true", "model.aux.tie_words=true",
@@ -60,6 +61,51 @@ def test_crop_pretraining_trains_the_crops_alone_and_lowers_their_loss(tiny_args
     assert all(torch.equal(v, _state(again / "final")[k]) for k, v in after.items())
 
 
+def _obj(box, z, color="red", shape="heart"):
+    return {"bbox": list(box), "point": [(box[0] + box[2]) / 2, (box[1] + box[3]) / 2], "position": [0.0, 0.0, z],
+            "color": color, "shape": shape, "referable": True}
+
+
+def test_held_objects_lie_inside_a_larger_lower_box():
+    bowl = _obj((10, 10, 50, 50), 0.01, "white", "bowl")
+    inside = _obj((20, 20, 30, 30), 0.03)  # its point in the bowl's box, higher, a sixteenth of its area
+    beside = _obj((60, 10, 70, 20), 0.03)  # higher, but outside
+    under = _obj((25, 25, 35, 35), 0.0)  # inside the box but lower: the bowl stands on it, not the reverse
+    big = _obj((0, 0, 30, 30), 0.05)  # higher and overlapping, but not half the bowl's area or less
+    assert held([bowl, inside, beside, under, big]) == [False, True, False, False, False]
+    block = _obj((30, 30, 40, 40), 0.02, "green", "block")
+    on_block = _obj((32, 32, 38, 38), 0.04)  # on a small holder: 100 >= 2 x 36
+    assert held([block, on_block]) == [False, True]
+    assert held([block, _obj((31, 31, 39, 39), 0.04)]) == [False, False]  # 100 < 2 x 64: side by side, not on it
+
+
+def test_held_copies_add_crops_of_the_held_objects_only(tiny_args, data_dir, tmp_path):
+    """With `held_copies` N, a pool holds every object's `copies` crops and then N more of each held
+    one, labelled with the held object's classes; without it, the pool is the same as before."""
+    out = tmp_path / "model"
+    assert main(tiny_args(out, *CROPS, *FROZEN_LOOP)) == 0
+    model = GCMP.from_pretrained(out / "final")
+    rows = load_split(str(data_dir), "train").select([0])
+
+    def in_a_box(row):  # the largest object becomes a holder under the image's other objects
+        objs = sorted(row["objects"], key=lambda o: -(o["bbox"][2] - o["bbox"][0]) * (o["bbox"][3] - o["bbox"][1]))
+        objs[0] = {**objs[0], "bbox": [0.0, 0.0, float(row["width"]), float(row["height"])],
+                   "position": [*objs[0]["position"][:2], -1.0]}
+        return {"objects": objs}
+
+    rows = rows.map(in_a_box)
+    objects = __import__("gcmp.model.aux_head", fromlist=["x"]).visible_largest_first(rows[0]["objects"])
+    assert held(objects) == [False] + [True] * (len(objects) - 1) and len(objects) >= 3
+    base_crops, base_labels = next(crop_pools(model, rows, CropPretrainConfig(chunk=1, copies=2), seed=5))
+    crops, labels = next(crop_pools(model, rows, CropPretrainConfig(chunk=1, copies=2, held_copies=3), seed=5))
+    n = len(objects)
+    assert len(base_crops) == 2 * n and len(crops) == 2 * n + 3 * (n - 1)
+    assert torch.equal(labels[:2 * n], base_labels)  # the same crops first (the jitter's first draws too)
+    assert torch.equal(crops[:2 * n], base_crops)
+    assert torch.equal(labels[2 * n:], base_labels[1:n].repeat(3, 1))  # then the held ones, three times
+    assert not torch.equal(crops[2 * n:3 * n - 1], crops[1:n])  # jittered anew
+
+
 def test_a_resumed_run_does_not_pretrain_again(tiny_args, tmp_path):
     """Pretraining runs at step 0 only: a run taken back to its step-2 checkpoint (what a kill after
     it leaves) and resumed ends with the weights of the uninterrupted run, and logs pretraining once."""
@@ -88,6 +134,7 @@ def test_bad_crop_pretraining_values_are_one_line_errors(tiny_args, tmp_path, ca
     for more, key in [(("crop_pretrain.steps=3",), "crop_pretrain.steps"),  # without model.pointer.crops
                       ((*CROPS, "crop_pretrain.steps=3", "crop_pretrain.batch=0"), "crop_pretrain.batch"),
                       ((*CROPS, "crop_pretrain.steps=-1"), "crop_pretrain.steps"),
+                      ((*CROPS, "crop_pretrain.steps=3", "crop_pretrain.held_copies=-2"), "crop_pretrain.held_copies"),
                       ((*CROPS, "crop_pretrain.steps=3", "crop_pretrain.lr=-0.1"), "crop_pretrain.lr")]:
         out = tmp_path / key
         assert run_cli(main, tiny_args(out, *more)) == 2
