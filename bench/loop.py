@@ -1,11 +1,13 @@
 """The loop figures of a finished quick start: perception on the dataset, on the task suite's
-own queries, and task success through the planner, for the trained GCMP against name-only.
+own queries, and task success through the planner, for the trained GCMP against name-only (and
+name-only-trained, which knows only the words of the training split's objects, where the quick start ran it).
 
 Reads the quick start's own outputs (no model runs): per test split, the predictions of
 `eval/` scored per reference type (the quick start scores all test splits together), the
 `ramp-lite perceive` reports and the `ramp-lite run` results. The ratios are GCMP against
 the name-only baseline measured in the same quick start; `paired` counts the episodes only one
-of them won and their sign test (`ramp-lite compare`, `ramp_lite.compare`).
+of them won and their sign test (`ramp-lite compare`, `ramp_lite.compare`), `paired_trained` the same
+against name-only-trained.
 
     python bench/loop.py runs/quickstart          # Markdown tables, then one JSON line
 
@@ -21,7 +23,7 @@ from pathlib import Path
 
 SPLITS = ("test", "test_l2_combos", "test_l3_objects", "test_l4_templates", "test_suite")
 TYPES = ("simple", "attribute", "spatial", "knowledge")
-PERCEPTORS = ("gcmp", "name-only")
+PERCEPTORS = ("gcmp", "name-only", "name-only-trained")  # gcmp.report's, GCMP and its rivals
 
 
 def _pct(value) -> str:
@@ -87,17 +89,20 @@ def loop_figures(qs: Path) -> dict:
                                     "levels": {lv: {"average": r["average"], "episodes": r["episodes"]}
                                                for lv, r in s.get("levels", {}).items()}}
                                 for v, s in summary.items() if isinstance(s, dict) and "average" in s}
-        out["perceptors"][name] = entry
+        if entry["splits"] or len(entry) > 1:  # a quick start from before name-only-trained has none of it
+            out["perceptors"][name] = entry
     oracle = qs / "ramp" / "oracle" / "results.json"
     if oracle.is_file():
         summary = json.loads(oracle.read_text())["summary"]
         out["oracle_success"] = {v: s["average"] for v, s in summary.items() if isinstance(s, dict) and "average" in s}
         out["oracle_levels"] = {lv: r["average"] for lv, r in summary.get("plain", {}).get("levels", {}).items()}
-    runs = [qs / "ramp" / name / "results.json" for name in PERCEPTORS]
-    if all(r.is_file() for r in runs):
-        from ramp_lite.compare import compare_runs, load_run, paired_counts
+    from ramp_lite.compare import compare_runs, load_run, paired_counts
 
-        out["paired"] = paired_counts(compare_runs(load_run(runs[0]), load_run(runs[1]), PERCEPTORS))
+    gcmp = qs / "ramp" / "gcmp" / "results.json"
+    for key, rival in (("paired", "name-only"), ("paired_trained", "name-only-trained")):
+        other = qs / "ramp" / rival / "results.json"
+        if gcmp.is_file() and other.is_file():
+            out[key] = paired_counts(compare_runs(load_run(gcmp), load_run(other), ("gcmp", rival)))
     return out
 
 
@@ -143,11 +148,11 @@ def markdown(fig: dict) -> str:
                 f"{_pct(lv[x]['average'])} (n={lv[x]['episodes']})" if x in lv else "-" for x in levels) + " |")
         if fig.get("oracle_levels"):
             lines.append("| oracle | " + " | ".join(_pct(fig["oracle_levels"].get(x)) for x in levels) + " |")
-    if fig.get("paired"):
-        a, b = PERCEPTORS
-        lines += ["", f"Paired on the same episodes (`ramp-lite compare ramp/{a} ramp/{b}`): " + "; ".join(
-            f"{v}: only {a} won {r[f'only {a}']}, only {b} {r[f'only {b}']} of {r['episodes']} "
-            f"(sign test p = {r['p_value']:.3f})" for v, r in fig["paired"].items()) + "."]
+    for key, b in (("paired", "name-only"), ("paired_trained", "name-only-trained")):
+        if fig.get(key):
+            lines += ["", f"Paired on the same episodes (`ramp-lite compare ramp/gcmp ramp/{b}`): " + "; ".join(
+                f"{v}: only gcmp won {r['only gcmp']}, only {b} {r[f'only {b}']} of {r['episodes']} "
+                f"(sign test p = {r['p_value']:.3f})" for v, r in fig[key].items()) + "."]
     misses = {n: fig["perceptors"][n]["perceive"].get("misses") for n in names if "perceive" in fig["perceptors"][n]}
     if any(misses.values()):
         lines += ["", "Missed suite queries by what the top box was (`perception.md` lists each): " + "; ".join(
@@ -170,9 +175,11 @@ def main(argv=None) -> int:
     print(markdown(fig))
     g, n = fig["perceptors"].get("gcmp", {}), fig["perceptors"].get("name-only", {})
     ratios = {}
-    for v in ("plain", "enriched"):
-        if v in g.get("success", {}) and v in n.get("success", {}):
-            ratios[f"success_{v}_gcmp_minus_name_only"] = g["success"][v]["average"] - n["success"][v]["average"]
+    for rival, tag in (("name-only", "name_only"), ("name-only-trained", "name_only_trained")):
+        r = fig["perceptors"].get(rival, {})
+        for v in ("plain", "enriched"):
+            if v in g.get("success", {}) and v in r.get("success", {}):
+                ratios[f"success_{v}_gcmp_minus_{tag}"] = g["success"][v]["average"] - r["success"][v]["average"]
     if "perceive" in g and "perceive" in n and n["perceive"]["hit_rate"]:
         ratios["perceive_gcmp_over_name_only"] = g["perceive"]["hit_rate"] / n["perceive"]["hit_rate"]
     print(json.dumps({**ratios, "figures": fig}, sort_keys=True))

@@ -35,7 +35,7 @@ from gcmp import __version__
 from gcmp.config import config_error, deep_merge, load_config, parse_args_with_overrides, parse_overrides, read_yaml, save_config, to_dict
 from gcmp.errors import GcmpError, run_cli
 from gcmp.io import atomic_write_json, atomic_write_text
-from gcmp.report import duration, plural
+from gcmp.report import TRAINED_NAME_ONLY, duration, plural
 
 REPO = Path(__file__).resolve().parents[1]
 CONFIGS = REPO / "configs" / "quickstart"
@@ -280,11 +280,11 @@ class Quickstart:
             "train": (f"train the tiny GCMP for {plural(steps, 'step')} on the CPU (gcmp-train)"
                       if steps else "train the tiny GCMP on the CPU (gcmp-train)",
                       train_seconds(cfg, t)),
-            "eval": (f"GCMP and 2 baselines on {plural(splits, 'test split')}: predict, score, report (gcmp-eval)",
-                     (3 * splits + 4) * t.command + t.expression * expressions),  # predict + 2 baselines per split
+            "eval": (f"GCMP and 3 baselines on {plural(splits, 'test split')}: predict, score, report (gcmp-eval)",
+                     (4 * splits + 5) * t.command + t.expression * expressions),  # predict + 3 baselines per split
             "ramp": (f"{plural(tasks, 'task')} × 2 instruction variants × {plural(cfg.ramp_episodes, 'episode')} "
-                     "with the oracle, name-only and GCMP perceptors; perception alone; ablations (ramp-lite)",
-                     6 * t.ramp_command + 3 * t.episode * episodes + 2 * t.perceive_episode * perceived
+                     "with the oracle, both name-only and the GCMP perceptors; perception alone; ablations (ramp-lite)",
+                     7 * t.ramp_command + 4 * t.episode * episodes + 2 * t.perceive_episode * perceived
                      + t.ablate_episode * tasks * 2 * cfg.ablate_episodes),
             "report": ("write report.md and report.html", t.report),
         }
@@ -331,7 +331,8 @@ class Quickstart:
     def run_eval(self) -> str:
         self.eval.mkdir(parents=True, exist_ok=True)
         splits = [s for s in TEST_SPLITS if (self.data / "annotations" / f"{s}.json").is_file()]
-        perceptors = {"gcmp": [], "name-only": [], "random-object": []}
+        perceptors = {"gcmp": [], "name-only": [], TRAINED_NAME_ONLY: [], "random-object": []}
+        known = {TRAINED_NAME_ONLY: ["--kind", "name-only", "--known-from", str(self.data)]}
         for split in splits:
             path = self.eval / f"gcmp-{split}.jsonl"
             args = ["predict", "--checkpoint", str(self.checkpoint), "--data", str(self.data), "--split", split,
@@ -341,10 +342,10 @@ class Quickstart:
                 args += ["--limit", str(self.cfg.eval_limit)]
             self._run("gcmp.eval.cli", *args)
             perceptors["gcmp"].append(path)
-            for kind in ("name-only", "random-object"):
+            for kind in ("name-only", TRAINED_NAME_ONLY, "random-object"):
                 path = self.eval / f"{kind}-{split}.jsonl"
-                self._run("gcmp.eval.cli", "baseline", "--kind", kind, "--data", str(self.data), "--split", split,
-                          "--out", str(path), "--seed", str(self.cfg.seed))
+                self._run("gcmp.eval.cli", "baseline", *known.get(kind, ["--kind", kind]), "--data", str(self.data),
+                          "--split", split, "--out", str(path), "--seed", str(self.cfg.seed))
                 perceptors[kind].append(path)
         metrics = []
         for name, paths in perceptors.items():
@@ -367,14 +368,16 @@ class Quickstart:
     def run_ramp(self) -> str:
         results = {}
         only = ["--only", ",".join(self.cfg.ramp_tasks)] if self.cfg.ramp_tasks else []
-        for perceptor in ("oracle", "name-only", f"gcmp:{self.checkpoint}"):
-            name = perceptor.split(":")[0]
+        for name, perceptor in (("oracle", "oracle"), ("name-only", "name-only"),
+                                (TRAINED_NAME_ONLY, f"name-only:{self.data}"), ("gcmp", f"gcmp:{self.checkpoint}")):
             out = self.ramp / name
             self._run("ramp_lite.cli", "run", "--perceptor", perceptor, "--generator", "template",
                       "--episodes", str(self.cfg.ramp_episodes), "--seed", str(self.cfg.seed), "--out", str(out),
                       *only)
             results[name] = json.loads((out / "results.json").read_text())["summary"]
-            if name != "oracle":  # perception alone on the programs' queries (the oracle answers its own)
+            # perception alone on the programs' queries: the oracle answers its own, and `perceive`'s
+            # level-L1 queries name no object held out of the training split, so both name-only answer alike
+            if name in ("name-only", "gcmp"):
                 self._run("ramp_lite.cli", "perceive", "--perceptor", perceptor, "--episodes",
                           str(self.cfg.ramp_episodes), "--seed", str(self.cfg.seed), "--out",
                           str(self.ramp / "perceive" / name), *only)

@@ -22,7 +22,11 @@ from gcmp.report_page import Block, Html, Table, render_html, render_markdown
 if TYPE_CHECKING:
     from gcmp.quickstart import Quickstart
 
-PERCEPTORS = ("gcmp", "name-only", "random-object")  # the perception stage's, in report order
+# name-only knowing only the words of the quick start's training split (`gcmp-eval baseline --known-from`,
+# ramp_lite's `name-only:DATA`): the closed vocabulary of a detector trained on GCMP's data
+TRAINED_NAME_ONLY = "name-only-trained"
+PERCEPTORS = ("gcmp", "name-only", TRAINED_NAME_ONLY, "random-object")  # the perception stage's, in report order
+BASELINES = ("name-only", TRAINED_NAME_ONLY)  # GCMP's rivals in the planner
 GALLERY_PER_TYPE = 1  # right and wrong examples of each type on the main page
 
 
@@ -185,13 +189,15 @@ def _perception_section(qs: "Quickstart") -> list[Block]:
     from gcmp.eval.report import breakdown_table, cards_block, gallery, load_metrics, split_table, table6
     from gcmp.data_gen.templates import TYPES
 
-    entries = load_metrics([qs.eval / f"{n}-metrics.json" for n in PERCEPTORS], list(PERCEPTORS))
+    names = [n for n in PERCEPTORS if (qs.eval / f"{n}-metrics.json").is_file()]  # a quick start before name-only-trained has 3
+    entries = load_metrics([qs.eval / f"{n}-metrics.json" for n in names], names)
     limit = f" (the first {qs.cfg.eval_limit} expressions of each test split)" if qs.cfg.eval_limit else ""
     out: list[Block] = [
         "## Perception", "",
         f"`gcmp-eval score`: COCO box AP (pycocotools, each expression its own image){limit}, % "
         "(`eval/<perceptor>-metrics.json`); `name-only` knows object, color and category words and has "
-        "perfect boxes, `random-object` picks a visible object. Full perception report with every "
+        "perfect boxes, `name-only-trained` is the same knowing only the words of the training split's objects "
+        "(not the held-out ones), `random-object` picks a visible object. Full perception report with every "
         "breakdown and more examples: [eval/report/report.html](eval/report/report.html).", "",
         table6(entries),
         breakdown_table(entries, "by_type", "By reference type", TYPES),
@@ -210,7 +216,9 @@ def _perception_section(qs: "Quickstart") -> list[Block]:
 def _loop_section(qs: "Quickstart") -> list[Block]:
     """Each perceptor on the dataset's splits, on the task suite's own queries, and in the planner."""
     rows = []
-    for name in ("gcmp", "name-only"):
+    for name in ("gcmp", *BASELINES):
+        if not (qs.ramp / name / "results.json").is_file() and name == TRAINED_NAME_ONLY:
+            continue  # a quick start from before it
         metrics = qs.eval / f"{name}-metrics.json"
         by_split = json.loads(metrics.read_text()).get("by_split", {}) if metrics.is_file() else {}
         perceive = qs.ramp / "perceive" / name / "perception.json"
@@ -235,7 +243,7 @@ def _ramp_section(qs: "Quickstart") -> list[Block]:
     summaries = {}
     for folder in sorted(p for p in qs.ramp.iterdir() if (p / "results.json").is_file()):
         summaries[folder.name] = json.loads((folder / "results.json").read_text())["summary"]
-    order = [n for n in ("oracle", "name-only", "gcmp") if n in summaries]
+    order = [n for n in ("oracle", *BASELINES, "gcmp") if n in summaries]
     variants = [v for v in ("plain", "enriched") if all(v in summaries[n] for n in order)]
     tasks = list(dict.fromkeys(t for n in order for v in variants for t in summaries[n][v]["tasks"]))
 
@@ -261,7 +269,9 @@ def _ramp_section(qs: "Quickstart") -> list[Block]:
         "## End-to-end task success (ramp_lite)", "",
         f"`ramp-lite run` with the template generator, {episodes} per task, level and instruction variant: "
         "success % (successes/episodes) per perceptor (oracle = simulator ground truth, name-only = "
-        "closed-vocabulary perception, gcmp = the model trained above); `ramp/<perceptor>/results.json`.", "",
+        "closed-vocabulary perception with perfect boxes, knowing every object's words, name-only-trained = the same "
+        "knowing only the training split's, so not level L3's novel objects, gcmp = the model trained above); "
+        "`ramp/<perceptor>/results.json`.", "",
         *_level_section(summaries, order, variants),
         "### Per task (all levels)", "",
         Table("", ["task"] + variants * len(order), rows, groups=[("", 1)] + [(n, len(variants)) for n in order]),
@@ -295,28 +305,30 @@ def _level_section(summaries: dict, order: list[str], variants: list[str]) -> li
 
 
 def _paired_section(qs: "Quickstart") -> list[Block]:
-    """GCMP against name-only on the same episodes (`ramp_lite.compare`): who alone won which, the sign test."""
+    """GCMP against each name-only on the same episodes (`ramp_lite.compare`): who alone won which, the sign test."""
     from ramp_lite.compare import compare_runs, load_run
 
-    names = ("gcmp", "name-only")
-    paths = [qs.ramp / n / "results.json" for n in names]
-    if not all(p.is_file() for p in paths):
+    gcmp = qs.ramp / "gcmp" / "results.json"
+    rivals = [n for n in BASELINES if (qs.ramp / n / "results.json").is_file()]
+    if not gcmp.is_file() or not rivals:
         return []
-    report = compare_runs(load_run(paths[0]), load_run(paths[1]), names)
     rows, lost = [], []
-    for variant, v in report["variants"].items():
-        c = v["counts"]
-        rows.append([variant, str(v["episodes"]), _pct(v["success"]["gcmp"]), _pct(v["success"]["name-only"]),
-                     str(c["both"]), str(c["only gcmp"]), str(c["only name-only"]), str(c["neither"]),
-                     f"{v['p_value']:.3f}"])
-        lost += [[variant, d["task"], d["level"], str(d["seed"]), d["won_by"], d["loser_reason"] or "–",
-                  ", ".join(d["loser_missed"]) or "–"] for d in v["discordant"]]
+    for rival in rivals:
+        report = compare_runs(load_run(gcmp), load_run(qs.ramp / rival / "results.json"), ("gcmp", rival))
+        for variant, v in report["variants"].items():
+            c = v["counts"]
+            rows.append([rival, variant, str(v["episodes"]), _pct(v["success"]["gcmp"]), _pct(v["success"][rival]),
+                         str(c["both"]), str(c["only gcmp"]), str(c[f"only {rival}"]), str(c["neither"]),
+                         f"{v['p_value']:.3f}"])
+            if rival == "name-only":
+                lost += [[variant, d["task"], d["level"], str(d["seed"]), d["won_by"], d["loser_reason"] or "–",
+                          ", ".join(d["loser_missed"]) or "–"] for d in v["discordant"]]
     return ["### GCMP against name-only, episode by episode", "",
-            "The same episodes, paired (`ramp-lite compare ramp/gcmp ramp/name-only`): how many both, only one or "
+            "The same episodes, paired (`ramp-lite compare ramp/gcmp ramp/<rival>`): how many both, only one or "
             "neither perceptor won, and the exact two-sided sign test of those only one won (p: the chance of a split "
-            "at least this uneven if neither were better). Below, each such episode with the loser's failure and "
-            "the perception calls whose answer missed.", "",
-            Table("", ["instructions", "episodes", "gcmp %", "name-only %", "both", "only gcmp", "only name-only",
+            "at least this uneven if neither were better). Below, each episode only GCMP or only name-only won, with "
+            "the loser's failure and the perception calls whose answer missed.", "",
+            Table("", ["against", "instructions", "episodes", "gcmp %", "rival %", "both", "only gcmp", "only rival",
                        "neither", "p"], rows),
             Table("", ["instructions", "task", "level", "seed", "won by", "the loser's failure",
                        "the loser's missed calls"], lost, fold_after=10)]

@@ -82,7 +82,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def _common(p: argparse.ArgumentParser, many: bool = True) -> None:
     p.add_argument("--tasks", default=None, help="task suite YAML (default: configs/ramp/tasks.yaml)")
-    p.add_argument("--perceptor", default="oracle", help="oracle, name-only or gcmp:CKPT (default oracle)")
+    p.add_argument("--perceptor", default="oracle", help="oracle, name-only, name-only:DATA (knowing only the words of DATA's training objects) or gcmp:CKPT (default oracle)")
     if not many:
         return
     p.add_argument("--seed", type=int, default=0, help="first episode seed (default 0)")

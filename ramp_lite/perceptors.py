@@ -9,11 +9,15 @@
   expressions (with computed answers) for training too.
 - `name-only`: the closed-vocabulary baseline of gcmp's evaluation
   (`gcmp.eval.baselines.name_only`): every object whose color, texture, shape or
-  category words occur in the query; no relations, no knowledge.
+  category words occur in the query; no relations, no knowledge. It knows every word of
+  the data engine, level L3's held-out objects too.
+- `name-only:DATA`: the same, knowing only the colours, textures, shapes and categories of
+  dataset DATA's training objects (`training_vocabulary`): a closed-vocabulary detector
+  trained on the data a GCMP was trained on, which cannot name what was held out of it.
 - `gcmp:CKPT`: a trained GCMP checkpoint, `GCMP.from_pretrained(CKPT).predict(...)`
   on the RGB image, boxes sorted by score.
 
-`make_perceptor("oracle" | "name-only" | "gcmp:CKPT")` builds one by name.
+`make_perceptor("oracle" | "name-only" | "name-only:DATA" | "gcmp:CKPT")` builds one by name.
 """
 
 from __future__ import annotations
@@ -74,16 +78,18 @@ class OraclePerceptor:
 
 
 class NameOnlyPerceptor:
-    """Closed vocabulary: objects named by the query's attribute words (gcmp's evaluation baseline)."""
+    """Closed vocabulary: objects named by the query's attribute words (gcmp's evaluation baseline),
+    of all the engine's words or, with `known` (`gcmp.eval.baselines.KnownWords`), of those only."""
 
-    name = "name-only"
+    def __init__(self, known=None, name: str = "name-only"):
+        self.known, self.name = known, name
 
     def detect(self, query: str, obs: Observation) -> list[Box]:
         from gcmp.eval.baselines import name_only
 
         objects = [{"name": o.name, "shape": o.shape, "category": o.category, "color": o.color, "texture": o.texture,
                     "referable": o.referable, "bbox": o.bbox} for o in obs.graph.objects]
-        boxes, scores = name_only(query, objects)
+        boxes, scores = name_only(query, objects, self.known)
         return [Box(*b, score=s) for b, s in zip(boxes, scores)]
 
     def locate(self, query: str, obs: Observation) -> Point | None:
@@ -180,16 +186,24 @@ def _default_forms() -> WrittenForms:
     return written_forms()
 
 
-PERCEPTORS = ("oracle", "name-only", "gcmp:CKPT")
+PERCEPTORS = ("oracle", "name-only", "name-only:DATA", "gcmp:CKPT")
 
 
 def make_perceptor(spec: str, catalogue=None) -> Perceptor:
-    """`oracle`, `name-only` or `gcmp:CKPT` (a checkpoint folder; `catalogue`: the suite's assets,
-    whose shape words GCMP's queries are written with)."""
+    """`oracle`, `name-only`, `name-only:DATA` (a dataset folder, whose training objects' words it
+    knows) or `gcmp:CKPT` (a checkpoint folder; `catalogue`: the suite's assets, whose shape words
+    GCMP's queries are written with)."""
     if spec == "oracle":
         return OraclePerceptor()
     if spec == "name-only":
         return NameOnlyPerceptor()
+    if spec.startswith("name-only:") and len(spec) > 10:
+        from gcmp.eval.baselines import training_vocabulary
+
+        try:
+            return NameOnlyPerceptor(training_vocabulary(spec[10:]), name=spec)
+        except GcmpError as exc:
+            raise GcmpError(f"perceptor '{spec}': {exc}") from None
     if spec.startswith("gcmp:") and len(spec) > 5:
         return GCMPPerceptor(spec[5:], catalogue)
     raise GcmpError(f"unknown perceptor '{spec}' (choose {', '.join(PERCEPTORS)})")

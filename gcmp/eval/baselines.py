@@ -6,6 +6,10 @@
   and nothing about relations, counts, sizes or knowledge. It returns the
   referable objects that explain most of the attribute words in the expression, with the
   dataset's own boxes (a perfect detector), so it is an upper bound for that class.
+  Given `KnownWords` (`training_vocabulary(DATA)`: the colours, textures, shapes and
+  categories of a dataset's training objects) it knows only those: the closed vocabulary of a
+  detector trained on that data, which cannot name an object held out of it ("the hexagon"
+  of the held-out-object split and of ramp_lite's level L3 names nothing it knows).
 - `random-object` returns the box of one referable object chosen at random.
 - `random` returns one to three random boxes with random scores.
 
@@ -17,7 +21,9 @@ from __future__ import annotations
 
 import re
 import zlib
+from dataclasses import dataclass
 from functools import lru_cache
+from pathlib import Path
 from typing import Iterable, Iterator
 
 import numpy as np
@@ -53,46 +59,81 @@ def _pattern(phrases: tuple[str, ...], nouns: bool) -> re.Pattern | None:
     return re.compile(r"\b(?:" + "|".join(sorted(alternatives, key=len, reverse=True)) + r")\b")
 
 
-def _object_patterns(obj: dict) -> dict[str, re.Pattern | None]:
-    nouns = _say("shape", obj["shape"]) + [default_word(obj["name"])]
+@dataclass(frozen=True)
+class KnownWords:
+    """The attribute values a closed-vocabulary perceptor can name (`training_vocabulary`)."""
+
+    color: frozenset[str]
+    texture: frozenset[str]
+    shape: frozenset[str]
+    category: frozenset[str]
+
+    def knows(self, kind: str, value: str) -> bool:
+        return value in getattr(self, kind)
+
+
+def training_vocabulary(data_dir: str | Path, split: str = "train") -> KnownWords:
+    """The colours, textures, shapes and categories of the referable objects of `split` of
+    dataset `data_dir`: what a detector trained on that split can name."""
+    from gcmp.data_gen.reader import load_split
+
+    seen: dict[str, set[str]] = {kind: set() for kind in ("color", "texture", "shape", "category")}
+    for objects in load_split(data_dir, split, columns=["objects"])["objects"]:
+        for obj in objects:
+            if obj["referable"]:
+                for kind, values in seen.items():
+                    values.add(obj[kind])
+    if not seen["shape"]:
+        raise GcmpError(f"training_vocabulary: split '{split}' of {data_dir} has no referable object")
+    return KnownWords(**{kind: frozenset(values) for kind, values in seen.items()})
+
+
+def _object_patterns(obj: dict, known: KnownWords | None = None) -> dict[str, re.Pattern | None]:
+    def say(kind: str) -> list[str]:
+        return _say(kind, obj[kind]) if known is None or known.knows(kind, obj[kind]) else []
+
+    nouns = say("shape") + ([default_word(obj["name"])] if known is None or known.knows("shape", obj["shape"]) else [])
     if obj["category"] != "shape":
-        nouns += _say("category", obj["category"])
-    textures = [] if obj["texture"] == "plain" else _say("texture", obj["texture"])
+        nouns += say("category")
+    textures = [] if obj["texture"] == "plain" else say("texture")
     return {
-        "color": _pattern(tuple(_say("color", obj["color"])), nouns=False),
+        "color": _pattern(tuple(say("color")), nouns=False),
         "texture": _pattern(tuple(textures), nouns=False),
         "noun": _pattern(tuple(nouns), nouns=True),
     }
 
 
-def _all_phrases(kind: str) -> tuple[str, ...]:
-    return tuple(p for phrases in _vocabulary().words.get(kind, {}).values() for p in phrases)
+def _all_phrases(kind: str, known: KnownWords | None) -> tuple[str, ...]:
+    return tuple(p for value, phrases in _vocabulary().words.get(kind, {}).items()
+                 if known is None or known.knows(kind, value) for p in phrases)
 
 
-@lru_cache(maxsize=1)
-def _mention_patterns() -> dict[str, re.Pattern | None]:
-    """Any vocabulary word of each kind, to tell which kinds an expression mentions."""
+@lru_cache(maxsize=8)
+def _mention_patterns(known: KnownWords | None = None) -> dict[str, re.Pattern | None]:
+    """Any (known) vocabulary word of each kind, to tell which kinds an expression mentions."""
     return {
-        "color": _pattern(_all_phrases("color"), nouns=False),
-        "texture": _pattern(_all_phrases("texture"), nouns=False),
-        "noun": _pattern(_all_phrases("shape") + _all_phrases("category"), nouns=True),
+        "color": _pattern(_all_phrases("color", known), nouns=False),
+        "texture": _pattern(_all_phrases("texture", known), nouns=False),
+        "noun": _pattern(_all_phrases("shape", known) + _all_phrases("category", known), nouns=True),
     }
 
 
-def name_only(text: str, objects: list[dict]) -> tuple[list[list[float]], list[float]]:
+def name_only(text: str, objects: list[dict], known: KnownWords | None = None) -> tuple[list[list[float]], list[float]]:
     """Boxes and scores of the name-only perceptor for one expression.
 
     An object's score is the share of attribute kinds mentioned in `text` (color,
     texture, noun) that its own words match; the objects with the highest non-zero
-    score are returned.
+    score are returned. With `known`, only the words of those values count, the object's and
+    the text's: an object of an unknown shape is matched by its colour or texture alone, and
+    an unknown noun in the text is no mention.
     """
     text = text.lower()
     matches = [
-        (obj, {k for k, pat in _object_patterns(obj).items() if pat is not None and pat.search(text)})
+        (obj, {k for k, pat in _object_patterns(obj, known).items() if pat is not None and pat.search(text)})
         for obj in objects
         if obj["referable"]
     ]
-    vocabulary = {k for k, pat in _mention_patterns().items() if pat is not None and pat.search(text)}
+    vocabulary = {k for k, pat in _mention_patterns(known).items() if pat is not None and pat.search(text)}
     # Object names outside the vocabulary lists (e.g. "letter A") still count as mentioned nouns.
     mentioned = vocabulary.union(*(kinds for _, kinds in matches))
     scored = [(len(kinds) / len(mentioned), obj) for obj, kinds in matches if kinds]
@@ -126,8 +167,10 @@ def random_boxes(width: int, height: int, rng: np.random.Generator) -> tuple[lis
     return boxes, [float(s) for s in rng.uniform(0, 1, len(boxes))]
 
 
-def run_baseline(kind: str, rows: Iterable[dict], seed: int = 0) -> Iterator[PredictionRecord]:
-    """Predictions of baseline `kind` for every expression of the scene `rows`.
+def run_baseline(kind: str, rows: Iterable[dict], seed: int = 0,
+                 known: KnownWords | None = None) -> Iterator[PredictionRecord]:
+    """Predictions of baseline `kind` for every expression of the scene `rows` (`known`: the
+    words name-only knows, default all of the engine's).
 
     `rows` are dataset rows with at least `ROW_COLUMNS` (images are not needed).
     """
@@ -137,7 +180,7 @@ def run_baseline(kind: str, rows: Iterable[dict], seed: int = 0) -> Iterator[Pre
         for k, expr in enumerate(row["expressions"]):
             rng = _rng(seed, row["scene_id"], k)
             if kind == "name-only":
-                boxes, scores = name_only(expr["text"], row["objects"])
+                boxes, scores = name_only(expr["text"], row["objects"], known)
             elif kind == "random-object":
                 boxes, scores = random_object(row["objects"], rng)
             else:

@@ -1,7 +1,7 @@
 """`gcmp-eval`: predict with a checkpoint, score prediction files, run baselines, write reports.
 
     gcmp-eval predict  --checkpoint CKPT --data DIR --split test --out preds.jsonl
-    gcmp-eval baseline --kind name-only --data DIR --split test --out preds.jsonl
+    gcmp-eval baseline --kind name-only --data DIR --split test --out preds.jsonl [--known-from DATA]
     gcmp-eval score    --predictions preds.jsonl --data DIR --split test --out metrics.json
     gcmp-eval report   --metrics a.json b.json --names gcmp name-only --out report/
     gcmp-eval stages   --checkpoint CKPT --data DIR --split train --out stages.json
@@ -56,11 +56,14 @@ def _fmt(value: float | None) -> str:
 
 def _baseline(args: argparse.Namespace) -> None:
     from gcmp.data_gen.reader import load_split
-    from gcmp.eval.baselines import ROW_COLUMNS, run_baseline
+    from gcmp.eval.baselines import ROW_COLUMNS, run_baseline, training_vocabulary
     from gcmp.eval.predictions import write_predictions
 
+    if args.known_from and args.kind != "name-only":
+        raise GcmpError(f"--known-from: only name-only has a vocabulary (got --kind {args.kind})")
+    known = training_vocabulary(args.known_from) if args.known_from else None
     rows = load_split(args.data, args.split, columns=ROW_COLUMNS)
-    records = list(run_baseline(args.kind, rows, seed=args.seed))
+    records = list(run_baseline(args.kind, rows, seed=args.seed, known=known))
     write_predictions(args.out, records)
     print(f"{args.kind}: {len(records)} predictions -> {args.out}")
 
@@ -137,6 +140,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--split", default="test")
     p.add_argument("--out", required=True)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--known-from", default=None, metavar="DATA",
+                   help="name-only knows only the colours, textures, shapes and categories of DATA's train split "
+                        "(a detector trained on it; default: every word of the engine)")
     p.set_defaults(run=_baseline)
 
     p = sub.add_parser("report", help="write report.md and report.html from metrics files")

@@ -6,7 +6,7 @@ import pytest
 
 from gcmp.data_gen.reader import load_split
 from gcmp.errors import GcmpError
-from gcmp.eval.baselines import ROW_COLUMNS, name_only, run_baseline
+from gcmp.eval.baselines import ROW_COLUMNS, KnownWords, name_only, run_baseline, training_vocabulary
 from gcmp.eval.metrics import score_predictions
 from gcmp.eval.references import load_truth
 
@@ -60,6 +60,64 @@ def test_baselines_are_deterministic_and_ordered_like_the_paper(dataset_dir):
     assert by_group["name-only"]["simple"]["mAP@0.5"] > by_group["name-only"]["complex"]["mAP@0.5"]
     assert results["name-only"]["by_type"]["spatial"]["acc@0.5"] == 0.0
     assert results["random"]["overall"]["mAP@0.5"] < results["random-object"]["overall"]["mAP@0.5"]
+
+
+# a detector that never saw a heart or a fruit, nor anything blue or striped
+KNOWN = KnownWords(color=frozenset({"red", "yellow"}), texture=frozenset({"plain"}), shape=frozenset({"block"}),
+                   category=frozenset({"shape"}))
+
+
+@pytest.mark.parametrize(
+    "text, expected",
+    [
+        ("the red block", [[0, 0, 10, 10]]),
+        ("the heart", []),  # an unknown noun names nothing it knows
+        ("the red heart", [[0, 0, 10, 10], [40, 0, 50, 10]]),  # the red objects: "heart" is no mention
+        ("the blue block", [[0, 0, 10, 10], [20, 0, 30, 10]]),  # every block: "blue" is no mention
+        ("the striped block", [[0, 0, 10, 10], [20, 0, 30, 10]]),
+        ("the fruit", []),
+        ("the yellow fruit", [[60, 0, 70, 10]]),  # by its colour alone
+    ],
+)
+def test_name_only_with_known_words_names_only_those(text, expected):
+    boxes, _ = name_only(text, OBJECTS, KNOWN)
+    assert sorted(boxes) == sorted([list(map(float, b)) for b in expected])
+
+
+def test_training_vocabulary_and_the_cli(dataset_dir, tmp_path, capsys):
+    """`gcmp-eval baseline --known-from DATA`: name-only knowing DATA's training objects' words;
+    here all of the test split's, so the same predictions; a dataset of blocks only loses the
+    cylinders. Bad use is a one-line error (exit 2)."""
+    from gcmp.data_gen.synthetic import make_synthetic_dataset
+    from gcmp.errors import run_cli
+    from gcmp.eval.cli import main
+
+    known = training_vocabulary(dataset_dir)
+    assert known.shape == {"block", "cylinder"} and known.texture == {"plain"} and "red" in known.color
+    every, trained = tmp_path / "every.jsonl", tmp_path / "trained.jsonl"
+    common = ["baseline", "--kind", "name-only", "--data", str(dataset_dir), "--split", "test"]
+    assert main([*common, "--out", str(every)]) == 0
+    assert main([*common, "--out", str(trained), "--known-from", str(dataset_dir)]) == 0
+    assert every.read_text() == trained.read_text()
+
+    rows = list(load_split(dataset_dir, "test", columns=ROW_COLUMNS))
+    blocks = KnownWords(color=known.color, texture=known.texture, shape=frozenset({"block"}), category=known.category)
+    changed = [(a, b) for a, b in zip(run_baseline("name-only", rows), run_baseline("name-only", rows, known=blocks))
+               if a != b]
+    assert changed  # some expression named a cylinder
+    texts = {(r["scene_id"], k): e["text"] for r in rows for k, e in enumerate(r["expressions"])}
+    assert all("cylinder" in texts[(a.scene_id, a.expression_index)] for a, _ in changed)
+
+    capsys.readouterr()
+    empty = make_synthetic_dataset(tmp_path / "val_only", num_scenes=2, seed=0, image_size=32, splits=("val",))
+    for more, says in [(["--kind", "random", "--known-from", str(dataset_dir)], "--known-from"),
+                       (["--kind", "name-only", "--known-from", str(tmp_path / "nothing")], "not found"),
+                       (["--kind", "name-only", "--known-from", str(empty)], "train")]:
+        out = tmp_path / "bad.jsonl"
+        assert run_cli(main, ["baseline", *more, "--data", str(dataset_dir), "--split", "test", "--out", str(out)]) == 2
+        err = capsys.readouterr().err.strip()
+        assert says in err and len(err.splitlines()) == 1, err
+        assert not out.exists()
 
 
 def test_unknown_baseline_kind():

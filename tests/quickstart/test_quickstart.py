@@ -55,6 +55,7 @@ def test_smoke_quickstart_writes_the_whole_report(smoke, capsys):
         assert (out / ".stages" / f"{stage}.json").is_file(), stage
     for path in ["report.html", "report.md", "training.png", "data/preview.png", "data/README.md",
                  "train/final/config.json", "eval/gcmp-metrics.json", "eval/name-only-metrics.json",
+                 "eval/name-only-trained-metrics.json", "ramp/name-only-trained/results.json",
                  "eval/report/report.html", "eval/report/bars.png", "ramp/oracle/results.json",
                  "ramp/gcmp/results.json", "ramp/name-only/results.json", "ramp/ablate/ablation.md",
                  "ramp/perceive/gcmp/perception.json", "ramp/perceive/name-only/perception.json",
@@ -99,14 +100,19 @@ def test_smoke_quickstart_writes_the_whole_report(smoke, capsys):
     assert "gcmp:" + str(out / "train" / "predict") == json.loads(
         (out / "ramp" / "gcmp" / "results.json").read_text())["config"]["perceptor"]
     assert "evaluation and the planner use `train/predict/`" in md
-    # GCMP and name-only paired on their episodes: the episodes each alone won, counted from results.json
+    # GCMP and each name-only paired on their episodes: the episodes each alone won, counted from results.json
+    rivals = ("name-only", "name-only-trained")
     runs = {n: {(e["task"], e["level"], e["seed"], e["variant"]): e["success"] for e in
-                json.loads((out / "ramp" / n / "results.json").read_text())["episodes"]} for n in ("gcmp", "name-only")}
-    for variant in ("plain", "enriched"):
-        keys = [k for k in runs["gcmp"] if k[3] == variant]
-        alone = [sum(runs[a][k] and not runs[b][k] for k in keys) for a, b in (("gcmp", "name-only"), ("name-only", "gcmp"))]
-        assert re.search(rf"^\| {variant} \| {len(keys)} \| [\d.]+ \| [\d.]+ \| \d+ \| {alone[0]} \| {alone[1]} \| \d+ \| "
-                         r"[\d.]+ \|$", md.split("episode by episode")[1], re.M), variant
+                json.loads((out / "ramp" / n / "results.json").read_text())["episodes"]} for n in ("gcmp", *rivals)}
+    for rival in rivals:
+        for variant in ("plain", "enriched"):
+            keys = [k for k in runs["gcmp"] if k[3] == variant]
+            alone = [sum(runs[a][k] and not runs[b][k] for k in keys) for a, b in (("gcmp", rival), (rival, "gcmp"))]
+            assert re.search(rf"^\| {rival} \| {variant} \| {len(keys)} \| [\d.]+ \| [\d.]+ \| \d+ \| {alone[0]} \| "
+                             rf"{alone[1]} \| \d+ \| [\d.]+ \|$", md.split("episode by episode")[1], re.M), (rival, variant)
+    # name-only-trained is ramp_lite's name-only:DATA of the quick start's own dataset
+    trained = json.loads((out / "ramp" / "name-only-trained" / "results.json").read_text())["config"]["perceptor"]
+    assert trained == f"name-only:{out / 'data'}"
     assert "--checkpoint train/predict" in smoke.stdout
 
     capsys.readouterr()
@@ -166,11 +172,13 @@ def test_bench_loop_reads_the_finished_quick_start(smoke):
     assert calls["asked"] > 0 and calls["answerable"] > 0
     assert f"{100 * calls['top_hit']:.1f} / {100 * calls['complete']:.1f} (n={calls['answerable']})" in text
     assert "Stage times: data" in text and "oracle" in text
-    assert set(fig["paired"]) == set(gcmp["success"]) and fig["paired"]
-    for variant, r in fig["paired"].items():  # GCMP and name-only paired on their episodes (`ramp-lite compare`)
-        assert r["both"] + r["only gcmp"] + r["only name-only"] + r["neither"] == r["episodes"] > 0
-        assert f"{variant}: only gcmp won {r['only gcmp']}, only name-only {r['only name-only']} of {r['episodes']} " \
-               f"(sign test p = {r['p_value']:.3f})" in text
+    for key, rival in (("paired", "name-only"), ("paired_trained", "name-only-trained")):
+        assert set(fig[key]) == set(gcmp["success"]) and fig[key]
+        for variant, r in fig[key].items():  # GCMP and each name-only paired on their episodes (`ramp-lite compare`)
+            assert r["both"] + r["only gcmp"] + r[f"only {rival}"] + r["neither"] == r["episodes"] > 0
+            assert f"{variant}: only gcmp won {r['only gcmp']}, only {rival} {r[f'only {rival}']} of {r['episodes']} " \
+                   f"(sign test p = {r['p_value']:.3f})" in text
+    assert "| name-only-trained | test | " in text and "success_plain_gcmp_minus_name_only_trained" in last
     assert "(suite scenes: sweep_without_exceeding 3x as often)" in text.splitlines()[0]  # the report's words
     bad = subprocess.run([sys.executable, str(script), str(smoke.out / "nope")], capture_output=True, text=True)
     assert bad.returncode == 2 and "not a quick start folder" in bad.stderr

@@ -53,11 +53,41 @@ def test_name_only_knows_words_but_no_knowledge(suite, env):
     assert (box.x1, box.y1, box.x2, box.y2) == _box_of(obs.graph, container)
 
 
-def test_make_perceptor_names():
+def test_name_only_of_a_training_vocabulary_cannot_name_a_held_out_object(suite, env):
+    """Level L3's novel object: name-only knows its word; name-only:DATA, of a dataset without it,
+    does not, and finds the container (here known) by its name as before."""
+    from gcmp.eval.baselines import KnownWords
+
+    episode = suite.episode("visual_manipulation", 0, level="L3")
+    env.reset(episode.scene)
+    obs = env.observe()
+    (target, container), = episode.goal.into.items()
+    novel = obs.graph.by_id(target)
+    assert novel.name in suite.config.levels["L3"].held_out_objects
+    query = f"the {episode.slots['obj']}"
+    assert [(b.x1, b.y1, b.x2, b.y2) for b in NameOnlyPerceptor().detect(query, obs)] == [_box_of(obs.graph, target)]
+    others = [o for o in obs.graph.objects if o.id != target]
+    known = KnownWords(color=frozenset(o.color for o in obs.graph.objects), texture=frozenset({"plain"}),
+                       shape=frozenset(o.shape for o in others), category=frozenset(o.category for o in others))
+    trained = NameOnlyPerceptor(known, name="name-only:DATA")
+    assert query == "the hexagon" and trained.detect(query, obs) == []
+    box = trained.detect(f"the {episode.slots['container']}", obs)[0]
+    assert (box.x1, box.y1, box.x2, box.y2) == _box_of(obs.graph, container)
+
+
+def test_make_perceptor_names(tmp_path):
+    from gcmp.data_gen.synthetic import make_synthetic_dataset
+    from gcmp.errors import GcmpError
+
     assert make_perceptor("oracle").name == "oracle"
     assert make_perceptor("name-only").name == "name-only"
+    data = make_synthetic_dataset(tmp_path / "data", num_scenes=4, seed=0, image_size=32, splits=("train",))
+    trained = make_perceptor(f"name-only:{data}")
+    assert trained.name == f"name-only:{data}" and trained.known.shape <= {"block", "cylinder"}
     with pytest.raises(Exception, match="unknown perceptor"):
         make_perceptor("sam-clip")
+    with pytest.raises(GcmpError, match="perceptor 'name-only:/no/such/data'.*not found"):
+        make_perceptor("name-only:/no/such/data")
 
 
 def test_every_query_the_planner_asks_is_in_the_engines_language(suite, env):
