@@ -5,7 +5,7 @@ two runs that differ by a few points may differ by two or three episodes. What d
 one perceptor, checkpoint or planner beats another is the episodes one wins and the other
 loses: `compare_runs` counts them per instruction variant, gives the exact two-sided sign test
 of those discordant episodes (McNemar's exact test: under "neither run is better" each is won
-by either run with probability 1/2), the success of both per task, and for every discordant
+by either run with probability 1/2), the same per level, the success of both per task, and for every discordant
 episode why the loser lost (its failure reason and the perception calls whose answer missed).
 Plain and enriched instructions of one seed share the scene, so each variant is tested on
 its own. `write_comparison` writes `comparison.json` and `comparison.md`.
@@ -117,12 +117,19 @@ def compare_runs(a: dict, b: dict, names: tuple[str, str]) -> dict[str, Any]:
             mine = [k for k in keys if k[0] == task]
             tasks[task] = {"episodes": len(mine), **{n: sum(bool(e[k]["success"]) for k in mine) / len(mine)
                                                      for n, e in zip(names, (ea, eb))}}
+        levels = {}  # the counts of each level's episodes (VIMA-Bench's L1-L4: which kind of generalization)
+        for level in sorted(dict.fromkeys(k[1] for k in keys)):
+            mine = [k for k in keys if k[1] == level]
+            wins = [sum(bool(e[k]["success"]) and not bool(o[k]["success"]) for k in mine)
+                    for e, o in ((ea, eb), (eb, ea))]
+            levels[level] = {"episodes": len(mine), f"only {names[0]}": wins[0], f"only {names[1]}": wins[1],
+                             "p_value": sign_test(*wins)}
         # averaged over tasks, each task's episodes first, as `ramp-lite run`'s summary averages
         success = {n: sum(t[n] for t in tasks.values()) / len(tasks) for n in names}
         variants[variant] = {"episodes": len(keys), "counts": counts, "success": success,
                              "difference": success[names[0]] - success[names[1]],
                              "p_value": sign_test(counts[f"only {names[0]}"], counts[f"only {names[1]}"]),
-                             "tasks": tasks, "discordant": discordant}
+                             "levels": levels, "tasks": tasks, "discordant": discordant}
     return {"runs": list(names), "variants": variants}
 
 
@@ -152,6 +159,11 @@ def comparison_markdown(report: dict) -> str:
         lines.append(f"| {variant} | {v['episodes']} | {pct(v['success'][a])} | {pct(v['success'][b])} | "
                      f"{100 * v['difference']:+.1f} | {c['both']} | {c[f'only {a}']} | {c[f'only {b}']} | "
                      f"{c['neither']} | {v['p_value']:.3f} |")
+    lines += ["", "## Per level", "", "| variant | level | episodes | only A | only B | p |", "|---|---|---:|---:|---:|---:|"]
+    for variant, v in report["variants"].items():
+        for level, r in v["levels"].items():
+            lines.append(f"| {variant} | {level} | {r['episodes']} | {r[f'only {a}']} | {r[f'only {b}']} | "
+                         f"{r['p_value']:.3f} |")
     variants = list(report["variants"])
     lines += ["", "## Success per task (%)", "",
               "| task | " + " | ".join(f"{v} A | {v} B" for v in variants) + " |",

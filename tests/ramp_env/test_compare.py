@@ -71,6 +71,27 @@ def _results(path, episodes, perceptor="oracle"):
     return path
 
 
+def test_compare_counts_each_level_on_its_own(tmp_path, capsys):
+    """VIMA-Bench's levels test different generalization: the discordant episodes per level, each
+    with its own sign test, in comparison.json and comparison.md."""
+    def rows(path, wins, perceptor):
+        path.mkdir(parents=True, exist_ok=True)
+        episodes = [{"task": "rotate", "level": level, "seed": s, "variant": "plain", "success": ok, "reason": None,
+                     "error": None, "queries": []} for level, s, ok in wins]
+        (path / "results.json").write_text(json.dumps({"config": {"perceptor": perceptor}, "episodes": episodes}))
+        return path
+
+    seeds = range(6)
+    a = rows(tmp_path / "a", [("L1", s, s < 5) for s in seeds] + [("L3", s, s == 0) for s in seeds], "gcmp:x")
+    b = rows(tmp_path / "b", [("L1", s, s == 0) for s in seeds] + [("L3", s, s < 3) for s in seeds], "name-only")
+    assert cli.main(["compare", str(a), str(b), "--out", str(tmp_path / "cmp")]) == 0
+    levels = json.loads((tmp_path / "cmp" / "comparison.json").read_text())["variants"]["plain"]["levels"]
+    assert levels == {"L1": {"episodes": 6, "only gcmp:x": 4, "only name-only": 0, "p_value": sign_test(4, 0)},
+                      "L3": {"episodes": 6, "only gcmp:x": 0, "only name-only": 2, "p_value": sign_test(0, 2)}}
+    md = capsys.readouterr().out
+    assert "| plain | L1 | 6 | 4 | 0 | 0.125 |" in md and "| plain | L3 | 6 | 0 | 2 | 0.500 |" in md
+
+
 def test_compare_bad_input_is_a_one_line_error(tmp_path, capsys):
     a = _results(tmp_path / "a", [("rotate", 0, True), ("rotate", 1, False)])
     b = _results(tmp_path / "b", [("rotate", 0, True)], perceptor="name-only")
