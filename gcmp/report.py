@@ -252,18 +252,19 @@ def _ramp_section(qs: "Quickstart") -> list[Block]:
             return "–"
         return f"{_pct(task['success'])} ({round(task['success'] * task['episodes'])}/{task['episodes']})"
 
-    rows = [[t] + [cell(summaries[n][v]["tasks"].get(t)) for n in order for v in variants] for t in tasks]
-
     def total(summary: dict) -> str:
         played = [t for t in summary["tasks"].values() if t.get("success") is not None]
         wins = sum(round(t["success"] * t["episodes"]) for t in played)
         return f"{wins}/{sum(t['episodes'] for t in played)}"
 
-    rows.append(["**average**"] + [f"**{_pct(summaries[n][v]['average'])} ({total(summaries[n][v])})**"
-                                   for n in order for v in variants])
-    rows.append(["retrieval top-1 task accuracy"] + [_pct(summaries[n][v]["retrieval_top1"]) for n in order
-                                                     for v in variants])
-    rows.append(["retrieval recall@k"] + [_pct(summaries[n][v]["retrieval_recall"]) for n in order for v in variants])
+    per_task = []  # one table per instruction variant, a column per perceptor (four fit 800 px this way)
+    for v in variants:
+        rows = [[t] + [cell(summaries[n][v]["tasks"].get(t)) for n in order] for t in tasks]
+        rows.append(["**average**"] + [f"**{_pct(summaries[n][v]['average'])} ({total(summaries[n][v])})**"
+                                       for n in order])
+        rows.append(["retrieval top-1 task accuracy"] + [_pct(summaries[n][v]["retrieval_top1"]) for n in order])
+        rows.append(["retrieval recall@k"] + [_pct(summaries[n][v]["retrieval_recall"]) for n in order])
+        per_task += [f"### Per task (all levels), {v} instructions", "", Table("", ["task", *order], rows)]
     episodes = plural(qs.cfg.ramp_episodes, "episode")
     out: list[Block] = [
         "## End-to-end task success (ramp_lite)", "",
@@ -272,10 +273,7 @@ def _ramp_section(qs: "Quickstart") -> list[Block]:
         "closed-vocabulary perception with perfect boxes, knowing every object's words, name-only-trained = the same "
         "knowing only the training split's, so not level L3's novel objects, gcmp = the model trained above); "
         "`ramp/<perceptor>/results.json`.", "",
-        *_level_section(summaries, order, variants),
-        "### Per task (all levels)", "",
-        Table("", ["task"] + variants * len(order), rows, groups=[("", 1)] + [(n, len(variants)) for n in order]),
-        *_paired_section(qs), *_perceive_section(qs)]
+        *_level_section(summaries, order, variants), *per_task, *_paired_section(qs), *_perceive_section(qs)]
     ablation = qs.ramp / "ablate" / "ablation.md"
     if ablation.is_file():
         body = ablation.read_text().split("\n", 1)[1]  # drop its top-level title
