@@ -23,7 +23,11 @@ from pathlib import Path
 
 SPLITS = ("test", "test_l2_combos", "test_l3_objects", "test_l4_templates", "test_suite")
 TYPES = ("simple", "attribute", "spatial", "knowledge")
-PERCEPTORS = ("gcmp", "name-only", "name-only-trained")  # gcmp.report's, GCMP and its rivals
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from gcmp.report import BASELINES, TRAINED_NAME_ONLY  # noqa: E402
+
+PERCEPTORS = ("gcmp", *BASELINES)
+PAIRED = (("paired", "name-only"), ("paired_trained", TRAINED_NAME_ONLY))  # JSON key, GCMP's rival
 
 
 def _pct(value) -> str:
@@ -99,7 +103,7 @@ def loop_figures(qs: Path) -> dict:
     from ramp_lite.compare import compare_runs, load_run, paired_counts
 
     gcmp = qs / "ramp" / "gcmp" / "results.json"
-    for key, rival in (("paired", "name-only"), ("paired_trained", "name-only-trained")):
+    for key, rival in PAIRED:
         other = qs / "ramp" / rival / "results.json"
         if gcmp.is_file() and other.is_file():
             out[key] = paired_counts(compare_runs(load_run(gcmp), load_run(other), ("gcmp", rival)))
@@ -148,7 +152,7 @@ def markdown(fig: dict) -> str:
                 f"{_pct(lv[x]['average'])} (n={lv[x]['episodes']})" if x in lv else "-" for x in levels) + " |")
         if fig.get("oracle_levels"):
             lines.append("| oracle | " + " | ".join(_pct(fig["oracle_levels"].get(x)) for x in levels) + " |")
-    for key, b in (("paired", "name-only"), ("paired_trained", "name-only-trained")):
+    for key, b in PAIRED:
         if fig.get(key):
             lines += ["", f"Paired on the same episodes (`ramp-lite compare ramp/gcmp ramp/{b}`): " + "; ".join(
                 f"{v}: only gcmp won {r['only gcmp']}, only {b} {r[f'only {b}']} of {r['episodes']} "
@@ -175,8 +179,8 @@ def main(argv=None) -> int:
     print(markdown(fig))
     g, n = fig["perceptors"].get("gcmp", {}), fig["perceptors"].get("name-only", {})
     ratios = {}
-    for rival, tag in (("name-only", "name_only"), ("name-only-trained", "name_only_trained")):
-        r = fig["perceptors"].get(rival, {})
+    for rival in BASELINES:
+        r, tag = fig["perceptors"].get(rival, {}), rival.replace("-", "_")
         for v in ("plain", "enriched"):
             if v in g.get("success", {}) and v in r.get("success", {}):
                 ratios[f"success_{v}_gcmp_minus_{tag}"] = g["success"][v]["average"] - r["success"][v]["average"]

@@ -376,7 +376,8 @@ class Quickstart:
                       *only)
             results[name] = json.loads((out / "results.json").read_text())["summary"]
             # perception alone on the programs' queries: the oracle answers its own, and `perceive`'s
-            # level-L1 queries name no object held out of the training split, so both name-only answer alike
+            # level-L1 queries name no object the mix holds out of training (configs/data/mix.yaml holds
+            # out only what the suite shows at L3), so both name-only answer them alike
             if name in ("name-only", "gcmp"):
                 self._run("ramp_lite.cli", "perceive", "--perceptor", perceptor, "--episodes",
                           str(self.cfg.ramp_episodes), "--seed", str(self.cfg.seed), "--out",

@@ -196,8 +196,10 @@ def _perception_section(qs: "Quickstart") -> list[Block]:
         "## Perception", "",
         f"`gcmp-eval score`: COCO box AP (pycocotools, each expression its own image){limit}, % "
         "(`eval/<perceptor>-metrics.json`); `name-only` knows object, color and category words and has "
-        "perfect boxes, `name-only-trained` is the same knowing only the words of the training split's objects "
-        "(not the held-out ones), `random-object` picks a visible object. Full perception report with every "
+        "perfect boxes, "
+        + ("`name-only-trained` is the same knowing only the words of the training split's objects (not the "
+           "held-out ones), " if TRAINED_NAME_ONLY in names else "")
+        + "`random-object` picks a visible object. Full perception report with every "
         "breakdown and more examples: [eval/report/report.html](eval/report/report.html).", "",
         table6(entries),
         breakdown_table(entries, "by_type", "By reference type", TYPES),
@@ -234,7 +236,9 @@ def _loop_section(qs: "Quickstart") -> list[Block]:
             "suite's scenes, every kind of expression), on the object queries the planner's programs ask "
             "(`ramp-lite perceive`, first frames, hit: IoU >= 0.5) and as the planner's perceptor (task "
             "success, average over tasks); `eval/<perceptor>-metrics.json`, "
-            "`ramp/perceive/<perceptor>/perception.json`, `ramp/<perceptor>/results.json`.", "",
+            "`ramp/perceive/<perceptor>/perception.json`, `ramp/<perceptor>/results.json`."
+            + (" name-only-trained does not run `perceive`: its level-L1 queries name nothing the mix holds out of "
+               "training, so it answers them as name-only." if any(r[0] == TRAINED_NAME_ONLY for r in rows) else ""), "",
             Table("", ["perceptor", "test acc@0.5", "test mAP@0.5", "test_suite acc@0.5", "test_suite mAP@0.5",
                        "suite queries hit %", "success plain %", "success enriched %"], rows)]
 
@@ -270,9 +274,10 @@ def _ramp_section(qs: "Quickstart") -> list[Block]:
         "## End-to-end task success (ramp_lite)", "",
         f"`ramp-lite run` with the template generator, {episodes} per task, level and instruction variant: "
         "success % (successes/episodes) per perceptor (oracle = simulator ground truth, name-only = "
-        "closed-vocabulary perception with perfect boxes, knowing every object's words, name-only-trained = the same "
-        "knowing only the training split's, so not level L3's novel objects, gcmp = the model trained above); "
-        "`ramp/<perceptor>/results.json`.", "",
+        "closed-vocabulary perception with perfect boxes, knowing every object's words, "
+        + ("name-only-trained = the same knowing only the training split's, so not level L3's novel objects, "
+           if TRAINED_NAME_ONLY in order else "")
+        + "gcmp = the model trained above); `ramp/<perceptor>/results.json`.", "",
         *_level_section(summaries, order, variants), *per_task, *_paired_section(qs), *_perceive_section(qs)]
     ablation = qs.ramp / "ablate" / "ablation.md"
     if ablation.is_file():

@@ -118,7 +118,7 @@ def compare_runs(a: dict, b: dict, names: tuple[str, str]) -> dict[str, Any]:
             tasks[task] = {"episodes": len(mine), **{n: sum(bool(e[k]["success"]) for k in mine) / len(mine)
                                                      for n, e in zip(names, (ea, eb))}}
         levels = {}  # the counts of each level's episodes (VIMA-Bench's L1-L4: which kind of generalization)
-        for level in sorted(dict.fromkeys(k[1] for k in keys)):
+        for level in sorted({k[1] for k in keys}, key=str):
             mine = [k for k in keys if k[1] == level]
             wins = [sum(bool(e[k]["success"]) and not bool(o[k]["success"]) for k in mine)
                     for e, o in ((ea, eb), (eb, ea))]
@@ -159,11 +159,13 @@ def comparison_markdown(report: dict) -> str:
         lines.append(f"| {variant} | {v['episodes']} | {pct(v['success'][a])} | {pct(v['success'][b])} | "
                      f"{100 * v['difference']:+.1f} | {c['both']} | {c[f'only {a}']} | {c[f'only {b}']} | "
                      f"{c['neither']} | {v['p_value']:.3f} |")
-    lines += ["", "## Per level", "", "| variant | level | episodes | only A | only B | p |", "|---|---|---:|---:|---:|---:|"]
-    for variant, v in report["variants"].items():
-        for level, r in v["levels"].items():
-            lines.append(f"| {variant} | {level} | {r['episodes']} | {r[f'only {a}']} | {r[f'only {b}']} | "
-                         f"{r['p_value']:.3f} |")
+    if any(len(v["levels"]) > 1 for v in report["variants"].values()):  # one level: the table above
+        lines += ["", "## Per level", "", "| variant | level | episodes | only A | only B | p |",
+                  "|---|---|---:|---:|---:|---:|"]
+        for variant, v in report["variants"].items():
+            for level, r in v["levels"].items():
+                lines.append(f"| {variant} | {level} | {r['episodes']} | {r[f'only {a}']} | {r[f'only {b}']} | "
+                             f"{r['p_value']:.3f} |")
     variants = list(report["variants"])
     lines += ["", "## Success per task (%)", "",
               "| task | " + " | ".join(f"{v} A | {v} B" for v in variants) + " |",

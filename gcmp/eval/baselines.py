@@ -68,6 +68,10 @@ class KnownWords:
     shape: frozenset[str]
     category: frozenset[str]
 
+    def __post_init__(self):  # hashable whatever it was given (`_mention_patterns` caches by it)
+        for kind in ("color", "texture", "shape", "category"):
+            object.__setattr__(self, kind, frozenset(getattr(self, kind)))
+
     def knows(self, kind: str, value: str) -> bool:
         return value in getattr(self, kind)
 
@@ -104,8 +108,11 @@ def _object_patterns(obj: dict, known: KnownWords | None = None) -> dict[str, re
 
 
 def _all_phrases(kind: str, known: KnownWords | None) -> tuple[str, ...]:
-    return tuple(p for value, phrases in _vocabulary().words.get(kind, {}).items()
-                 if known is None or known.knows(kind, value) for p in phrases)
+    """Every phrase of `kind` in the engine's vocabulary, or those of the values `known` knows (said as
+    `_say` says an object's: the vocabulary's keys are not always the dataset's values, `L_block` / `L-block`)."""
+    if known is None:
+        return tuple(p for phrases in _vocabulary().words.get(kind, {}).values() for p in phrases)
+    return tuple(p for value in sorted(getattr(known, kind)) for p in _say(kind, value))
 
 
 @lru_cache(maxsize=8)
@@ -124,8 +131,8 @@ def name_only(text: str, objects: list[dict], known: KnownWords | None = None) -
     An object's score is the share of attribute kinds mentioned in `text` (color,
     texture, noun) that its own words match; the objects with the highest non-zero
     score are returned. With `known`, only the words of those values count, the object's and
-    the text's: an object of an unknown shape is matched by its colour or texture alone, and
-    an unknown noun in the text is no mention.
+    the text's: an object of an unknown shape is matched by its colour, texture or category
+    alone, and an unknown noun in the text is no mention.
     """
     text = text.lower()
     matches = [

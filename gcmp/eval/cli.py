@@ -59,9 +59,14 @@ def _baseline(args: argparse.Namespace) -> None:
     from gcmp.eval.baselines import ROW_COLUMNS, run_baseline, training_vocabulary
     from gcmp.eval.predictions import write_predictions
 
-    if args.known_from and args.kind != "name-only":
-        raise GcmpError(f"--known-from: only name-only has a vocabulary (got --kind {args.kind})")
-    known = training_vocabulary(args.known_from) if args.known_from else None
+    known = None
+    if args.known_from is not None:
+        if args.kind != "name-only":
+            raise GcmpError(f"--known-from: only name-only has a vocabulary (got --kind {args.kind})")
+        try:
+            known = training_vocabulary(args.known_from)
+        except GcmpError as exc:
+            raise GcmpError(f"--known-from {args.known_from}: {exc}") from None
     rows = load_split(args.data, args.split, columns=ROW_COLUMNS)
     records = list(run_baseline(args.kind, rows, seed=args.seed, known=known))
     write_predictions(args.out, records)

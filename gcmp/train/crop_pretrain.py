@@ -49,7 +49,8 @@ HELD_AREA = 2.0  # a holder's box is at least this many times the held object's 
 def held(objects: list[dict]) -> list[bool]:
     """For each object (dataset rows' `objects`), whether it lies in or on another: its point is
     inside the box of another object at least `HELD_AREA` times its box area whose position is lower
-    (the object in its bowl, on its pad, on top of a block; image boxes, world heights)."""
+    (the object in its bowl, on its pad, on top of a block; image boxes, world heights). A heuristic: an
+    upright object standing just in front of a flat plate can count too."""
     def area(o):
         x0, y0, x1, y1 = o["bbox"]
         return (x1 - x0) * (y1 - y0)

@@ -84,6 +84,18 @@ def test_name_only_with_known_words_names_only_those(text, expected):
     assert sorted(boxes) == sorted([list(map(float, b)) for b in expected])
 
 
+def test_known_words_are_said_as_the_engine_says_them():
+    """The vocabulary's key `L_block` is the data's shape "L-block": knowing every value of the data is
+    knowing every word, so an L-block the scene lacks still counts as mentioned."""
+    objects = [obj(0, "red", "heart", [0, 0, 10, 10]), obj(1, "green", "block", [20, 0, 30, 10])]
+    everything = KnownWords(color={"red", "green"}, texture={"plain"}, shape={"heart", "block", "L-block"},
+                            category={"shape"})
+    assert hash(everything) == hash(KnownWords(**{k: frozenset(getattr(everything, k)) for k in
+                                                  ("color", "texture", "shape", "category")}))
+    for text in ("the red L-block", "all the L-blocks", "the green heart", "the red block"):
+        assert name_only(text, objects, everything) == name_only(text, objects), text
+
+
 def test_training_vocabulary_and_the_cli(dataset_dir, tmp_path, capsys):
     """`gcmp-eval baseline --known-from DATA`: name-only knowing DATA's training objects' words;
     here all of the test split's, so the same predictions; a dataset of blocks only loses the
@@ -100,7 +112,15 @@ def test_training_vocabulary_and_the_cli(dataset_dir, tmp_path, capsys):
     assert main([*common, "--out", str(trained), "--known-from", str(dataset_dir)]) == 0
     assert every.read_text() == trained.read_text()
 
+    few = make_synthetic_dataset(tmp_path / "one_scene", num_scenes=1, seed=3, image_size=32, splits=("train",))
+    small = training_vocabulary(few)
+    assert small.color < known.color or small.shape < known.shape  # it lacks words the test split says
     rows = list(load_split(dataset_dir, "test", columns=ROW_COLUMNS))
+    fewer = tmp_path / "fewer.jsonl"
+    assert main([*common, "--out", str(fewer), "--known-from", str(few)]) == 0
+    from gcmp.eval.predictions import read_predictions
+
+    assert read_predictions(fewer) == list(run_baseline("name-only", rows, known=small)) != read_predictions(every)
     blocks = KnownWords(color=known.color, texture=known.texture, shape=frozenset({"block"}), category=known.category)
     changed = [(a, b) for a, b in zip(run_baseline("name-only", rows), run_baseline("name-only", rows, known=blocks))
                if a != b]

@@ -186,6 +186,31 @@ def test_bench_loop_reads_the_finished_quick_start(smoke):
 
 @SMOKE_TIMEOUT
 @pytest.mark.slow
+def test_a_quick_start_from_before_name_only_trained_still_reports(smoke, tmp_path):
+    """A quick start folder without name-only-trained's outputs (made before it): the report is
+    written again without it, and `bench/loop.py` reads it, pairing GCMP with name-only only."""
+    import shutil
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    old = tmp_path / "old"
+    shutil.copytree(smoke.out, old)
+    for path in [old / "ramp" / "name-only-trained", *old.glob("eval/name-only-trained*"), old / ".stages" / "report.json"]:
+        shutil.rmtree(path) if path.is_dir() else path.unlink()
+    assert run_cli(main, ["quickstart", "--smoke", "--out", str(old)]) == 0
+    md = (old / "report.md").read_text()
+    report = md.split("## Provenance")[0]  # the stages' own lines name what each ran
+    assert "name-only-trained" not in report and "| name-only | plain |" in report
+    script = Path(__file__).resolve().parents[2] / "bench" / "loop.py"
+    proc = subprocess.run([sys.executable, str(script), str(old)], capture_output=True, text=True, check=True)
+    fig = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert "name-only-trained" not in fig["figures"]["perceptors"] and "paired_trained" not in fig["figures"]
+    assert fig["figures"]["paired"] and "success_plain_gcmp_minus_name_only" in fig
+
+
+@SMOKE_TIMEOUT
+@pytest.mark.slow
 def test_bench_prediction_settings_runs_the_planner_with_and_without_them(smoke, tmp_path):
     """`python bench/prediction_settings.py CKPT --set KEY=VALUE`: the checkpoint as trained and a copy
     with its model config changed, each through `ramp-lite perceive` and `ramp-lite run`; the
