@@ -112,7 +112,10 @@ def _all_phrases(kind: str, known: KnownWords | None) -> tuple[str, ...]:
     `_say` says an object's: the vocabulary's keys are not always the dataset's values, `L_block` / `L-block`)."""
     if known is None:
         return tuple(p for phrases in _vocabulary().words.get(kind, {}).values() for p in phrases)
-    return tuple(p for value in sorted(getattr(known, kind)) for p in _say(kind, value))
+    values = sorted(getattr(known, kind))
+    if kind == "category":  # a plain shape's category "shape" is said by no word (`_object_patterns`)
+        values = [v for v in values if v != "shape"]
+    return tuple(p for value in values for p in _say(kind, value))
 
 
 @lru_cache(maxsize=8)

@@ -92,7 +92,8 @@ def test_known_words_are_said_as_the_engine_says_them():
                             category={"shape"})
     assert hash(everything) == hash(KnownWords(**{k: frozenset(getattr(everything, k)) for k in
                                                   ("color", "texture", "shape", "category")}))
-    for text in ("the red L-block", "all the L-blocks", "the green heart", "the red block"):
+    for text in ("the red L-block", "all the L-blocks", "the green heart", "the red block",
+                 "the thing with the same shape as the red one"):  # category "shape" is no word
         assert name_only(text, objects, everything) == name_only(text, objects), text
 
 
