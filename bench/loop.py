@@ -103,10 +103,11 @@ def loop_figures(qs: Path) -> dict:
     from ramp_lite.compare import compare_runs, load_run, paired_counts
 
     gcmp = qs / "ramp" / "gcmp" / "results.json"
+    ours = load_run(gcmp) if gcmp.is_file() else None
     for key, rival in PAIRED:
         other = qs / "ramp" / rival / "results.json"
-        if gcmp.is_file() and other.is_file():
-            out[key] = paired_counts(compare_runs(load_run(gcmp), load_run(other), ("gcmp", rival)))
+        if ours is not None and other.is_file():
+            out[key] = paired_counts(compare_runs(ours, load_run(other), ("gcmp", rival)))
     return out
 
 

@@ -219,7 +219,7 @@ def _loop_section(qs: "Quickstart") -> list[Block]:
     """Each perceptor on the dataset's splits, on the task suite's own queries, and in the planner."""
     rows = []
     for name in ("gcmp", *BASELINES):
-        if not (qs.ramp / name / "results.json").is_file() and name == TRAINED_NAME_ONLY:
+        if name == TRAINED_NAME_ONLY and not (qs.ramp / name / "results.json").is_file():
             continue  # a quick start from before it
         metrics = qs.eval / f"{name}-metrics.json"
         by_split = json.loads(metrics.read_text()).get("by_split", {}) if metrics.is_file() else {}
@@ -315,9 +315,9 @@ def _paired_section(qs: "Quickstart") -> list[Block]:
     rivals = [n for n in BASELINES if (qs.ramp / n / "results.json").is_file()]
     if not gcmp.is_file() or not rivals:
         return []
-    rows, lost = [], []
+    rows, lost, ours = [], [], load_run(gcmp)
     for rival in rivals:
-        report = compare_runs(load_run(gcmp), load_run(qs.ramp / rival / "results.json"), ("gcmp", rival))
+        report = compare_runs(ours, load_run(qs.ramp / rival / "results.json"), ("gcmp", rival))
         for variant, v in report["variants"].items():
             c = v["counts"]
             rows.append([rival, variant, str(v["episodes"]), _pct(v["success"]["gcmp"]), _pct(v["success"][rival]),

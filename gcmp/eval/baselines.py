@@ -89,14 +89,16 @@ def training_vocabulary(data_dir: str | Path, split: str = "train") -> KnownWord
                     values.add(obj[kind])
     if not seen["shape"]:
         raise GcmpError(f"training_vocabulary: split '{split}' of {data_dir} has no referable object")
-    return KnownWords(**{kind: frozenset(values) for kind, values in seen.items()})
+    return KnownWords(**seen)
 
 
 def _object_patterns(obj: dict, known: KnownWords | None = None) -> dict[str, re.Pattern | None]:
     def say(kind: str) -> list[str]:
         return _say(kind, obj[kind]) if known is None or known.knows(kind, obj[kind]) else []
 
-    nouns = say("shape") + ([default_word(obj["name"])] if known is None or known.knows("shape", obj["shape"]) else [])
+    nouns = say("shape")
+    if nouns:  # the asset's own name too, where its shape is known
+        nouns.append(default_word(obj["name"]))
     if obj["category"] != "shape":
         nouns += say("category")
     textures = [] if obj["texture"] == "plain" else say("texture")

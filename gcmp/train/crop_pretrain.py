@@ -83,11 +83,12 @@ def crop_pools(model, train_ds, cfg, seed: int) -> Iterator[tuple[torch.Tensor, 
                 objs = visible_largest_first(row["objects"])
                 # every object `copies` times, then each held one `held_copies` times (jittered after,
                 # so that without held objects the pool is what it was without the key)
-                picks = [objs * cfg.copies, [o for o, h in zip(objs, held(objs)) if h] * cfg.held_copies]
+                extra = [o for o, h in zip(objs, held(objs)) if h] * cfg.held_copies if cfg.held_copies else []
+                parts = [part for part in (objs * cfg.copies, extra) if part]
                 scale = torch.tensor([row["width"], row["height"]] * 2, dtype=torch.float32)
                 boxes = torch.cat([jitter_boxes(torch.tensor([o["bbox"] for o in part], dtype=torch.float32) / scale,
-                                                generator=generator) for part in picks if part]).clamp(0.0, 1.0)
-                picks = picks[0] + picks[1]
+                                                generator=generator) for part in parts]).clamp(0.0, 1.0)
+                picks = [o for part in parts for o in part]
                 pixels = model.preprocess([row["image"]])
                 crops.append(refiner.crops(pixels, torch.zeros(len(boxes), dtype=torch.long), refiner.regions(boxes)).half())
                 labels.append(torch.tensor([[table.get(o.get(key), IGNORE) for key, table in tables] for o in picks]))
