@@ -153,6 +153,38 @@ class ActionEvent:
     position: tuple[float, float] | None = None  # where the object ended (world x, y)
 
 
+def raised_pixels(depth: np.ndarray, camera: Camera, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
+    """Whether each pixel (`xs`, `ys`: integer arrays of one shape) shows a surface more than 3 mm
+    above the table in `depth` seen by `camera`."""
+    world = camlib.unproject(camera, np.stack([xs.ravel(), ys.ravel()], axis=1).astype(float), depth[ys, xs].ravel())
+    return (world[:, 2] > 0.003).reshape(xs.shape)
+
+
+def surface_point(depth: np.ndarray, camera: Camera, box: Box, towards: Point) -> Point | None:
+    """The pixel of `box` nearest `towards` where `depth` (seen by `camera`) shows a surface raised
+    above the table, at least 2 px in from the raised area's edges and the box's (any raised pixel
+    where none is that far in); None when the box shows only table."""
+    h, w = depth.shape
+    x1, y1 = max(int(box.x1), 0), max(int(box.y1), 0)
+    x2, y2 = min(int(math.ceil(box.x2)), w - 1), min(int(math.ceil(box.y2)), h - 1)
+    if x2 < x1 or y2 < y1:
+        return None
+    ys, xs = np.mgrid[y1:y2 + 1, x1:x2 + 1]
+    raised = raised_pixels(depth, camera, xs, ys)
+    inner = raised.copy()
+    for axis in (0, 1):
+        for shift in (-2, -1, 1, 2):
+            inner &= np.roll(raised, shift, axis=axis)
+    inner[:2, :] = inner[-2:, :] = False
+    inner[:, :2] = inner[:, -2:] = False
+    mask = inner if inner.any() else raised
+    if not mask.any():
+        return None
+    d = np.where(mask, (xs - towards.x) ** 2 + (ys - towards.y) ** 2, np.inf)
+    k = np.unravel_index(int(np.argmin(d)), d.shape)
+    return Point(float(xs[k]), float(ys[k]))
+
+
 def sample_view(cfg: EnvConfig, catalogue: Catalogue, objects: list[ObjectSpec], rng: np.random.Generator) -> SceneSpec:
     """A `SceneSpec` with `objects` and a camera, light and table drawn from `cfg.scene`."""
     # the data engine's sampler draws the view together with objects: draw one, keep the view
@@ -441,32 +473,12 @@ class TabletopEnv:
     def grasp_point(self, target: Box | Point) -> Point:
         """Where to put the suction cup for a pixel target: a point as it is; for a box, the pixel
         nearest its centre where the depth image shows a surface raised above the table (2 px in
-        from its edges), so that hollow or bent shapes (a ring, an L, a V) are met on their body."""
+        from its edges; `surface_point`), so that hollow or bent shapes (a ring, an L, a V) are met
+        on their body."""
         if isinstance(target, Point):
             return target
-        depth = self.observe().depth
-        h, w = depth.shape
-        x1, y1 = max(int(target.x1), 0), max(int(target.y1), 0)
-        x2, y2 = min(int(math.ceil(target.x2)), w - 1), min(int(math.ceil(target.y2)), h - 1)
-        if x2 < x1 or y2 < y1:
-            return target.center
-        ys, xs = np.mgrid[y1:y2 + 1, x1:x2 + 1]
-        world = camlib.unproject(self._camera, np.stack([xs.ravel(), ys.ravel()], axis=1).astype(float),
-                                 depth[ys, xs].ravel())
-        raised = (world[:, 2] > 0.003).reshape(xs.shape)
-        inner = raised.copy()
-        for axis in (0, 1):
-            for shift in (-2, -1, 1, 2):
-                inner &= np.roll(raised, shift, axis=axis)
-        inner[:2, :] = inner[-2:, :] = False
-        inner[:, :2] = inner[:, -2:] = False
-        mask = inner if inner.any() else raised
-        if not mask.any():
-            return target.center
-        c = target.center
-        d = np.where(mask, (xs - c.x) ** 2 + (ys - c.y) ** 2, np.inf)
-        k = np.unravel_index(int(np.argmin(d)), d.shape)
-        return Point(float(xs[k]), float(ys[k]))
+        found = surface_point(self.observe().depth, self._camera, target, target.center)
+        return target.center if found is None else found
 
     def pick_place(self, pick: Box | Point, place: Box | Point, yaw: float | None = None) -> bool:
         """Pick what lies at pixel `pick` (a box: see `grasp_point`) and put it at pixel `place`

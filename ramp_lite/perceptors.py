@@ -15,22 +15,29 @@
   dataset DATA's training objects (`training_vocabulary`): a closed-vocabulary detector
   trained on the data a GCMP was trained on, which cannot name what was held out of it.
 - `gcmp:CKPT`: a trained GCMP checkpoint, `GCMP.from_pretrained(CKPT).predict(...)`
-  on the RGB image, boxes sorted by score.
+  on the RGB image, boxes sorted by score; a `locate` point that shows only table in the depth
+  image is moved onto the nearest raised surface within `SNAP_PX` px (`on_surface`).
 
 `make_perceptor("oracle" | "name-only" | "name-only:DATA" | "gcmp:CKPT")` builds one by name.
 """
 
 from __future__ import annotations
 
+import math
 import re
 from functools import lru_cache
 from typing import Protocol
+
+import numpy as np
 
 from gcmp.data_gen.expressions import resolve
 from gcmp.data_gen.scene_graph import SceneGraph
 from gcmp.errors import GcmpError
 from ramp_lite.api import Box, Point
-from ramp_lite.env import Observation
+from ramp_lite.env import Observation, raised_pixels, surface_point
+
+
+SNAP_PX = 8  # how far (image px) GCMP's `locate` may move its point onto a raised surface (docs/ramp_lite.md)
 
 
 class PerceptionError(GcmpError):
@@ -112,12 +119,19 @@ class GCMPPerceptor:
     engine writes expressions (`model_query`). `detect` asks for boxes and returns them best
     score first; an answer without boxes (the model said "none") is `[]`, so a program's own
     no-target path runs. `locate` asks for a point, the way the model was trained to point
-    at a graspable spot inside the object's mask.
+    at a graspable spot inside the object's mask; where that pixel shows only table in the
+    depth image, the nearest pixel within `snap` px that shows a raised surface
+    (`on_surface`): a point one or two pixels beside a letter's thin stroke or a ring's band is
+    met on its body, as the robot meets a box's (`Env.grasp_point`). `snap=0` keeps the model's
+    point as it is.
     """
 
-    def __init__(self, checkpoint: str, catalogue=None):
+    def __init__(self, checkpoint: str, catalogue=None, snap: int = SNAP_PX):
         from gcmp.model import GCMP
 
+        if isinstance(snap, bool) or not isinstance(snap, int) or snap < 0:
+            raise GcmpError(f"perceptor 'gcmp:{checkpoint}': snap must be a whole number of pixels >= 0, got {snap!r}")
+        self.snap = snap
         self.name = f"gcmp:{checkpoint}"
         self.forms = written_forms(catalogue)  # the engine's capitals, for `model_query`
         self.model = GCMP.from_pretrained(checkpoint)  # a missing or corrupt folder is a GcmpError naming it
@@ -136,7 +150,23 @@ class GCMPPerceptor:
         if not pred.points:
             return None
         best = max(range(len(pred.points)), key=lambda i: float(pred.scores[i]) if i < len(pred.scores) else 0.0)
-        return Point(*(float(v) for v in pred.points[best][:2]))
+        point = Point(*(float(v) for v in pred.points[best][:2]))
+        return on_surface(point, obs, self.snap)
+
+
+def on_surface(point: Point, obs: Observation, radius: float) -> Point:
+    """`point`, or where its pixel shows only table in `obs`'s depth image, the nearest pixel
+    within `radius` px that shows a raised surface (`ramp_lite.env.surface_point`; `point` itself
+    when there is none)."""
+    if radius <= 0:
+        return point
+    h, w = obs.depth.shape
+    x, y = min(max(int(point.x), 0), w - 1), min(max(int(point.y), 0), h - 1)  # the pixel the robot reads
+    if raised_pixels(obs.depth, obs.camera, np.array([x]), np.array([y]))[0]:
+        return point
+    near = Box(point.x - radius, point.y - radius, point.x + radius, point.y + radius)
+    found = surface_point(obs.depth, obs.camera, near, point)
+    return point if found is None or math.hypot(found.x - point.x, found.y - point.y) > radius else found
 
 
 def model_query(query: str, forms: "WrittenForms | None" = None) -> str:

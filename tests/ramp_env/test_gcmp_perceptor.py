@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import math
+
+import numpy as np
 import pytest
 import torch
 
@@ -79,3 +82,36 @@ def test_gcmp_perceptor_gives_the_model_the_frame_and_uses_its_scores(suite, env
     answers["box"] = Prediction(boxes=[], scores=[], raw_text="none")
     answers["point"] = Prediction(boxes=[], scores=[], raw_text="none")
     assert perceptor.detect("the purple star", obs) == [] and perceptor.locate("the purple star", obs) is None
+
+
+def test_a_located_point_beside_a_thin_body_is_moved_onto_it(env, checkpoint):
+    """GCMP's `locate` point one or two pixels off a ring's band (on the table) is met on the band;
+    one on a body, or with nothing raised within `snap` px, stays as the model said it."""
+    from gcmp.model.gcmp import Prediction
+    from ramp_lite.api import Point
+    from ramp_lite.env import EnvScene, ObjectSpec, sample_view
+    from ramp_lite.perceptors import GCMPPerceptor, on_surface
+
+    objects = [ObjectSpec("ring", "green", "plain", "small", 0.0, 0.0, 0.0)]
+    env.reset(EnvScene(sample_view(env.cfg, env.catalogue, objects, np.random.default_rng(1)), (0.0,)))
+    obs = env.observe()
+    band = Point(*obs.graph.by_id(0).point)
+    on_table = lambda p: env.surface(env.pixel_to_world(p)[:2])[1] is None  # noqa: E731
+    assert not on_table(band)
+    beside = next(Point(band.x + dx, band.y + dy) for dx, dy in [(d, 0) for d in (1, 2, 3, -1, -2, -3)] +
+                  [(0, d) for d in (1, 2, 3, -1, -2, -3)] if on_table(Point(band.x + dx, band.y + dy)))
+    perceptor = GCMPPerceptor(str(checkpoint))
+    answer = {}
+    perceptor.model.predict = lambda images, texts, mode: [Prediction([], [1.0], "", points=[answer["point"]])]
+    answer["point"] = [beside.x, beside.y]
+    moved = perceptor.locate("the ring", obs)
+    assert moved != beside and not on_table(moved) and math.dist((moved.x, moved.y), (beside.x, beside.y)) <= 8
+    assert env.pick_place(moved, env.free_spot()) and env.events[-1].object_id == 0
+    env.reset(EnvScene(sample_view(env.cfg, env.catalogue, objects, np.random.default_rng(1)), (0.0,)))
+    answer["point"] = [band.x, band.y]
+    assert perceptor.locate("the ring", obs) == band  # on the body: as said
+    far = Point(5.0, 5.0)  # the image corner: table only, nothing raised within 8 px
+    assert on_table(far) and on_surface(far, obs, 8) == far
+    assert on_surface(beside, obs, 0) == beside  # snap 0: the model's point as it is
+    with pytest.raises(GcmpError, match="snap"):
+        GCMPPerceptor(str(checkpoint), snap=-1)
