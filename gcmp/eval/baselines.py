@@ -135,9 +135,10 @@ def name_only(text: str, objects: list[dict], known: KnownWords | None = None) -
 
     An object's score is the share of attribute kinds mentioned in `text` (color,
     texture, noun) that its own words match; the objects with the highest non-zero
-    score are returned. With `known`, only the words of those values count, the object's and
-    the text's: an object of an unknown shape is matched by its colour, texture or category
-    alone, and an unknown noun in the text is no mention.
+    score are returned, in an order that depends on the text and the boxes only, not on the
+    order `objects` are listed in. With `known`, only the words of those values count, the
+    object's and the text's: an object of an unknown shape is matched by its colour, texture or
+    category alone, and an unknown noun in the text is no mention.
     """
     text = text.lower()
     matches = [
@@ -152,8 +153,14 @@ def name_only(text: str, objects: list[dict], known: KnownWords | None = None) -
     if not scored:
         return [], []
     best = max(score for score, _ in scored)
-    chosen = [obj for score, obj in scored if score == best]
+    # Ties in an order of the text and the boxes alone (a hash), not the order objects are listed in:
+    # ramp_lite's task scenes list an instruction's targets first, which a first box would give away.
+    chosen = sorted((obj for score, obj in scored if score == best), key=lambda obj: _tie_key(text, obj["bbox"]))
     return [[float(v) for v in obj["bbox"]] for obj in chosen], [best] * len(chosen)
+
+
+def _tie_key(text: str, bbox) -> int:
+    return zlib.crc32(f"{text}|{','.join(f'{float(v):.2f}' for v in bbox)}".encode("utf-8"))
 
 
 def _rng(seed: int, scene_id: str, expression_index: int) -> np.random.Generator:

@@ -45,6 +45,20 @@ def test_name_only_words(text, expected):
     assert len(scores) == len(boxes) and all(0 < s <= 1 for s in scores)
 
 
+def test_name_only_ties_do_not_follow_the_order_objects_are_listed_in():
+    """Two look-alikes (the large and the small letter V of ramp_lite's novel_adj, listed target
+    first): the first box is the same whichever is listed first, and over many scenes it is the
+    listed-first one about half the time, so it gives no target away."""
+    firsts = []
+    for k in range(40):
+        pair = [obj(0, "red", "letter V", [k, 0, k + 12, 12], name="letter_V"),
+                obj(1, "red", "letter V", [60, k, 68, k + 8], name="letter_V")]
+        boxes, scores = name_only("the small letter V", pair)
+        assert (boxes, scores) == name_only("the small letter V", pair[::-1]) and len(boxes) == 2
+        firsts.append(boxes[0] == pair[0]["bbox"])
+    assert 10 <= sum(firsts) <= 30
+
+
 def test_baselines_are_deterministic_and_ordered_like_the_paper(dataset_dir):
     rows = load_split(dataset_dir, "test", columns=ROW_COLUMNS)
     truths = load_truth(dataset_dir, "test")
