@@ -83,6 +83,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def _common(p: argparse.ArgumentParser, many: bool = True) -> None:
     p.add_argument("--tasks", default=None, help="task suite YAML (default: configs/ramp/tasks.yaml)")
     p.add_argument("--perceptor", default="oracle", help="oracle, name-only, name-only:DATA (knowing only the words of DATA's training objects) or gcmp:CKPT (default oracle)")
+    p.add_argument("--snap", type=int, default=None,
+                   help="with gcmp:CKPT, how far (image px) locate moves a point that shows only table onto a raised "
+                        "surface (default 8; 0: the model's point as it is)")
     if not many:
         return
     p.add_argument("--seed", type=int, default=0, help="first episode seed (default 0)")
@@ -109,6 +112,8 @@ def one_torch_thread() -> None:
 def _load_suite(args: argparse.Namespace):
     from ramp_lite.tasks import load_suite
 
+    if getattr(args, "snap", None) is not None and args.snap < 0:  # checked before any model is loaded
+        raise GcmpError(f"--snap must be at least 0, got {args.snap}")
     if args.tasks is not None and not Path(args.tasks).is_file():
         raise GcmpError(f"task suite not found: {args.tasks}")
     return load_suite(args.tasks)
@@ -120,13 +125,17 @@ def _env(suite):
     return TabletopEnv(suite.config.env, suite.catalogue)
 
 
+def _perceptor(args: argparse.Namespace, suite):
+    from ramp_lite.perceptors import SNAP_PX, make_perceptor
+
+    return make_perceptor(args.perceptor, suite.catalogue, SNAP_PX if args.snap is None else args.snap)
+
+
 def _setup(args: argparse.Namespace):
     """The suite (checked first: a bad task file fails before any model is loaded), the environment
     and the perceptor."""
-    from ramp_lite.perceptors import make_perceptor
-
     suite = _load_suite(args)
-    perceptor = make_perceptor(args.perceptor, suite.catalogue)
+    perceptor = _perceptor(args, suite)
     return suite, _env(suite), perceptor
 
 
@@ -163,7 +172,6 @@ def run_exec(args: argparse.Namespace) -> int:
 def run_run(args: argparse.Namespace) -> int:
     from gcmp.config import to_dict
     from ramp_lite.generators import make_generator
-    from ramp_lite.perceptors import make_perceptor
     from ramp_lite.planner import PlannerConfig
     from ramp_lite.runner import EpisodeRunner, level_planners, run_oracle_policies, run_suite, write_results
 
@@ -186,13 +194,14 @@ def run_run(args: argparse.Namespace) -> int:
     one_torch_thread()
     config = PlannerConfig(retriever=args.retriever, K=args.K, k=args.k, lam=args.lam)
     planners = level_planners(suite, levels, config, make_generator(args.generator))
-    perceptor = make_perceptor(args.perceptor, suite.catalogue)
+    perceptor = _perceptor(args, suite)
     env = _env(suite)
     with env:
         runner = EpisodeRunner(suite, env, perceptor)
         played = run_suite(runner, planners, args.episodes, args.seed, _split(args.variants), _split(args.only),
                            progress=_progress, replan=args.replan, levels=levels)
-    meta = {"tasks": args.tasks, "perceptor": args.perceptor, "generator": args.generator, "episodes": args.episodes,
+    meta = {"tasks": args.tasks, "perceptor": args.perceptor, "snap": getattr(perceptor, "snap", None),
+            "generator": args.generator, "episodes": args.episodes,
             "seed": args.seed, "replan": args.replan, "levels": levels, "planner": to_dict(config),
             "suite": to_dict(suite.config)}
     title = f"ramp-lite run: perceptor {args.perceptor}, generator {args.generator}, re-planning {args.replan}"

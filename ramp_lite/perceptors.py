@@ -219,10 +219,10 @@ def _default_forms() -> WrittenForms:
 PERCEPTORS = ("oracle", "name-only", "name-only:DATA", "gcmp:CKPT")
 
 
-def make_perceptor(spec: str, catalogue=None) -> Perceptor:
+def make_perceptor(spec: str, catalogue=None, snap: int = SNAP_PX) -> Perceptor:
     """`oracle`, `name-only`, `name-only:DATA` (a dataset folder, whose training objects' words it
     knows) or `gcmp:CKPT` (a checkpoint folder; `catalogue`: the suite's assets, whose shape words
-    GCMP's queries are written with)."""
+    GCMP's queries are written with; `snap`: see `GCMPPerceptor`)."""
     if spec == "oracle":
         return OraclePerceptor()
     if spec == "name-only":
@@ -235,5 +235,5 @@ def make_perceptor(spec: str, catalogue=None) -> Perceptor:
         except GcmpError as exc:
             raise GcmpError(f"perceptor '{spec}': {exc}") from None
     if spec.startswith("gcmp:") and len(spec) > 5:
-        return GCMPPerceptor(spec[5:], catalogue)
+        return GCMPPerceptor(spec[5:], catalogue, snap)
     raise GcmpError(f"unknown perceptor '{spec}' (choose {', '.join(PERCEPTORS)})")

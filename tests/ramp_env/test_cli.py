@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import pytest
 
 from ramp_lite import cli
 
@@ -31,6 +32,15 @@ def test_exec_errors_are_one_line(tmp_path, capsys):
     assert code == 2 and "unknown task 'no_such_task'" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("command", ["run", "perceive"])
+def test_a_negative_snap_is_one_line_before_anything_runs(tmp_path, capsys, command):
+    out = tmp_path / "o"
+    code = cli.run_cli(cli.main, [command, "--perceptor", "oracle", "--snap", "-1", "--episodes", "1", "--out", str(out)])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and "--snap must be at least 0, got -1" in err and len(err.splitlines()) == 1
+    assert not out.exists()
+
+
 def test_run_writes_results(tmp_path):
     out = tmp_path / "run"
     assert cli.main(["run", "--perceptor", "oracle", "--generator", "template", "--episodes", "1", "--replan", "1",
@@ -42,6 +52,7 @@ def test_run_writes_results(tmp_path):
     assert set(plain["tasks"]) == {"visual_manipulation", "knowledge"}
     assert plain["retrieval_top1"] == plain["retrieval_recall"] == 1.0 and plain["attempts"] >= 1
     assert len(data["episodes"]) == 4 and data["config"]["perceptor"] == "oracle" and data["config"]["replan"] == 1
+    assert data["config"]["snap"] is None  # only a gcmp perceptor moves its points
     assert all(e["retrieval_top1"] is True and e["attempts"] >= 1 for e in data["episodes"])
     md = (out / "results.md").read_text()
     assert "| visual_manipulation |" in md and "average" in md and "Failure reasons" in md

@@ -115,3 +115,4 @@ def test_a_located_point_beside_a_thin_body_is_moved_onto_it(env, checkpoint):
     assert on_surface(beside, obs, 0) == beside  # snap 0: the model's point as it is
     with pytest.raises(GcmpError, match="snap"):
         GCMPPerceptor(str(checkpoint), snap=-1)
+    assert make_perceptor(f"gcmp:{checkpoint}").snap == 8 and make_perceptor(f"gcmp:{checkpoint}", snap=0).snap == 0
