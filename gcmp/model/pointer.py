@@ -29,8 +29,8 @@ from transformers.modeling_outputs import Seq2SeqLMOutput
 from gcmp.model.box_codec import BoxCodec
 from gcmp.model.gcmp import GCMP, Prediction, _to_pil
 from gcmp.model.aux_head import WordTiedClassifier, fact_groups, spoken_forms, spoken_word
-from gcmp.model.pointer_head import (CENTRE, MASK, PointerHead, cell_boxes, centred_on_cells, mention_matrix,
-                                     proposal_groups, read_boxes)
+from gcmp.model.pointer_head import (CENTRE, MASK, PointerHead, cell_boxes, cell_sizes, centred_on_cells,
+                                     mention_matrix, proposal_groups, read_boxes)
 from gcmp.model.refine import jitter_boxes
 
 
@@ -128,10 +128,12 @@ class PointerGCMP(GCMP):
         embeds, mask = self.encoder_inputs(input_ids, attention_mask, pixel_values, vision_features, image_index)
         enc, bias = self._encode(embeds, mask, attention_mask)
         cfg, head = self.config.pointer, self.pointer_head
-        dense = head.dense_outputs(self._dense_inputs(enc, embeds)) if dense_targets is not None else None
+        want_dense = dense_targets is not None or cfg.size_feature  # `size_feature` reads the cells' boxes
+        dense = head.dense_outputs(self._dense_inputs(enc, embeds)) if want_dense else None
         first = None if pixel_values is None else first_prompts(image_index, len(pixel_values), enc.device)
         crop_loss = same = None
-        if head.crop_classes is not None and dense is not None and first is not None and aux_labels is not None:
+        has_crops = head.crop_classes is not None and first is not None and aux_labels is not None
+        if has_crops and dense_targets is not None:
             crops, crop_labels, extra = self._training_crops(dense[first], dense_targets[first], aux_labels[first])
             crop_bias, z = self._crop_bias(pixel_values, crops, image_index, embeds, enc, attention_mask, input_ids)
             bias = bias + crop_bias
@@ -143,9 +145,10 @@ class PointerGCMP(GCMP):
         start = torch.full_like(labels[:, :1], self.base_lm.config.decoder_start_token_id)
         decoder_ids = torch.cat([start, labels[:, :-1]], 1)
         states = self._decode_states(decoder_ids, enc, mask)
-        logits = self._joint_logits(states, enc[:, : self.vision.num_tokens], bias, decoder_ids, same)
+        sizes = cell_sizes(dense, self.vision.grid) if cfg.size_feature and dense is not None else None
+        logits = self._joint_logits(states, enc[:, : self.vision.num_tokens], bias, decoder_ids, same, sizes)
         out = Seq2SeqLMOutput(logits=logits, encoder_last_hidden_state=enc)
-        if dense is not None:
+        if dense_targets is not None:
             out["pointer_loss"] = head.dense_loss(dense, dense_targets, cfg.box_weight, cfg.centre_weight)
             if head.refiner is not None and first is not None:
                 out["refine_loss"] = cfg.refine_weight * head.refine_loss(
@@ -319,7 +322,7 @@ class PointerGCMP(GCMP):
         return dec.last_hidden_state
 
     def _joint_logits(self, states: torch.Tensor, patches: torch.Tensor, bias: torch.Tensor | None,
-                      decoder_ids: torch.Tensor, same=None) -> torch.Tensor:
+                      decoder_ids: torch.Tensor, same=None, sizes: torch.Tensor | None = None) -> torch.Tensor:
         """(B, T, vocab + N (+ N)) logits: the LM head's words, then the pointer over patches (+ `bias`,
         + the position term of `model.pointer.relative`, + with `same` (`_same_inputs`) the term of
         `model.pointer.crop_same_match`), then (`model.pointer.anchors`) the anchor pointer over
@@ -332,7 +335,7 @@ class PointerGCMP(GCMP):
         if head.anchor_query is not None:
             cells = torch.where(decoder_ids >= self.anchor_offset, decoder_ids - self.anchor_offset, cells)
         if head.relative is not None:
-            pointers = pointers + head.relative_logits(states, cells, self.vision.grid)
+            pointers = pointers + head.relative_logits(states, cells, self.vision.grid, sizes)
         if same is not None:
             pointers = pointers + head.same_logits(states, cells, *same)
         parts = [words.float(), pointers]
@@ -369,7 +372,9 @@ class PointerGCMP(GCMP):
         prompts = self.tokenize_prompts(exprs, mode).to(self.device)
         embeds, mask = self.encoder_inputs(prompts["input_ids"], prompts["attention_mask"], pixel_values, None)
         enc, bias = self._encode(embeds, mask, prompts["attention_mask"])
-        dense = self.pointer_head.dense_outputs(self._dense_inputs(enc, embeds)).cpu()
+        dense = self.pointer_head.dense_outputs(self._dense_inputs(enc, embeds))
+        sizes = cell_sizes(dense, self.vision.grid) if self.config.pointer.size_feature else None
+        dense = dense.cpu()
         same = inner = None
         if self.pointer_head.crop_classes is not None:
             crops = self._prediction_crops(pixel_values, dense)
@@ -393,7 +398,7 @@ class PointerGCMP(GCMP):
                 inner = (wins.cpu(), inner)
             bias = bias + crop_bias
             same = self._same_inputs(z, crops, None, len(pixel_values), len(exprs))
-        cells, words = self._decode_pointers(enc, mask, bias, max_new_tokens, same)
+        cells, words = self._decode_pointers(enc, mask, bias, max_new_tokens, same, sizes)
         return pixel_values, dense, cells, words, embeds, enc, inner
 
     @torch.no_grad()
@@ -442,10 +447,12 @@ class PointerGCMP(GCMP):
         return aux, crop
 
     def _decode_pointers(self, enc: torch.Tensor, mask: torch.Tensor, bias: torch.Tensor | None,
-                         max_new_tokens: int, same=None) -> tuple[list[list[tuple[int, float]]], list[list[int]]]:
+                         max_new_tokens: int, same=None,
+                         sizes: torch.Tensor | None = None) -> tuple[list[list[tuple[int, float]]], list[list[int]]]:
         """Greedy decoding of a batch: per expression, its target pointers as (cell, probability) in
         the order chosen, and the word ids it said (`none`). Anchor pointers are fed back to the
-        decoder but not returned. `same`: `_same_inputs` of the proposals, or None."""
+        decoder but not returned. `same`: `_same_inputs` of the proposals, or None; `sizes`: the
+        cells' `cell_sizes`, or None."""
         b, n, offset = enc.shape[0], self.vision.num_tokens, self.pointer_offset
         eos, device = self.base_lm.config.eos_token_id, enc.device
         ids = torch.full((b, 1), self.base_lm.config.decoder_start_token_id, dtype=torch.long, device=device)
@@ -455,7 +462,8 @@ class PointerGCMP(GCMP):
         cells: list[list[tuple[int, float]]] = [[] for _ in range(b)]
         words: list[list[int]] = [[] for _ in range(b)]
         for _ in range(max_new_tokens):
-            logits = self._joint_logits(self._decode_states(ids, enc, mask)[:, -1:], enc[:, :n], bias, ids, same)[:, 0]
+            logits = self._joint_logits(self._decode_states(ids, enc, mask)[:, -1:], enc[:, :n], bias, ids, same,
+                                        sizes)[:, 0]
             self._mask_pointers(logits, used, used_anchor, [len(c) for c in cells])
             probs = logits.softmax(-1)
             nxt = self._next_tokens(probs, used.any(1))

@@ -97,6 +97,10 @@ class PointerConfig:
       (left/right/up/down parts, distance) and whether it is an anchor's cell. "Left of",
       "nearest to", "leftmost" become a choice of weights instead of something the dot
       product has to learn from the patch features.
+    size_feature: with `relative`, one more feature of each cell for the position term: the log
+      area of the box the dense head reads there (detached) less the mean over the image's cells
+      weighted by the centre map, so "the small X" / "the large X" can weigh an object's size
+      against the scene's (the dense head and the crops see one object at a time).
     set_decoding: in `predict`, decide at each step between a word (`none`, end of sequence) and a
       pointer by the pointers' *total* probability, then point at the likeliest cell. Plain greedy
       compares each cell alone with the end of sequence, so once the mass is split over several
@@ -219,6 +223,7 @@ class PointerConfig:
     set_more: float = 1.0
     anchors: bool = False
     relative: bool = False
+    size_feature: bool = False
     owned_cells: bool = False
     crops: bool = False
     crop_proposals: int = 8
@@ -268,6 +273,9 @@ class PointerConfig:
         if self.crop_same_match and not (self.crops and self.anchors):
             raise config_error("model.pointer.crop_same_match", "compares the anchors' crops with the proposals': "
                                "needs model.pointer.crops and model.pointer.anchors")
+        if self.size_feature and not self.relative:
+            raise config_error("model.pointer.size_feature", "is a feature of the position term: needs "
+                               "model.pointer.relative")
         if self.crop_jitters < 1:
             raise config_error("model.pointer.crop_jitters", f"must be >= 1, got {self.crop_jitters}")
         if self.crop_proposals < 1 or self.crop_weight < 0:
@@ -320,7 +328,7 @@ class PointerHead(nn.Module):
             nn.init.zeros_(self.same.bias)
         self.register_parameter("shape_groups", None)  # (shape classes, SAME_GROUPS), `attach_crop_classes`
         self.fact_groups: list[list[int]] = []  # `crop_fact_match`: shape-class columns per fact (`attach_facts`)
-        self.relative = nn.Linear(dim, RELATIVE_FEATURES) if cfg.relative else None
+        self.relative = nn.Linear(dim, RELATIVE_FEATURES + int(cfg.size_feature)) if cfg.relative else None
         if self.relative is not None:  # start without a position term
             nn.init.zeros_(self.relative.weight)
             nn.init.zeros_(self.relative.bias)
@@ -344,11 +352,12 @@ class PointerHead(nn.Module):
         return logits + bias.sum(1)[:, None, :]
 
     def relative_logits(self, decoder_states: torch.Tensor, anchor_cells: torch.Tensor,
-                        grid: tuple[int, int]) -> torch.Tensor:
+                        grid: tuple[int, int], sizes: torch.Tensor | None = None) -> torch.Tensor:
         """(B, T, N) position term of the target pointers (`PointerConfig.relative`).
 
         decoder_states (B, T, D); anchor_cells (B, T') with T' >= T: the anchor cell each decoder
         input holds, -1 where it holds none; step t of the last T sees the anchors of inputs <= t.
+        sizes (B, N): with `PointerConfig.size_feature`, each cell's `cell_sizes`.
         """
         n = grid[0] * grid[1]
         cx, cy, _, _ = cell_geometry(1.0, 1.0, grid)
@@ -364,6 +373,8 @@ class PointerHead(nn.Module):
             cx.expand_as(dx), cy.expand_as(dy), F.relu(dx) * has, F.relu(-dx) * has, F.relu(dy) * has,
             F.relu(-dy) * has, torch.sqrt(dx**2 + dy**2 + 1e-6) * has, (seen > 0).float(),
         ], -1)  # (B, T, N, RELATIVE_FEATURES)
+        if sizes is not None:
+            features = torch.cat([features, sizes[:, None, :, None].float().expand(*features.shape[:3], 1)], -1)
         weights = self.relative(decoder_states.float())  # (B, T, RELATIVE_FEATURES)
         return (features * weights[:, :, None, :]).sum(-1)
 
@@ -604,6 +615,20 @@ def cell_boxes(offsets: torch.Tensor, cells: torch.Tensor, width: float, height:
     centres = torch.stack([cx[cells], cy[cells]] * 3, 1).to(offsets.device)
     xy = centres + offsets.float() * torch.tensor([cw, ch] * 3, device=offsets.device)
     return torch.cat([sorted_corners(xy[:, :4]), xy[:, 4:]], 1)
+
+
+def cell_sizes(dense: torch.Tensor, grid: tuple[int, int]) -> torch.Tensor:
+    """(B, N) size feature of each cell (`PointerConfig.size_feature`) from dense outputs (B, N, 7):
+    the log area of the box read there less its mean over the image weighted by the centre map
+    (so a cell's size is told against the scene's objects); detached."""
+    b, n = dense.shape[:2]
+    dense = dense.detach().float()
+    cells = torch.arange(n, device=dense.device).repeat(b)
+    boxes = cell_boxes(dense[..., 1:7].reshape(b * n, 6), cells, 1.0, 1.0, grid)
+    area = ((boxes[:, 2] - boxes[:, 0]) * (boxes[:, 3] - boxes[:, 1])).clamp(min=1e-4).reshape(b, n)
+    log_area, weight = area.log(), dense[..., 0].sigmoid()
+    mean = (weight * log_area).sum(1, keepdim=True) / weight.sum(1, keepdim=True).clamp(min=1e-6)
+    return log_area - mean
 
 
 def centred_on_cells(boxes: torch.Tensor, cells: torch.Tensor, grid: tuple[int, int]) -> torch.Tensor:

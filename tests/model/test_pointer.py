@@ -8,8 +8,8 @@ import torch
 
 from gcmp.errors import ConfigError
 from gcmp.model import GCMP, BoxCodec
-from gcmp.model.pointer_head import (CENTRE, MASK, cell_boxes, centre_cell, dense_targets, pointer_cells,
-                                     proposal_groups, read_boxes)
+from gcmp.model.pointer_head import (CENTRE, MASK, RELATIVE_FEATURES, cell_boxes, cell_sizes, centre_cell,
+                                     dense_targets, pointer_cells, proposal_groups, read_boxes)
 from gcmp.train.data import Collator
 
 POINTER = {"pointer.enabled": True}
@@ -205,6 +205,39 @@ def test_relative_position_term_follows_the_anchors_pointed_so_far(tiny_config, 
     assert term[1, 4] > term[1, 5]  # further left, larger
     # only the last steps' rows when the states are the last step alone (decoding)
     assert torch.allclose(head.relative_logits(states[:, -1:], anchors, grid)[0, 0], term[2])
+
+
+def test_size_feature_tells_each_cells_box_size_against_the_scenes(tiny_config, tokenizer, images):
+    """"The small X": the position term's size column weighs the log area of each cell's read box
+    less the centre-weighted mean, so a negative weight prefers the smaller of two objects."""
+    torch.manual_seed(0)
+    model = GCMP.build(tiny_config(**POINTER, **{"pointer.relative": True, "pointer.size_feature": True}), tokenizer)
+    head, grid, n = model.pointer_head, model.vision.grid, model.vision.num_tokens  # 4x4 cells
+    dense = torch.zeros(1, n, 7)
+    dense[..., 0] = -30.0  # no object but at cells 0 and 5
+    dense[0, 0, :5] = torch.tensor([30.0, -1.0, -1.0, 1.0, 1.0])  # two cells wide and high
+    dense[0, 5, :5] = torch.tensor([30.0, -0.25, -0.25, 0.25, 0.25])  # half a cell
+    sizes = cell_sizes(dense, grid)
+    assert torch.allclose(sizes[0, 0], -sizes[0, 5]) and torch.allclose(sizes[0, 0] - sizes[0, 5], torch.tensor(16.0).log())
+    states, anchors = torch.randn(1, 2, 32), torch.full((1, 2), -1)
+    assert head.relative.out_features == RELATIVE_FEATURES + 1
+    assert head.relative_logits(states, anchors, grid, sizes).abs().max() == 0  # zero-initialised
+    with torch.no_grad():
+        head.relative.bias[RELATIVE_FEATURES] = -2.0  # "small"
+    term = head.relative_logits(states, anchors, grid, sizes)[0]
+    assert (term[:, 5] > 0).all() and (term[:, 0] < 0).all() and torch.equal(term[0], term[1])
+    # trained end to end: the size column gets a gradient, and predict reads the sizes too
+    collate = Collator(tokenizer, 32, 32, pointer_offset=model.pointer_offset)
+    small, large = [2.0, 2.0, 10.0, 10.0], [30.0, 10.0, 58.0, 38.0]
+    batch = collate([{"prompt": "box: the small block", "target": "", "pixel_values": model.preprocess(images[:1])[0],
+                      "pointer_cells": pointer_cells([small], 60, 40, grid)}])
+    out = model(**batch, dense_targets=dense_targets([_obj(small), _obj(large)], 60, 40, grid)[None])
+    torch.nn.functional.cross_entropy(out.logits.transpose(1, 2), batch["labels"], ignore_index=-100).backward()
+    assert head.relative.weight.grad[RELATIVE_FEATURES].abs().sum() > 0
+    assert torch.isfinite(model(**batch).lm_loss)  # the validation loss: no dense targets, the sizes still read
+    assert len(model.predict(images[:1], ["the small block"], mode="box")[0].boxes) >= 0
+    with pytest.raises(ConfigError, match="model.pointer.size_feature"):
+        tiny_config(**POINTER, **{"pointer.size_feature": True})
 
 
 def test_pointer_decoding_respects_max_targets(tiny_config, tokenizer, images):
@@ -665,7 +698,7 @@ def test_crop_same_match_scores_agreement_with_the_anchors_crops(tiny_config, to
     model.eval()
     seen = []
     decode = model._decode_pointers
-    model._decode_pointers = lambda enc, mask, bias, limit, same: seen.append(same) or decode(enc, mask, bias, limit, same)
+    model._decode_pointers = lambda *args: seen.append(args[4]) or decode(*args)  # (enc, mask, bias, limit, same, ...)
     first = model.predict(images[:1], ["all things with the same colour as the block"], mode="box")[0]
     del model._decode_pointers
     probs_b, has_b = seen[0]
