@@ -105,6 +105,9 @@ class SceneConfig:
         scene_resamples: re-sampled scenes before giving up with an error.
         texture_prob: probability that an object takes a texture other than plain.
         sizes: size names (from the catalogue) objects are drawn from.
+        size_twins: probability that a scene's last drawn object is replaced by a copy of another
+            of its objects (asset, color, texture) in another size, so that "the small star" has
+            something to tell apart (0: never, and no random draw is spent on it).
         table_textures: table texture names (from the catalogue) to draw from.
         drop_height: objects start this far above the table before settling (m).
         settle_steps: physics steps (2 ms each) to let objects settle.
@@ -121,6 +124,7 @@ class SceneConfig:
     scene_resamples: int = 20
     texture_prob: float = 0.3
     sizes: list[str] = field(default_factory=lambda: ["small", "large"])
+    size_twins: float = 0.0
     table_textures: list[str] = field(default_factory=lambda: ["checker", "dark_wood", "granite", "light_wood", "linen", "slate"])
     drop_height: float = 0.003
     settle_steps: int = 60
@@ -148,6 +152,8 @@ class SceneConfig:
             raise config_error("scene.texture_prob", "must lie in [0, 1]")
         if not self.sizes:
             raise config_error("scene.sizes", "must not be empty")
+        if not 0 <= self.size_twins <= 1:
+            raise config_error("scene.size_twins", f"is a probability in [0, 1], got {self.size_twins}")
         if not self.table_textures:
             raise config_error("scene.table_textures", "must not be empty")
         if self.drop_height < 0 or self.settle_steps < 0:
@@ -325,6 +331,10 @@ def sample_scene(cfg: SceneConfig, catalogue: Catalogue, pool: AssetPool, rng: n
     for _ in range(cfg.scene_resamples):
         count = int(rng.integers(cfg.min_objects, cfg.max_objects + 1))
         drawn = [_draw_object(catalogue, cfg, rng, *choices[rng.integers(len(choices))]) for _ in range(count)]
+        if cfg.size_twins > 0 and count >= 2 and len(set(cfg.sizes)) >= 2 and rng.random() < cfg.size_twins:
+            asset, color, texture, size = drawn[int(rng.integers(count - 1))]
+            others = sorted(set(cfg.sizes) - {size})
+            drawn[-1] = (asset, color, texture, others[int(rng.integers(len(others)))])
         if pool.must_include:
             asset, color = pool.must_include[rng.integers(len(pool.must_include))]
             colors = (color,) if color is not None else catalogue.assets[asset].colors

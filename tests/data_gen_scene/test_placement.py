@@ -42,6 +42,26 @@ def test_sampling_is_a_function_of_the_generator_seed(catalogue):
     assert _scenes(cfg, catalogue, pool, 5, seed=3) != _scenes(cfg, catalogue, pool, 5, seed=4)
 
 
+def test_size_twins_give_a_scene_one_object_in_two_sizes_and_cost_no_draw_when_off(catalogue):
+    def twins(spec):
+        looks = [(o.asset, o.color, o.texture) for o in spec.objects]
+        return any(looks.count(k) >= 2 and len({o.size for o in spec.objects if (o.asset, o.color, o.texture) == k}) >= 2
+                   for k in looks)
+
+    on, off, pool = SceneConfig(size_twins=1.0), SceneConfig(), AssetPool()
+    assert all(twins(spec) for spec in _scenes(on, catalogue, pool))
+    assert sum(twins(spec) for spec in _scenes(off, catalogue, pool)) <= 4  # a chance pair now and then
+    # off, no random draw is spent: the first scene is the one drawn before the key existed
+    first = sample_scene(off, catalogue, pool, np.random.default_rng([0, 0]))
+    assert [(o.asset, o.color, o.texture, o.size, round(o.x, 4)) for o in first.objects] == [
+        ("orange", "orange", "plain", "large", -0.1356), ("cup", "red", "stripes", "small", 0.0523),
+        ("ring", "pink", "plain", "large", 0.1405), ("tray", "purple", "plain", "large", -0.0949),
+        ("star", "cyan", "wood", "small", 0.0076), ("sphere", "orange", "plain", "small", -0.0046),
+        ("screwdriver", "red", "plain", "small", 0.1169), ("letter_E", "black", "plain", "small", -0.0508)]
+    half = _scenes(SceneConfig(size_twins=0.5), catalogue, pool, count=80)
+    assert 25 <= sum(twins(spec) for spec in half) <= 55
+
+
 def test_randomized_view_stays_within_the_configured_ranges(catalogue):
     cfg = SceneConfig()
     for spec in _scenes(cfg, catalogue, AssetPool(), 20):
@@ -83,6 +103,7 @@ def test_pool_restricts_forbids_and_includes(catalogue):
         (SceneConfig(placement_area=(3.0, 0.3)), AssetPool(), "scene.placement_area"),
         (SceneConfig(placement_area=(0.02, 0.02)), AssetPool(), "scene.placement_area"),
         (SceneConfig(sizes=[]), AssetPool(), "scene.sizes"),
+        (SceneConfig(size_twins=1.5), AssetPool(), "scene.size_twins"),
     ],
 )
 def test_impossible_configs_name_the_key(catalogue, cfg, pool, key):
