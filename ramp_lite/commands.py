@@ -227,8 +227,8 @@ def run_ablate(args: argparse.Namespace) -> int:
         runner = EpisodeRunner(suite, env, perceptor)
         rows = ablate(runner, args.episodes, seed=args.seed, variants=variants, tasks=_split(args.only),
                       progress=_progress)
-    meta = {"tasks": args.tasks, "perceptor": args.perceptor, "generator": "template", "episodes": args.episodes,
-            "seed": args.seed, "suite": to_dict(suite.config)}
+    meta = {"tasks": args.tasks, "perceptor": args.perceptor, "snap": getattr(perceptor, "snap", None),
+            "generator": "template", "episodes": args.episodes, "seed": args.seed, "suite": to_dict(suite.config)}
     write_ablation(args.out, rows, variants, meta, f"ramp-lite ablations: perceptor {args.perceptor}")
     emit(f"wrote {Path(args.out) / 'ablation.json'} and ablation.md ({runner.executed} programs executed)")
     return 0
@@ -249,8 +249,9 @@ def run_perceive(args: argparse.Namespace) -> int:
     with env:
         report = check_perception(suite, env, planner, perceptor, args.episodes, args.seed, _split(args.variants),
                                   _split(args.only), progress=_progress)
-    meta = {"tasks": args.tasks, "perceptor": args.perceptor, "generator": args.generator, "episodes": args.episodes,
-            "seed": args.seed, "planner": to_dict(config), "suite": to_dict(suite.config)}
+    meta = {"tasks": args.tasks, "perceptor": args.perceptor, "snap": getattr(perceptor, "snap", None),
+            "generator": args.generator, "episodes": args.episodes, "seed": args.seed, "planner": to_dict(config),
+            "suite": to_dict(suite.config)}
     write_perception(args.out, report, meta)
     total = report["all"]
     rate = "-" if total["hit_rate"] is None else f"{100 * total['hit_rate']:.1f}%"

@@ -153,11 +153,14 @@ class ActionEvent:
     position: tuple[float, float] | None = None  # where the object ended (world x, y)
 
 
+RAISED_Z = 0.003  # a surface this far (m) above the table top is an object's, not the table's
+
+
 def raised_pixels(depth: np.ndarray, camera: Camera, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
-    """Whether each pixel (`xs`, `ys`: integer arrays of one shape) shows a surface more than 3 mm
-    above the table in `depth` seen by `camera`."""
+    """Whether each pixel (`xs`, `ys`: integer arrays of one shape) shows a surface more than
+    `RAISED_Z` above the table in `depth` seen by `camera`."""
     world = camlib.unproject(camera, np.stack([xs.ravel(), ys.ravel()], axis=1).astype(float), depth[ys, xs].ravel())
-    return (world[:, 2] > 0.003).reshape(xs.shape)
+    return (world[:, 2] > RAISED_Z).reshape(xs.shape)
 
 
 def surface_point(depth: np.ndarray, camera: Camera, box: Box, towards: Point) -> Point | None:
@@ -532,7 +535,7 @@ class TabletopEnv:
         down meets the object (at most 2 cm)."""
         seen = self.pixel_to_world(self.grasp_point(target))
         xy = seen[:2]
-        if seen[2] < 0.003 or self.surface(xy)[1] is not None:
+        if seen[2] < RAISED_Z or self.surface(xy)[1] is not None:
             return xy
         away = xy - self._camera.position[:2]
         away = away / max(float(np.linalg.norm(away)), 1e-9)

@@ -30,11 +30,12 @@ from typing import Protocol
 
 import numpy as np
 
+from gcmp.data_gen import camera as camlib
 from gcmp.data_gen.expressions import resolve
 from gcmp.data_gen.scene_graph import SceneGraph
 from gcmp.errors import GcmpError
 from ramp_lite.api import Box, Point
-from ramp_lite.env import Observation, raised_pixels, surface_point
+from ramp_lite.env import RAISED_Z, Observation, raised_pixels
 
 
 SNAP_PX = 8  # how far (image px) GCMP's `locate` may move its point onto a raised surface (docs/ramp_lite.md)
@@ -122,8 +123,8 @@ class GCMPPerceptor:
     at a graspable spot inside the object's mask; where that pixel shows only table in the
     depth image, the nearest pixel within `snap` px that shows a raised surface
     (`on_surface`): a point one or two pixels beside a letter's thin stroke or a ring's band is
-    met on its body, as the robot meets a box's (`Env.grasp_point`). `snap=0` keeps the model's
-    point as it is.
+    met on its body, as the robot meets a box on its body (`TabletopEnv.grasp_point`). `snap=0`
+    keeps the model's point as it is.
     """
 
     def __init__(self, checkpoint: str, catalogue=None, snap: int = SNAP_PX):
@@ -155,18 +156,34 @@ class GCMPPerceptor:
 
 
 def on_surface(point: Point, obs: Observation, radius: float) -> Point:
-    """`point`, or where its pixel shows only table in `obs`'s depth image, the nearest pixel
-    within `radius` px that shows a raised surface (`ramp_lite.env.surface_point`; `point` itself
-    when there is none)."""
-    if radius <= 0:
+    """`point`, or where it shows only table in `obs`'s depth image (as the robot reads it:
+    `gcmp.data_gen.camera.pixel_to_world`), a pixel within `radius` px of the body nearest to it: of
+    the raised pixels (`ramp_lite.env.raised_pixels`) connected to the nearest one, the nearest that
+    lies 2 px inside them (where the suction meets the body's top), else that nearest raised pixel
+    itself; `point` when nothing within `radius` px is raised."""
+    from scipy import ndimage
+
+    if radius <= 0 or camlib.pixel_to_world(obs.camera, obs.depth, (point.x, point.y))[2] > RAISED_Z:
         return point
     h, w = obs.depth.shape
-    x, y = min(max(int(point.x), 0), w - 1), min(max(int(point.y), 0), h - 1)  # the pixel the robot reads
-    if raised_pixels(obs.depth, obs.camera, np.array([x]), np.array([y]))[0]:
+    r = int(math.ceil(radius)) + 3  # 3 px beyond the radius, so that the 2 px test sees past it
+    x0, y0 = int(point.x), int(point.y)
+    ys, xs = np.mgrid[max(y0 - r, 0):min(y0 + r, h - 1) + 1, max(x0 - r, 0):min(x0 + r, w - 1) + 1]
+    if xs.size == 0:
         return point
-    near = Box(point.x - radius, point.y - radius, point.x + radius, point.y + radius)
-    found = surface_point(obs.depth, obs.camera, near, point)
-    return point if found is None or math.hypot(found.x - point.x, found.y - point.y) > radius else found
+    raised = raised_pixels(obs.depth, obs.camera, xs, ys)
+    d = np.hypot(xs - point.x, ys - point.y)
+    near = np.where(raised & (d <= radius), d, np.inf)
+    k = np.unravel_index(int(np.argmin(near)), d.shape)
+    if not np.isfinite(near[k]):
+        return point
+    labels, _ = ndimage.label(raised, structure=np.ones((3, 3), bool))
+    body = labels == labels[k]
+    inner = ndimage.binary_erosion(body, structure=np.ones((5, 5), bool), border_value=1)
+    inside = np.where(inner & (d <= radius), d, np.inf)
+    j = np.unravel_index(int(np.argmin(inside)), d.shape)
+    k = j if np.isfinite(inside[j]) else k
+    return Point(float(xs[k]), float(ys[k]))
 
 
 def model_query(query: str, forms: "WrittenForms | None" = None) -> str:

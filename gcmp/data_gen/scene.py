@@ -107,7 +107,8 @@ class SceneConfig:
         sizes: size names (from the catalogue) objects are drawn from.
         size_twins: probability that a scene's last drawn object is replaced by a copy of another
             of its objects (asset, color, texture) in another size, so that "the small star" has
-            something to tell apart (0: never, and no random draw is spent on it).
+            something to tell apart (0: never, and no random draw is spent on it). A pool's
+            `must_include` object is put in afterwards and may take the twin's place.
         table_textures: table texture names (from the catalogue) to draw from.
         drop_height: objects start this far above the table before settling (m).
         settle_steps: physics steps (2 ms each) to let objects settle.

@@ -373,9 +373,9 @@ class PointerHead(nn.Module):
             cx.expand_as(dx), cy.expand_as(dy), F.relu(dx) * has, F.relu(-dx) * has, F.relu(dy) * has,
             F.relu(-dy) * has, torch.sqrt(dx**2 + dy**2 + 1e-6) * has, (seen > 0).float(),
         ], -1)  # (B, T, N, RELATIVE_FEATURES)
-        if sizes is not None:
+        if sizes is not None:  # `size_feature`: one more, (B, T, N, RELATIVE_FEATURES + 1)
             features = torch.cat([features, sizes[:, None, :, None].float().expand(*features.shape[:3], 1)], -1)
-        weights = self.relative(decoder_states.float())  # (B, T, RELATIVE_FEATURES)
+        weights = self.relative(decoder_states.float())  # (B, T, the features' count)
         return (features * weights[:, :, None, :]).sum(-1)
 
     def anchor_logits(self, decoder_states: torch.Tensor, patches: torch.Tensor,

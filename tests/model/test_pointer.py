@@ -235,7 +235,11 @@ def test_size_feature_tells_each_cells_box_size_against_the_scenes(tiny_config, 
     torch.nn.functional.cross_entropy(out.logits.transpose(1, 2), batch["labels"], ignore_index=-100).backward()
     assert head.relative.weight.grad[RELATIVE_FEATURES].abs().sum() > 0
     assert torch.isfinite(model(**batch).lm_loss)  # the validation loss: no dense targets, the sizes still read
-    assert len(model.predict(images[:1], ["the small block"], mode="box")[0].boxes) >= 0
+    seen, relative = [], head.relative_logits
+    head.relative_logits = lambda *args: seen.append(args[3]) or relative(*args)  # (states, anchors, grid, sizes)
+    model.predict(images[:1], ["the small block"], mode="box")
+    del head.relative_logits
+    assert seen and all(sizes is not None and sizes.shape == (1, n) for sizes in seen)  # predict reads them too
     with pytest.raises(ConfigError, match="model.pointer.size_feature"):
         tiny_config(**POINTER, **{"pointer.size_feature": True})
 

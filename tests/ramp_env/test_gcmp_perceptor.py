@@ -116,3 +116,42 @@ def test_a_located_point_beside_a_thin_body_is_moved_onto_it(env, checkpoint):
     with pytest.raises(GcmpError, match="snap"):
         GCMPPerceptor(str(checkpoint), snap=-1)
     assert make_perceptor(f"gcmp:{checkpoint}").snap == 8 and make_perceptor(f"gcmp:{checkpoint}", snap=0).snap == 0
+
+
+def test_on_surface_goes_to_the_nearest_body_and_into_it(env):
+    """On a depth image with drawn bodies: a point beside a one-pixel stroke goes onto the stroke,
+    not into a larger body a little further away; beside a large body it goes 2 px inside it; a
+    point on a body, or with no body within the radius, stays."""
+    from ramp_lite.api import Point
+    from ramp_lite.env import EnvScene, Observation, ObjectSpec, raised_pixels, sample_view
+    from ramp_lite.perceptors import on_surface
+
+    far = [ObjectSpec("block", "red", "plain", "small", 0.16, 0.11, 0.0)]  # a corner of the table, out of the way
+    env.reset(EnvScene(sample_view(env.cfg, env.catalogue, far, np.random.default_rng(1)), (0.0,)))
+    obs = env.observe()
+    depth = obs.depth.copy()
+    ys, xs = np.mgrid[0:depth.shape[0], 0:depth.shape[1]]
+    assert not raised_pixels(depth, obs.camera, xs, ys)[30:121, 30:125].any()  # table where the bodies are drawn
+    depth[90:111, 100] -= 0.05  # a stroke one pixel wide
+    depth[95:106, 103:114] -= 0.05  # a body 11 px wide, 2 px of table away from the stroke
+    depth[40:61, 40:61] -= 0.05  # a body 21 px wide
+    drawn = Observation(obs.image, depth, obs.camera, obs.graph)
+    raised = raised_pixels(depth, obs.camera, xs, ys)
+    assert raised[100, 100] and raised[100, 108] and raised[50, 50] and not raised[100, 99] and not raised[100, 101]
+    assert on_surface(Point(99.0, 100.0), drawn, 8) == Point(100.0, 100.0)  # the stroke, not the body 4 px off
+    assert on_surface(Point(37.0, 50.0), drawn, 8) == Point(42.0, 50.0)  # 3 px to the edge, then 2 px in
+    assert on_surface(Point(37.0, 50.0), drawn, 4) == Point(40.0, 50.0)  # 2 px in lies beyond 4 px: the edge
+    assert on_surface(Point(50.5, 50.5), drawn, 8) == Point(50.5, 50.5)  # on the body: as it is
+    assert on_surface(Point(80.0, 80.0), drawn, 8) == Point(80.0, 80.0)  # nothing raised within 8 px
+
+
+def test_snap_through_the_cli_reaches_the_perceptor_and_the_results(tmp_path, checkpoint):
+    import json
+
+    from ramp_lite import cli
+
+    out = tmp_path / "run"
+    code = cli.main(["run", "--perceptor", f"gcmp:{checkpoint}", "--snap", "3", "--generator", "template",
+                     "--episodes", "1", "--level", "L1", "--only", "rotate", "--variants", "plain", "--out", str(out)])
+    assert code == 0  # an untrained model may fail the episode; the run itself completes
+    assert json.loads((out / "results.json").read_text())["config"]["snap"] == 3
