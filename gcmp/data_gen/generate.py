@@ -367,6 +367,10 @@ def _check_fresh_or_resumable(cfg: DataConfig, out_dir: Path, resume: bool) -> N
         for saved in (out_dir / WORK_DIR / "config.yaml", out_dir / "config.yaml"):
             if saved.is_file():
                 previous, current = yaml.safe_load(saved.read_text()), to_dict(cfg)
+                try:  # keys added since that run take their defaults
+                    previous = to_dict(from_dict(DataConfig, previous))
+                except ConfigError:
+                    pass  # not a config this version reads: compared as it is
                 if previous != current:
                     diff = sorted(k for k in set(previous) | set(current) if previous.get(k) != current.get(k))
                     raise GcmpError(f"--resume: config differs from the run in {out_dir} (keys: {', '.join(diff)})")

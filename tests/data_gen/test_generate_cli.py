@@ -124,6 +124,12 @@ def test_resume_after_kill(reference, tmp_path):
     assert _files(out) == _files(reference)
     assert _generate(out, "--workers", "1", "--resume") == 0  # already complete: nothing changes
     assert _files(out) == _files(reference)
+    saved = out / "config.yaml"  # a run made before a config key existed resumes with its default
+    kept = saved.read_text()
+    assert "size_twins: 0.0" in kept
+    saved.write_text("".join(line for line in kept.splitlines(keepends=True) if "size_twins" not in line))
+    assert _generate(out, "--workers", "1", "--resume") == 0
+    saved.write_text(kept)
     assert _generate(out, "--workers", "1", "--resume", "render.width=64") == 2
 
 
