@@ -84,8 +84,8 @@ def _common(p: argparse.ArgumentParser, many: bool = True) -> None:
     p.add_argument("--tasks", default=None, help="task suite YAML (default: configs/ramp/tasks.yaml)")
     p.add_argument("--perceptor", default="oracle", help="oracle, name-only, name-only:DATA (knowing only the words of DATA's training objects) or gcmp:CKPT (default oracle)")
     p.add_argument("--snap", type=int, default=None,
-                   help="with gcmp:CKPT, how far (image px) locate moves a point that shows only table onto a raised "
-                        "surface (default 8; 0: the model's point as it is)")
+                   help="with gcmp:CKPT, how far (image px) locate moves a point that shows only table onto the "
+                        "nearest body (default 8; 0: the model's point as it is)")
     if not many:
         return
     p.add_argument("--seed", type=int, default=0, help="first episode seed (default 0)")

@@ -16,7 +16,7 @@
   trained on the data a GCMP was trained on, which cannot name what was held out of it.
 - `gcmp:CKPT`: a trained GCMP checkpoint, `GCMP.from_pretrained(CKPT).predict(...)`
   on the RGB image, boxes sorted by score; a `locate` point that shows only table in the depth
-  image is moved onto the nearest raised surface within `SNAP_PX` px (`on_surface`).
+  image is moved onto the body nearest to it within `SNAP_PX` px (`on_surface`).
 
 `make_perceptor("oracle" | "name-only" | "name-only:DATA" | "gcmp:CKPT")` builds one by name.
 """
@@ -38,7 +38,7 @@ from ramp_lite.api import Box, Point
 from ramp_lite.env import RAISED_Z, Observation, raised_pixels
 
 
-SNAP_PX = 8  # how far (image px) GCMP's `locate` may move its point onto a raised surface (docs/ramp_lite.md)
+SNAP_PX = 8  # how far (image px) GCMP's `locate` may move its point onto a body (docs/ramp_lite.md)
 
 
 class PerceptionError(GcmpError):
@@ -120,8 +120,8 @@ class GCMPPerceptor:
     engine writes expressions (`model_query`). `detect` asks for boxes and returns them best
     score first; an answer without boxes (the model said "none") is `[]`, so a program's own
     no-target path runs. `locate` asks for a point, the way the model was trained to point
-    at a graspable spot inside the object's mask; where that pixel shows only table in the
-    depth image, the nearest pixel within `snap` px that shows a raised surface
+    at a graspable spot inside the object's mask; where that point shows only table in the
+    depth image, it goes to the body nearest to it within `snap` px, 2 px inside where it can
     (`on_surface`): a point one or two pixels beside a letter's thin stroke or a ring's band is
     met on its body, as the robot meets a box on its body (`TabletopEnv.grasp_point`). `snap=0`
     keeps the model's point as it is.
