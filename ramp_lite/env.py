@@ -163,10 +163,22 @@ def raised_pixels(depth: np.ndarray, camera: Camera, xs: np.ndarray, ys: np.ndar
     return (world[:, 2] > RAISED_Z).reshape(xs.shape)
 
 
+_INSET = np.zeros((5, 5), bool)
+_INSET[2, :] = _INSET[:, 2] = True  # 2 px along both axes
+
+
+def inner_pixels(mask: np.ndarray, border_inside: bool = False) -> np.ndarray:
+    """The pixels of `mask` with 2 px of `mask` on each side along both axes (where a suction meets a
+    body's top, not its edge); `border_inside`: whether what lies beyond the array counts as mask."""
+    from scipy import ndimage
+
+    return ndimage.binary_erosion(mask, structure=_INSET, border_value=int(border_inside))
+
+
 def surface_point(depth: np.ndarray, camera: Camera, box: Box, towards: Point) -> Point | None:
     """The pixel of `box` nearest `towards` where `depth` (seen by `camera`) shows a surface raised
-    above the table, at least 2 px in from the raised area's edges and the box's (any raised pixel
-    where none is that far in); None when the box shows only table."""
+    above the table, at least 2 px in from the raised area's edges and the box's (`inner_pixels`;
+    any raised pixel where none is that far in); None when the box shows only table."""
     h, w = depth.shape
     x1, y1 = max(int(box.x1), 0), max(int(box.y1), 0)
     x2, y2 = min(int(math.ceil(box.x2)), w - 1), min(int(math.ceil(box.y2)), h - 1)
@@ -174,12 +186,7 @@ def surface_point(depth: np.ndarray, camera: Camera, box: Box, towards: Point) -
         return None
     ys, xs = np.mgrid[y1:y2 + 1, x1:x2 + 1]
     raised = raised_pixels(depth, camera, xs, ys)
-    inner = raised.copy()
-    for axis in (0, 1):
-        for shift in (-2, -1, 1, 2):
-            inner &= np.roll(raised, shift, axis=axis)
-    inner[:2, :] = inner[-2:, :] = False
-    inner[:, :2] = inner[:, -2:] = False
+    inner = inner_pixels(raised)
     mask = inner if inner.any() else raised
     if not mask.any():
         return None

@@ -35,7 +35,7 @@ from gcmp.data_gen.expressions import resolve
 from gcmp.data_gen.scene_graph import SceneGraph
 from gcmp.errors import GcmpError
 from ramp_lite.api import Box, Point
-from ramp_lite.env import RAISED_Z, Observation, raised_pixels
+from ramp_lite.env import RAISED_Z, Observation, inner_pixels, raised_pixels
 
 
 SNAP_PX = 8  # how far (image px) GCMP's `locate` may move its point onto a body (docs/ramp_lite.md)
@@ -159,8 +159,8 @@ def on_surface(point: Point, obs: Observation, radius: float) -> Point:
     """`point`, or where it shows only table in `obs`'s depth image (as the robot reads it:
     `gcmp.data_gen.camera.pixel_to_world`), a pixel within `radius` px of the body nearest to it: of
     the raised pixels (`ramp_lite.env.raised_pixels`) connected to the nearest one, the nearest that
-    lies 2 px inside them (where the suction meets the body's top), else that nearest raised pixel
-    itself; `point` when nothing within `radius` px is raised."""
+    lies 2 px inside them (`ramp_lite.env.inner_pixels`), else that nearest raised pixel itself;
+    `point` when nothing within `radius` px is raised."""
     from scipy import ndimage
 
     if radius <= 0 or camlib.pixel_to_world(obs.camera, obs.depth, (point.x, point.y))[2] > RAISED_Z:
@@ -178,9 +178,7 @@ def on_surface(point: Point, obs: Observation, radius: float) -> Point:
     if not np.isfinite(near[k]):
         return point
     labels, _ = ndimage.label(raised, structure=np.ones((3, 3), bool))
-    body = labels == labels[k]
-    inner = ndimage.binary_erosion(body, structure=np.ones((5, 5), bool), border_value=1)
-    inside = np.where(inner & (d <= radius), d, np.inf)
+    inside = np.where(inner_pixels(labels == labels[k], border_inside=True) & (d <= radius), d, np.inf)
     j = np.unravel_index(int(np.argmin(inside)), d.shape)
     k = j if np.isfinite(inside[j]) else k
     return Point(float(xs[k]), float(ys[k]))

@@ -145,7 +145,7 @@ class PointerGCMP(GCMP):
         start = torch.full_like(labels[:, :1], self.base_lm.config.decoder_start_token_id)
         decoder_ids = torch.cat([start, labels[:, :-1]], 1)
         states = self._decode_states(decoder_ids, enc, mask)
-        sizes = cell_sizes(dense, self.vision.grid) if cfg.size_feature and dense is not None else None
+        sizes = cell_sizes(dense, self.vision.grid) if cfg.size_feature else None
         logits = self._joint_logits(states, enc[:, : self.vision.num_tokens], bias, decoder_ids, same, sizes)
         out = Seq2SeqLMOutput(logits=logits, encoder_last_hidden_state=enc)
         if dense_targets is not None:
