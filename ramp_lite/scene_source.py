@@ -122,14 +122,14 @@ class SuiteScenes:
         self.tasks = check_tasks(src.tasks, self.suite)
         self.draws = task_draws(self.tasks, src.task_weights)
         self.held_out = self.suite.held_out_assets
-        self.moved, self.max_moves = src.moved, src.max_moves
+        self.moved, self.max_moves, self.into = src.moved, src.max_moves, src.into
         self.env = TabletopEnv(self.suite.config.env, catalogue)
 
     def _moves(self, rng: np.random.Generator) -> int:
         """Play 1 to `max_moves` random pick-and-place actions in the reset scene (`ramp_suite.moved`),
         gripping where the oracle's policies do (`grip_xy`): each takes a random object (drawn
-        anew each time) that is neither a container nor a fixture into a random container or
-        onto a free spot, half and half. The number of actions that carried their object (one
+        anew each time) that is neither a container nor a fixture into a random container (with
+        chance `ramp_suite.into`) or onto a free spot. The number of actions that carried their object (one
         whose grip spot shows another object, e.g. one lying on it, is skipped)."""
         env = self.env
         movable = [i for i in range(env.num_objects) if not (env.is_container(i) or env.is_static(i))]
@@ -137,7 +137,7 @@ class SuiteScenes:
         carried = 0
         for _ in range(int(rng.integers(1, self.max_moves + 1)) if movable else 0):
             held = movable[int(rng.integers(len(movable)))]
-            if containers and rng.random() < 0.5:
+            if containers and rng.random() < self.into:
                 place = env.poses()[containers[int(rng.integers(len(containers)))]][0][:2]
             else:
                 place = env.free_xy(rng)

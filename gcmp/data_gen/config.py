@@ -91,10 +91,14 @@ class SuiteSourceConfig:
             (0: first frames only): 1 to `max_moves` pick-and-place actions of the environment's
             robot (`pick_place_world`, what the programs' `pick_place` does), each taking a random
             object that is neither a container nor a fixture into a random container of the scene
-            or onto a free spot, half and half, so that objects lie in bowls and on pads, and
+            (with chance `into`) or onto a free spot, so that objects lie in bowls and on pads, and
             elsewhere than they started, as a program's steps leave them (the planner asks for them
             again there: docs/tiny_recipe.md).
         max_moves: the most actions before a mid-episode scene (an integer >= 1).
+        into: the chance that one of those actions takes its object into a container (where the
+            scene has one) rather than onto a free spot (0.5: half and half). At 1 every action of a
+            scene with containers leaves an object lying in one, the sight the planner's calls meet
+            in the restore task and that first frames show once per pick_in_order scene.
     """
 
     tasks_file: str | None = None
@@ -103,12 +107,15 @@ class SuiteSourceConfig:
     fractions: dict[str, float] = field(default_factory=lambda: {"train": 0.9, "val": 0.05, "test_suite": 0.05})
     moved: float = 0.0
     max_moves: int = 2
+    into: float = 0.5
 
     def validate(self) -> None:
         if isinstance(self.moved, bool) or not isinstance(self.moved, (int, float)) or not 0 <= self.moved <= 1:
             raise config_error("ramp_suite.moved", f"must be a share from 0 to 1, got {self.moved!r}")
         if isinstance(self.max_moves, bool) or not isinstance(self.max_moves, int) or self.max_moves < 1:
             raise config_error("ramp_suite.max_moves", f"must be an integer >= 1, got {self.max_moves!r}")
+        if isinstance(self.into, bool) or not isinstance(self.into, (int, float)) or not 0 <= self.into <= 1:
+            raise config_error("ramp_suite.into", f"must be a chance from 0 to 1, got {self.into!r}")
         if self.tasks_file is not None and not Path(self.tasks_file).is_file():
             raise config_error("ramp_suite.tasks_file", f"file not found: {self.tasks_file}")
         if self.tasks is not None and not self.tasks:

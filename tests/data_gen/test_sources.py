@@ -183,6 +183,27 @@ def test_moved_share_and_most_moves_are_kept():
     assert set(moves) == {0, 1}  # some scenes first frames, the others after exactly one action
 
 
+def test_into_sends_every_move_into_a_container_or_none():
+    """`ramp_suite.into`: at 1 each scene's carried object lies in a container afterwards (the task
+    starts with none in one), at 0 no object does, with the same episodes drawn."""
+    counts = {}
+    for into in (1.0, 0.0):
+        source, rules = _suite_source(moved=1.0, max_moves=1, into=into)
+        try:
+            counts[into] = []
+            for k in range(5):
+                scene = source.render(np.random.default_rng(k), rules)
+                env = source.env
+                counts[into].append((scene.meta["episode_seed"], scene.meta["moves"],
+                                     sum(env.container_of(i) is not None for i in range(env.num_objects)
+                                         if not env.is_container(i))))
+        finally:
+            source.close()
+    assert [c[:2] for c in counts[1.0]] == [c[:2] for c in counts[0.0]]  # the same episodes and actions
+    assert [c[2] for c in counts[1.0]] == [c[1] for c in counts[1.0]] and sum(c[1] for c in counts[1.0]) >= 3
+    assert [c[2] for c in counts[0.0]] == [0] * 5
+
+
 @pytest.mark.parametrize("override, key", [
     ("ramp_suite.tasks_file=no/such/tasks.yaml", "ramp_suite.tasks_file"),
     ("sources.ramp_suite=-0.5", "sources.ramp_suite"),
@@ -193,6 +214,7 @@ def test_moved_share_and_most_moves_are_kept():
     ("ramp_suite.fractions={train: 0.5, test: 0.5}", "ramp_suite.fractions.test"),
     ("ramp_suite.moved=1.5", "ramp_suite.moved"),
     ("ramp_suite.max_moves=0", "ramp_suite.max_moves"),
+    ("ramp_suite.into=-0.1", "ramp_suite.into"),
     ("splits.heldout_objects=[pentagon, orange]", "splits.heldout_objects"),  # the suite's L3 objects missing
     # an object or a combination the suite's L1-L4 episodes show: the planner would ask for it
     ("splits.heldout_objects=[letter_R, diamond, hexagon, star, pallet, pan, pentagon]", "splits.heldout_objects[6]"),
