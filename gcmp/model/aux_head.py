@@ -174,6 +174,26 @@ def visible_largest_first(objects: Sequence[dict[str, Any]]) -> list[dict[str, A
     return sorted(visible, key=lambda o: -(o["bbox"][2] - o["bbox"][0]) * (o["bbox"][3] - o["bbox"][1]))
 
 
+HELD_AREA = 2.0  # `held`: a holder's box is at least this many times the held object's box area
+
+
+def held(objects: Sequence[dict[str, Any]]) -> list[bool]:
+    """For each object (dataset rows' `objects`), whether it lies in or on another: its point is
+    inside the box of another object at least `HELD_AREA` times its box area whose position is lower
+    (the object in its bowl, on its pad, on top of a block; image boxes, world heights). A heuristic: an
+    upright object standing just in front of a flat plate can count too."""
+    def area(o):
+        x0, y0, x1, y1 = o["bbox"]
+        return (x1 - x0) * (y1 - y0)
+
+    def lies_on(o, h):
+        x, y = o["point"]
+        return (h is not o and h["bbox"][0] <= x <= h["bbox"][2] and h["bbox"][1] <= y <= h["bbox"][3]
+                and area(h) >= HELD_AREA * area(o) and h["position"][2] < o["position"][2])
+
+    return [o.get("point") is not None and any(lies_on(o, h) for h in objects) for o in objects]
+
+
 def patch_labels(
     objects: Sequence[dict[str, Any]],
     width: float,

@@ -33,7 +33,7 @@ from torch import nn
 from torchvision.ops import box_iou
 
 from gcmp.config import config_error
-from gcmp.model.aux_head import cell_geometry, centre_cell, mirror_cells, visible_largest_first
+from gcmp.model.aux_head import cell_geometry, centre_cell, held, mirror_cells, visible_largest_first
 from gcmp.model.refine import BoxRefiner, jitter_boxes
 
 RELATIVE_FEATURES = 8  # see PointerHead.relative_logits
@@ -156,6 +156,12 @@ class PointerConfig:
       weigh before each step's gates), and an answer pointing at the cell gets that crop's box.
       `crop_same_match` still reads the cell's own crop's classes there, and the inner box starts
       on its holder's centre with `refine_from_cell` too. Training is unchanged. 0: off.
+    held_weight: weight of the dense head's and the refiner's losses on the cells of an object lying
+      in or on another (`gcmp.model.aux_head.held`: the heart on its pad, the block on the cube), and
+      on the refiner's proposals of such an object; the other cells weigh 1 (1: off). Such objects
+      are 1-3% of the training objects, and each owns one cell inside its holder's: on the training
+      scenes the dense head reads the holder's box there more often than the object's
+      (docs/tiny_recipe.md, "Objects in their containers weigh more").
     crop_weight: weight of the crops' class cross-entropies (logged as `crop_loss`).
     crop_class_match: with `crops`, a second crop term that knows the classes: for each colour or
       shape word the prompt says (any form the templates use: "grey", "cubes"; `mention_matrix`),
@@ -237,6 +243,7 @@ class PointerConfig:
     crop_fact_match: bool = False
     class_boost: float = 1.0
     crop_same_match: bool = False
+    held_weight: float = 1.0
 
     def validate(self) -> None:
         if self.box_weight < 0 or self.centre_weight < 0 or self.refine_weight < 0:
@@ -288,6 +295,9 @@ class PointerConfig:
         if not 0.0 <= self.crop_group < 1.0 or (self.crop_group and not self.crops):
             raise config_error("model.pointer.crop_group", "is an IoU in [0, 1) (0: off) that groups the crops' "
                                f"proposals: needs model.pointer.crops (got {self.crop_group})")
+        if not (math.isfinite(self.held_weight) and self.held_weight > 0):
+            raise config_error("model.pointer.held_weight", "weighs the dense and refiner losses on the cells of an "
+                               f"object lying in or on another: a number > 0 (1: as any cell; got {self.held_weight!r})")
         if not (math.isfinite(self.inner_proposals) and self.inner_proposals >= 0) or \
                 (self.inner_proposals and not self.crops):
             raise config_error("model.pointer.inner_proposals", "is a box side in cells (0: off) above which a "
@@ -522,14 +532,15 @@ class PointerHead(nn.Module):
         return self.dense(patches.float())
 
     def dense_loss(self, out: torch.Tensor, targets: torch.Tensor, box_weight: float, centre_weight: float):
-        """Weighted L1 on the corners/point of the cells on an object + cross-entropy of the centre map.
+        """Weighted L1 on the corners/point of the cells on an object (each cell weighing what the
+        targets' first column says: 1, or `held_weight` on a held object's) + cross-entropy of the centre map.
 
         The centre map is a softmax over each image's cells against the (normalised) centre
         cells, so it does not drown in background cells. Both terms are per-image means
         averaged over the images (an image without objects adds 0), so a batch split across
         processes or micro-batches gives the same loss as the whole batch. `out`: `dense_outputs`.
         """
-        mask = (targets[..., MASK] > 0).float()  # (B, N)
+        mask = targets[..., MASK].float()  # (B, N): 1 on an object's cells, `held_weight` on a held one's
         wanted = torch.cat([targets[..., BOX], targets[..., POINT]], -1)
         l1 = (out[..., 1:7] - wanted).abs().mean(-1)  # (B, N)
         box = ((l1 * mask).sum(1) / mask.sum(1).clamp(min=1)).mean()
@@ -544,7 +555,8 @@ class PointerHead(nn.Module):
         and targets (I, N, 8): one proposal per object centre cell from the dense head (detached)
         and one jittered true box (see `gcmp.model.refine`); with `grow` (`refine_grow`) a third,
         the dense head's box at a random cell of the object moved a random part of the way to the truth;
-        with `from_cell` (`refine_from_cell`) each start box is first centred on its cell (`centred_on_cells`)."""
+        with `from_cell` (`refine_from_cell`) each start box is first centred on its cell (`centred_on_cells`).
+        A held object's proposals weigh `held_weight` (the targets' first column at its centre cell)."""
         cells = (targets[..., CENTRE] > 0) & (targets[..., MASK] > 0)
         image_index, cell = cells.nonzero(as_tuple=True)
         truth = cell_boxes(targets[image_index, cell][:, 2:8], cell, 1.0, 1.0, grid)
@@ -560,7 +572,9 @@ class PointerHead(nn.Module):
             part = torch.rand(len(cell), 1, device=start.device)
             proposals.append(start + part * (truth[:, :4] - start))
         n = len(proposals)
-        return self.refiner.loss(pixel_values, image_index.repeat(n), torch.cat(proposals), truth.repeat(n, 1))
+        weights = targets[image_index, cell, MASK]  # `held_weight` on a held object's proposals, else 1
+        return self.refiner.loss(pixel_values, image_index.repeat(n), torch.cat(proposals), truth.repeat(n, 1),
+                                 None if bool((weights == 1).all()) else weights.repeat(n))
 
     def refine_boxes(self, pixel_values: torch.Tensor, image_index: torch.Tensor, boxes: torch.Tensor,
                      points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -691,8 +705,12 @@ def anchor_cells(boxes: Sequence[Sequence[float]], width: float, height: float, 
 
 
 def dense_targets(objects: Sequence[dict[str, Any]], width: float, height: float, grid: tuple[int, int],
-                  owned: bool = False) -> torch.Tensor:
-    """(N, 8) per-cell targets of a scene: [on-object mask, centre, x1, y1, x2, y2, px, py].
+                  owned: bool = False, held_weight: float = 1.0) -> torch.Tensor:
+    """(N, 8) per-cell targets of a scene: [on-object weight, centre, x1, y1, x2, y2, px, py].
+
+    The first column is 1 on a cell that is on an object and 0 elsewhere; with `held_weight` != 1
+    (`model.pointer.held_weight`), the cells of an object lying in or on another (`held`) hold that
+    weight instead, which the dense and refiner losses weigh those cells by.
 
     A cell is on an object when its centre lies in the object's visible box or it is the
     object's centre cell; the smallest such object wins (usually the nearer one, as in
@@ -726,6 +744,7 @@ def dense_targets(objects: Sequence[dict[str, Any]], width: float, height: float
     if not owned:
         for obj in visible:  # centres after painting, so an occluded object's centre still counts
             out[centre_cell(obj["bbox"], width, height, grid), CENTRE] = 1.0
+        _weigh_held(out, owner, visible, held_weight)
         return torch.from_numpy(out)
     for k, obj in enumerate(visible):
         c = centre_cell(obj["bbox"], width, height, grid)
@@ -735,7 +754,17 @@ def dense_targets(objects: Sequence[dict[str, Any]], width: float, height: float
         cells = np.flatnonzero(owner == k)
         out[_nearest(cells, obj["bbox"], cx, cy) if len(cells) else centre_cell(obj["bbox"], width, height, grid),
             CENTRE] = 1.0
+    _weigh_held(out, owner, visible, held_weight)
     return torch.from_numpy(out)
+
+
+def _weigh_held(out: np.ndarray, owner: np.ndarray, visible: list[dict[str, Any]], weight: float) -> None:
+    """`dense_targets`' weight column (in place): `weight` on the cells `owner` gives to a held object."""
+    if weight == 1.0:
+        return
+    for k, is_held in enumerate(held(visible)):
+        if is_held:
+            out[owner == k, MASK] = weight
 
 
 def _nearest(cells: np.ndarray, box: Sequence[float], cx: np.ndarray, cy: np.ndarray) -> int:

@@ -84,14 +84,18 @@ class BoxRefiner(nn.Module):
         return origin + (coarse + self.fc(self.cnn(crops))) * extent
 
     def loss(self, pixel_values: torch.Tensor, image_index: torch.Tensor, proposals: torch.Tensor,
-             targets: torch.Tensor) -> torch.Tensor:
-        """Mean L1 (in crop units) of the refined proposals (K, 4) against targets (K, 6) [box, point]."""
+             targets: torch.Tensor, weights: torch.Tensor | None = None) -> torch.Tensor:
+        """Mean L1 (in crop units) of the refined proposals (K, 4) against targets (K, 6) [box, point];
+        with `weights` (K,), the mean over proposals weighted by them."""
         if len(proposals) == 0:
             return pixel_values.new_zeros(()) + 0.0 * sum(p.sum() for p in self.parameters())
         refined = self(pixel_values, image_index, proposals)
         region = self.regions(proposals.detach().float())
         extent = (region[:, 2:] - region[:, :2]).repeat(1, 3)
-        return ((refined - targets) / extent).abs().mean()
+        error = ((refined - targets) / extent).abs()
+        if weights is None:
+            return error.mean()
+        return (error.mean(1) * weights).sum() / weights.sum()
 
 
 def jitter_boxes(boxes: torch.Tensor, shift: float = 0.15, scale: float = 0.2,

@@ -32,7 +32,7 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from gcmp.model.aux_head import IGNORE, visible_largest_first
+from gcmp.model.aux_head import IGNORE, held, visible_largest_first
 from gcmp.model.refine import jitter_boxes
 
 
@@ -41,24 +41,6 @@ def crop_parameters(model) -> list[torch.nn.Parameter]:
     head = model.pointer_head
     params = [*head.refiner.cnn.parameters(), *head.refiner.embedding.parameters(), *head.crop_classes.parameters()]
     return [p for p in params if p.requires_grad]
-
-
-HELD_AREA = 2.0  # a holder's box is at least this many times the held object's box area
-
-
-def held(objects: list[dict]) -> list[bool]:
-    """For each object (dataset rows' `objects`), whether it lies in or on another: its point is
-    inside the box of another object at least `HELD_AREA` times its box area whose position is lower
-    (the object in its bowl, on its pad, on top of a block; image boxes, world heights). A heuristic: an
-    upright object standing just in front of a flat plate can count too."""
-    def area(o):
-        x0, y0, x1, y1 = o["bbox"]
-        return (x1 - x0) * (y1 - y0)
-
-    return [any(h is not o and h["bbox"][0] <= o["point"][0] <= h["bbox"][2]
-                and h["bbox"][1] <= o["point"][1] <= h["bbox"][3]
-                and area(h) >= HELD_AREA * area(o) and h["position"][2] < o["position"][2] for h in objects)
-            for o in objects]
 
 
 def crop_pools(model, train_ds, cfg, seed: int) -> Iterator[tuple[torch.Tensor, torch.Tensor]]:

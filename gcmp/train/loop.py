@@ -290,7 +290,8 @@ class Trainer:
         """Per-scene dense box targets of a pointer model (None for a text model)."""
         if self.pointer_grid is None:
             return None
-        return SceneTargets(split_ds, functools.partial(dense_targets, grid=self.pointer_grid, owned=self.owned_cells))
+        return SceneTargets(split_ds, functools.partial(dense_targets, grid=self.pointer_grid, owned=self.owned_cells,
+                                                        held_weight=self.cfg.model.pointer.held_weight))
 
     # ---- evaluation --------------------------------------------------------------------------
     @torch.no_grad()

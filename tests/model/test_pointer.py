@@ -80,6 +80,55 @@ def test_owned_cells_point_where_the_dense_box_is_the_targets_own():
     assert np.allclose(read_boxes(alone[:, 1:8], [5], w, h, grid)[0], [[20, 20, 28, 28]])
 
 
+def test_held_weight_weighs_the_cells_of_an_object_lying_on_another():
+    """`model.pointer.held_weight`: the cells a held object owns (`held`: its point inside a lower
+    object's box at least twice its area) carry the weight in the targets' first column, and the
+    dense loss and the refiner's loss are means weighted by it; at 1 the targets are as before."""
+    from gcmp.model.pointer_head import PointerConfig, PointerHead
+    from gcmp.model.refine import BoxRefiner
+
+    grid, w, h = (4, 4), 64, 64  # cell centres at 8, 24, 40, 56
+    bowl = {**_obj([0, 0, 36, 36]), "position": [0.0, 0.0, 0.0]}       # cells 0, 1, 4, 5
+    heart = {**_obj([14, 14, 26, 26]), "position": [0.0, 0.0, 0.02]}   # in the bowl: wins cell 5
+    cup = {**_obj([44, 44, 60, 60]), "position": [0.1, 0.1, 0.0]}      # cell 15, on the table
+    scene = [bowl, heart, cup]
+    plain = dense_targets(scene, w, h, grid, owned=True)
+    weighted = dense_targets(scene, w, h, grid, owned=True, held_weight=5.0)
+    assert torch.equal(dense_targets(scene, w, h, grid, owned=True, held_weight=1.0), plain)
+    assert plain[:, MASK].tolist() == [1, 1, 0, 0, 1, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1]
+    assert weighted[:, MASK].tolist() == [1, 1, 0, 0, 1, 5, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1]  # the heart's cell
+    assert torch.equal(weighted[:, 1:], plain[:, 1:])  # boxes, points and centres unchanged
+    lower = {**heart, "position": [0.0, 0.0, -0.01]}  # below the bowl's position: not lying in it
+    assert dense_targets([bowl, lower, cup], w, h, grid, owned=True, held_weight=5.0)[:, MASK].max() == 1
+    assert torch.equal(dense_targets(scene, w, h, grid, held_weight=5.0)[:, MASK], weighted[:, MASK])  # not owned too
+
+    head = PointerHead(16, PointerConfig(enabled=True))
+    out = torch.zeros(1, 16, 7)
+    l1 = (out[0, :, 1:7] - plain[:, 2:8]).abs().mean(-1)
+    on = plain[:, MASK] > 0
+    assert torch.allclose(head.dense_loss(out, plain[None], 1.0, 0.0), l1[on].mean())
+    weights = weighted[:, MASK]
+    assert torch.allclose(head.dense_loss(out, weighted[None], 1.0, 0.0), (l1 * weights).sum() / weights.sum())
+    assert not torch.allclose(head.dense_loss(out, weighted[None], 1.0, 0.0), l1[on].mean())
+
+    torch.manual_seed(0)
+    refiner = BoxRefiner()
+    pixels = torch.rand(1, 3, h, w)
+    proposals = torch.tensor([[0.1, 0.1, 0.5, 0.5], [0.6, 0.6, 0.9, 0.9]])
+    wanted = torch.tensor([[0.2, 0.2, 0.4, 0.4, 0.3, 0.3], [0.7, 0.7, 0.95, 0.95, 0.8, 0.8]])
+    index = torch.zeros(2, dtype=torch.long)
+    each = torch.stack([refiner.loss(pixels, index[:1], proposals[[k]], wanted[[k]]) for k in range(2)])
+    assert torch.allclose(refiner.loss(pixels, index, proposals, wanted), each.mean())
+    assert torch.allclose(refiner.loss(pixels, index, proposals, wanted, torch.tensor([3.0, 1.0])),
+                          (3 * each[0] + each[1]) / 4)
+
+
+@pytest.mark.parametrize("bad", [0, -1.0, float("inf"), True])
+def test_held_weight_must_be_a_positive_number(tiny_config, bad):
+    with pytest.raises(ConfigError, match="pointer.held_weight"):
+        tiny_config(**POINTER, **{"pointer.held_weight": bad})
+
+
 def test_pointer_labels_joint_logits_and_loss(tiny_config, tokenizer, images):
     torch.manual_seed(0)
     model = GCMP.build(tiny_config(**POINTER), tokenizer)

@@ -82,14 +82,18 @@ def test_refine_grow_trains_from_a_one_cell_box_at_any_of_the_objects_cells_towa
     out = torch.cat([torch.zeros(1, 16, 1), one_cell], -1)
     seen = {}
 
-    def record(pixel_values, image_index, proposals, wanted):
-        seen["proposals"], seen["wanted"] = proposals, wanted
+    def record(pixel_values, image_index, proposals, wanted, weights=None):
+        seen["proposals"], seen["wanted"], seen["weights"] = proposals, wanted, weights
         return proposals.sum()
 
     head.refiner.loss = record
     pixels = torch.zeros(1, 3, h, w)
     head.refine_loss(pixels, out, targets, grid)
-    assert len(seen["proposals"]) == 2 * len(truth)
+    assert len(seen["proposals"]) == 2 * len(truth) and seen["weights"] is None  # every proposal weighs 1
+    weighted = targets.clone()
+    weighted[0, int(cell[0]), MASK] = 4.0  # `held_weight` at the first object's centre cell
+    head.refine_loss(pixels, out, weighted, grid)
+    assert seen["weights"].tolist() == ([4.0] + [1.0] * (len(truth) - 1)) * 2  # per proposal, both kinds
     head.refine_loss(pixels, out, targets, grid, grow=True)
     k = len(truth)
     assert len(seen["proposals"]) == 3 * k and torch.equal(seen["wanted"][2 * k:, :4], truth)

@@ -13,9 +13,10 @@ from safetensors.torch import load_file
 from gcmp.data_gen.reader import load_split
 from gcmp.errors import run_cli
 from gcmp.model import GCMP
+from gcmp.model.aux_head import held
 from gcmp.train.config import CropPretrainConfig
 from gcmp.train.cli import main
-from gcmp.train.crop_pretrain import crop_parameters, crop_pools, held
+from gcmp.train.crop_pretrain import crop_parameters, crop_pools
 
 CROPS = ("model.pointer.enabled=true", "model.pointer.refine=true", "model.pointer.word_match=true",
          "model.pointer.crops=true", "model.aux.enabled=true", "model.aux.tie_words=true",
