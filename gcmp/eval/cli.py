@@ -103,7 +103,7 @@ def _stages(args: argparse.Namespace) -> None:
 
     model = GCMP.from_pretrained(args.checkpoint).to(_device(args.device))
     report = pointer_stages(model, args.data, args.split, shapes=args.shapes, per_shape=args.per_shape,
-                            batch_size=args.batch_size)
+                            batch_size=args.batch_size, held_only=args.held)
     report = {"checkpoint": str(args.checkpoint), "data": str(args.data), **report}
     atomic_write_json(args.out, report, indent=2)
     table = stages_markdown(report)
@@ -167,6 +167,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="JSON file (a Markdown table is written beside it, .md)")
     p.add_argument("--shapes", nargs="+", default=None, help="only these target shapes (default: all)")
     p.add_argument("--per-shape", type=int, default=100, help="at most N expressions per shape, in dataset order")
+    p.add_argument("--held", action="store_true",
+                   help="only targets lying in or on another object (the heart on its pad, the block on the cube)")
     p.add_argument("--batch-size", type=int, default=32)
     p.add_argument("--device", default="auto", help="auto (CUDA when available), cpu or cuda[:N]")
     p.set_defaults(run=_stages)

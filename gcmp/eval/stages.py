@@ -16,6 +16,8 @@ points the target at (its centre cell, or with `model.pointer.owned_cells` the c
 
 A shape whose `box_at_cell` is low is not read right even where it is pointed at; one whose
 `pointed` is low is not found; `cell_taken` says how much of that the targets themselves cause.
+The same shares are given apart for targets lying in or on another object (`held`: the heart on its
+pad, the block on the cube) and the others; `held_only` reads the first kind alone.
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ from tqdm.auto import tqdm
 from gcmp.data_gen.reader import load_split
 from gcmp.errors import GcmpError
 from gcmp.eval.metrics import box_iou
+from gcmp.model.aux_head import held
 from gcmp.model.pointer_head import cell_boxes, dense_targets, pointer_cells
 
 HIT_IOU = 0.5
@@ -54,11 +57,13 @@ def _hits(box, target_box) -> bool:
 
 
 def pointer_stages(model, data_dir: str | os.PathLike, split: str = "train", shapes: Sequence[str] | None = None,
-                   per_shape: int | None = 100, batch_size: int = 32, progress: bool = True) -> dict[str, Any]:
+                   per_shape: int | None = 100, batch_size: int = 32, progress: bool = True,
+                   held_only: bool = False) -> dict[str, Any]:
     """Per target shape and in all, the share of single-target expressions of `split` at each
     stage (`STAGES`), in dataset order, at most `per_shape` per shape (None: all); with
-    `shapes`, those shapes only. Returns {"split", "per_shape", "shapes": {shape: {"n", stage:
-    share}}, "all": {...}, "expressions": [per-expression records]}."""
+    `shapes`, those shapes only; with `held_only`, only targets lying in or on another object.
+    Returns {"split", "per_shape", "held_only", "shapes": {shape: {"n", stage: share}}, "all": {...},
+    "held": {"held": {...}, "not held": {...}}, "expressions": [per-expression records]}."""
     if not hasattr(model, "pointer_readout"):
         raise GcmpError("gcmp-eval stages reads a pointer GCMP's steps: this checkpoint has no pointer "
                         "head (model.pointer.enabled is false)")
@@ -71,21 +76,24 @@ def pointer_stages(model, data_dir: str | os.PathLike, split: str = "train", sha
     ds = load_split(data_dir, split, columns=COLUMNS)
     for row_index, row in enumerate(ds.select_columns(["scene_id", "width", "height", "objects", "expressions"])):
         objects = {o["id"]: o for o in row["objects"]}
+        lying = dict(zip(objects, held(row["objects"])))
         dense = None  # the scene's dense targets, once, for its first expression asked about
         for k, expr in enumerate(row["expressions"]):
             if len(expr["target_ids"]) != 1:
                 continue
             target = objects[expr["target_ids"][0]]
             shape = target["shape"]
-            if (wanted is not None and shape not in wanted) or (per_shape is not None and counts[shape] >= per_shape):
+            if (wanted is not None and shape not in wanted) or (per_shape is not None and counts[shape] >= per_shape) \
+                    or (held_only and not lying[target["id"]]):
                 continue
             counts[shape] += 1
             if dense is None:
                 dense = dense_targets(row["objects"], row["width"], row["height"], grid, owned=owned)
             cell, taken = target_cell(row["objects"], target, row["width"], row["height"], grid, owned, dense)
-            todo.append((row_index, row["scene_id"], k, expr["text"], target, cell, taken))
-    if wanted is not None and not todo:
-        raise GcmpError(f"split {split} has no single-target expression about {', '.join(sorted(wanted))}")
+            todo.append((row_index, row["scene_id"], k, expr["text"], target, cell, taken, lying[target["id"]]))
+    if (wanted is not None or held_only) and not todo:
+        about = (f"{', '.join(sorted(wanted))} " if wanted else "") + ("lying in or on another object" if held_only else "")
+        raise GcmpError(f"split {split} has no single-target expression about {about.strip()}")
     records = []
     for start in tqdm(range(0, len(todo), batch_size), desc="stages", unit="batch", disable=not progress):
         batch = todo[start:start + batch_size]
@@ -93,7 +101,7 @@ def pointer_stages(model, data_dir: str | os.PathLike, split: str = "train", sha
         decoded = dict(zip(rows, ds.select_columns(["image"]).select(rows)["image"]))  # each scene once
         pictures, texts, cells = [decoded[r] for r, *_ in batch], [item[3] for item in batch], [item[5] for item in batch]
         readout = model.pointer_readout(pictures, texts, cells, [item[4]["bbox"] for item in batch])
-        for (_, scene_id, k, text, target, cell, taken), got in zip(batch, readout):
+        for (_, scene_id, k, text, target, cell, taken, lies), got in zip(batch, readout):
             shape = shape_class(model, target["shape"])
             pointed, box = got["pointed"], (got["boxes"][0] if got["boxes"] else None)
             records.append({"scene_id": scene_id, "expression_index": k, "text": text,
@@ -101,9 +109,10 @@ def pointer_stages(model, data_dir: str | os.PathLike, split: str = "train", sha
                             "box": box, "truth": list(target["bbox"]), "hit": _hits(box, target["bbox"]),
                             "pointed": bool(pointed) and pointed[0] == cell,
                             "box_at_cell": _hits(got["box_at_cell"], target["bbox"]), "cell_taken": taken,
+                            "held": lies,
                             **{f"{head}_shape": None if got[head] is None else got[head][1] == shape
                                for head in ("aux", "crop")}})
-    return summarise(records, split, per_shape)
+    return {**summarise(records, split, per_shape), "held_only": held_only}
 
 
 def shape_class(model, shape: str) -> int:
@@ -127,7 +136,10 @@ def summarise(records: list[dict[str, Any]], split: str, per_shape: int | None) 
         by_shape[r["shape"]].append(r)
     return {"split": split, "per_shape": per_shape,
             "shapes": {shape: shares(rows) for shape, rows in sorted(by_shape.items())},
-            "all": shares(records) if records else {"n": 0}, "expressions": records}
+            "all": shares(records) if records else {"n": 0},
+            "held": {kind: shares(rows) if rows else {"n": 0} for kind, rows in (
+                ("held", [r for r in records if r.get("held")]), ("not held", [r for r in records if not r.get("held")]))},
+            "expressions": records}
 
 
 def stages_markdown(report: dict[str, Any]) -> str:
@@ -137,10 +149,14 @@ def stages_markdown(report: dict[str, Any]) -> str:
              "| shape | n | hit % | pointed at its cell % | box read at its cell hits % | its cell taken % "
              "| aux head names its shape % | crops name its shape % |",
              "|---|---:|---:|---:|---:|---:|---:|---:|"]
+    def line(name, row):
+        return f"| {name} | {row['n']} | " + " | ".join("-" if row[s] is None else f"{100 * row[s]:.1f}"
+                                                      for s in STAGES) + " |"
+
     rows = sorted(report["shapes"].items(), key=lambda kv: (kv[1]["hit"], kv[0]))
-    for shape, row in rows + [("**all**", report["all"])]:
-        if not row["n"]:
-            continue
-        lines.append(f"| {shape} | {row['n']} | " + " | ".join(
-            "-" if row[s] is None else f"{100 * row[s]:.1f}" for s in STAGES) + " |")
+    lines += [line(shape, row) for shape, row in rows + [("**all**", report["all"])] if row["n"]]
+    if "held" in report:
+        lines += ["", "The same for targets lying in or on another object (`held`) and the others:", "",
+                  lines[2].replace("| shape |", "| target |"), lines[3]]
+        lines += [line(kind, row) for kind, row in report["held"].items() if row["n"]]
     return "\n".join(lines) + "\n"

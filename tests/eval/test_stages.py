@@ -108,3 +108,34 @@ def test_stages_refuses_a_model_without_a_pointer_and_an_absent_shape(checkpoint
     assert run_cli(main, args + ["--checkpoint", str(checkpoint), "--shapes", "zeppelin"]) == 2
     assert "no single-target expression about zeppelin" in capsys.readouterr().err
     assert not (tmp_path / "s.json").exists()
+
+
+@pytest.mark.slow
+def test_stages_read_targets_lying_on_another_apart(checkpoint, dataset_dir, tmp_path, capsys, monkeypatch):
+    """The `held` rows: targets lying in or on another object (`gcmp.model.aux_head.held`; here the
+    first object of each scene is said to be, the fixture's scenes hold none) against the others;
+    `--held` reads the first kind alone, the same records; a split without any is an error (exit 2)."""
+    import gcmp.eval.stages as stages
+
+    args = ["stages", "--checkpoint", str(checkpoint), "--data", str(dataset_dir), "--split", "test",
+            "--per-shape", "1000", "--batch-size", "8", "--device", "cpu"]
+    assert run_cli(main, args + ["--held", "--out", str(tmp_path / "none.json")]) == 2
+    assert "no single-target expression about lying in or on another object" in capsys.readouterr().err
+    assert not (tmp_path / "none.json").exists()
+    first = set()
+    for row in load_split(dataset_dir, "test", columns=["scene_id", "objects"]):
+        first.add((row["scene_id"], row["objects"][0]["id"]))
+    monkeypatch.setattr(stages, "held", lambda objects: [k == 0 for k in range(len(objects))])
+    assert main(args + ["--out", str(tmp_path / "all.json")]) == 0
+    assert main(args + ["--held", "--out", str(tmp_path / "held.json")]) == 0
+    every = json.loads((tmp_path / "all.json").read_text())
+    only = json.loads((tmp_path / "held.json").read_text())
+    rows = {row["scene_id"]: row for row in load_split(dataset_dir, "test", columns=["scene_id", "expressions"])}
+    lying = [r for r in every["expressions"]
+             if (r["scene_id"], rows[r["scene_id"]]["expressions"][r["expression_index"]]["target_ids"][0]) in first]
+    assert 0 < len(lying) < len(every["expressions"]) and all(r["held"] for r in lying)
+    assert every["held"]["held"]["n"] == len(lying) and every["held"]["not held"]["n"] == len(every["expressions"]) - len(lying)
+    assert every["held"]["held"]["hit"] == sum(r["hit"] for r in lying) / len(lying)
+    assert only["expressions"] == lying and only["held_only"] and only["held"]["not held"] == {"n": 0}
+    assert "| held | %d |" % len(lying) in (tmp_path / "all.md").read_text()
+    capsys.readouterr()
