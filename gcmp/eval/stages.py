@@ -149,6 +149,7 @@ def stages_markdown(report: dict[str, Any]) -> str:
              "| shape | n | hit % | pointed at its cell % | box read at its cell hits % | its cell taken % "
              "| aux head names its shape % | crops name its shape % |",
              "|---|---:|---:|---:|---:|---:|---:|---:|"]
+
     def line(name, row):
         return f"| {name} | {row['n']} | " + " | ".join("-" if row[s] is None else f"{100 * row[s]:.1f}"
                                                       for s in STAGES) + " |"

@@ -188,10 +188,12 @@ def held(objects: Sequence[dict[str, Any]]) -> list[bool]:
 
     def lies_on(o, h):
         x, y = o["point"]
-        return (h is not o and h["bbox"][0] <= x <= h["bbox"][2] and h["bbox"][1] <= y <= h["bbox"][3]
-                and area(h) >= HELD_AREA * area(o) and h["position"][2] < o["position"][2])
+        return (h is not o and h.get("bbox") is not None and h["bbox"][0] <= x <= h["bbox"][2]
+                and h["bbox"][1] <= y <= h["bbox"][3] and area(h) >= HELD_AREA * area(o)
+                and h["position"][2] < o["position"][2])
 
-    return [o.get("point") is not None and any(lies_on(o, h) for h in objects) for o in objects]
+    return [o.get("point") is not None and o.get("bbox") is not None and any(lies_on(o, h) for h in objects)
+            for o in objects]
 
 
 def patch_labels(

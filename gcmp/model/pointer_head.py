@@ -159,9 +159,10 @@ class PointerConfig:
     held_weight: weight of the dense head's and the refiner's losses on the cells of an object lying
       in or on another (`gcmp.model.aux_head.held`: the heart on its pad, the block on the cube), and
       on the refiner's proposals of such an object; the other cells weigh 1 (1: off). Such objects
-      are 1-3% of the training objects, and each owns one cell inside its holder's: on the training
-      scenes the dense head reads the holder's box there more often than the object's
-      (docs/tiny_recipe.md, "Objects in their containers weigh more").
+      are 0.25-2.5% of the quick start's training objects (without and with `ramp_suite.into=1`),
+      and each owns one cell inside its holder's: on the training scenes the dense head reads the
+      holder's box there more often than the object's (docs/tiny_recipe.md, "Objects in their
+      containers weigh more").
     crop_weight: weight of the crops' class cross-entropies (logged as `crop_loss`).
     crop_class_match: with `crops`, a second crop term that knows the classes: for each colour or
       shape word the prompt says (any form the templates use: "grey", "cubes"; `mention_matrix`),

@@ -78,6 +78,8 @@ def test_held_objects_lie_inside_a_larger_lower_box():
     on_block = _obj((32, 32, 38, 38), 0.04)  # on a small holder: 100 >= 2 x 36
     assert held([block, on_block]) == [False, True]
     assert held([block, _obj((31, 31, 39, 39), 0.04)]) == [False, False]  # 100 < 2 x 64: side by side, not on it
+    unseen = {**bowl, "bbox": None, "point": None}  # an object without a box holds nothing and lies on nothing
+    assert held([unseen, inside]) == [False, False] and held([bowl, {**inside, "point": None}]) == [False, False]
 
 
 def test_held_copies_add_crops_of_the_held_objects_only(tiny_args, data_dir, tmp_path):
