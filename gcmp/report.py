@@ -151,6 +151,9 @@ def suite_mix_words(suite: dict) -> str:
         most = suite.get("max_moves", 2)
         words += f", {100 * suite['moved']:.0f}% after " + ("a random move" if most == 1 else f"1-{most} random moves") \
             + " of the robot"
+        into = suite.get("into", 0.5)
+        if into != 0.5:
+            words += f" ({100 * into:.0f}% of them into a container)"
     return words
 
 

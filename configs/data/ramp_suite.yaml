@@ -22,6 +22,7 @@ ramp_suite:
   fractions: {train: 0.9, val: 0.05, test_suite: 0.05}
   moved: 0.0                # share of scenes shown after random moves of the robot (docs/dataset_format.md)
   max_moves: 2
+  into: 0.5                 # chance that a move goes into a container rather than onto a free spot
 
 expressions:
   per_scene: 8

@@ -32,7 +32,7 @@ from tqdm.auto import tqdm
 from gcmp.data_gen.reader import load_split
 from gcmp.errors import GcmpError
 from gcmp.eval.metrics import box_iou
-from gcmp.model.aux_head import held
+from gcmp.model.aux_head import held, visible_largest_first
 from gcmp.model.pointer_head import cell_boxes, dense_targets, pointer_cells
 
 HIT_IOU = 0.5
@@ -76,7 +76,8 @@ def pointer_stages(model, data_dir: str | os.PathLike, split: str = "train", sha
     ds = load_split(data_dir, split, columns=COLUMNS)
     for row_index, row in enumerate(ds.select_columns(["scene_id", "width", "height", "objects", "expressions"])):
         objects = {o["id"]: o for o in row["objects"]}
-        lying = dict(zip(objects, held(row["objects"])))
+        visible = visible_largest_first(row["objects"])  # the objects training weighs (`dense_targets`)
+        lying = {o["id"] for o, h in zip(visible, held(visible)) if h}
         dense = None  # the scene's dense targets, once, for its first expression asked about
         for k, expr in enumerate(row["expressions"]):
             if len(expr["target_ids"]) != 1:
@@ -84,13 +85,13 @@ def pointer_stages(model, data_dir: str | os.PathLike, split: str = "train", sha
             target = objects[expr["target_ids"][0]]
             shape = target["shape"]
             if (wanted is not None and shape not in wanted) or (per_shape is not None and counts[shape] >= per_shape) \
-                    or (held_only and not lying[target["id"]]):
+                    or (held_only and target["id"] not in lying):
                 continue
             counts[shape] += 1
             if dense is None:
                 dense = dense_targets(row["objects"], row["width"], row["height"], grid, owned=owned)
             cell, taken = target_cell(row["objects"], target, row["width"], row["height"], grid, owned, dense)
-            todo.append((row_index, row["scene_id"], k, expr["text"], target, cell, taken, lying[target["id"]]))
+            todo.append((row_index, row["scene_id"], k, expr["text"], target, cell, taken, target["id"] in lying))
     if (wanted is not None or held_only) and not todo:
         about = (f"{', '.join(sorted(wanted))} " if wanted else "") + ("lying in or on another object" if held_only else "")
         raise GcmpError(f"split {split} has no single-target expression about {about.strip()}")

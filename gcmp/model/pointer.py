@@ -153,7 +153,7 @@ class PointerGCMP(GCMP):
             if head.refiner is not None and first is not None:
                 out["refine_loss"] = cfg.refine_weight * head.refine_loss(
                     pixel_values, dense[first], dense_targets[first], self.vision.grid, cfg.refine_grow,
-                    cfg.refine_from_cell)
+                    cfg.refine_from_cell, cfg.held_weight != 1)
         if crop_loss is not None:
             out["crop_loss"] = crop_loss
         return self._add_losses(out, labels, embeds, aux_labels)

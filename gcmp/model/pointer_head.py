@@ -159,10 +159,10 @@ class PointerConfig:
     held_weight: weight of the dense head's and the refiner's losses on the cells of an object lying
       in or on another (`gcmp.model.aux_head.held`: the heart on its pad, the block on the cube), and
       on the refiner's proposals of such an object; the other cells weigh 1 (1: off). Such objects
-      are 0.25-2.5% of the quick start's training objects (without and with `ramp_suite.into=1`),
-      and each owns one cell inside its holder's: on the training scenes the dense head reads the
-      holder's box there more often than the object's (docs/tiny_recipe.md, "Objects in their
-      containers weigh more").
+      are 0.25-2.5% of the quick start's training objects (its data, and with `ramp_suite.moved=0.6`
+      and `into=1`), and each owns one cell inside its holder's: on the training scenes the dense
+      head reads the holder's box there more often than the object's (docs/tiny_recipe.md, "Objects
+      in their containers weigh more").
     crop_weight: weight of the crops' class cross-entropies (logged as `crop_loss`).
     crop_class_match: with `crops`, a second crop term that knows the classes: for each colour or
       shape word the prompt says (any form the templates use: "grey", "cubes"; `mention_matrix`),
@@ -551,13 +551,15 @@ class PointerHead(nn.Module):
         return box_weight * box + centre_weight * centre_loss
 
     def refine_loss(self, pixel_values: torch.Tensor, out: torch.Tensor, targets: torch.Tensor,
-                    grid: tuple[int, int], grow: bool = False, from_cell: bool = False) -> torch.Tensor:
+                    grid: tuple[int, int], grow: bool = False, from_cell: bool = False,
+                    weigh_held: bool = False) -> torch.Tensor:
         """The refiner's loss on images `pixel_values` (I, 3, H, W) with their dense outputs (I, N, 7)
         and targets (I, N, 8): one proposal per object centre cell from the dense head (detached)
         and one jittered true box (see `gcmp.model.refine`); with `grow` (`refine_grow`) a third,
         the dense head's box at a random cell of the object moved a random part of the way to the truth;
         with `from_cell` (`refine_from_cell`) each start box is first centred on its cell (`centred_on_cells`).
-        A held object's proposals weigh `held_weight` (the targets' first column at its centre cell)."""
+        With `weigh_held` (`held_weight` != 1) a held object's proposals weigh what the targets' first
+        column says at its centre cell."""
         cells = (targets[..., CENTRE] > 0) & (targets[..., MASK] > 0)
         image_index, cell = cells.nonzero(as_tuple=True)
         truth = cell_boxes(targets[image_index, cell][:, 2:8], cell, 1.0, 1.0, grid)
@@ -573,9 +575,8 @@ class PointerHead(nn.Module):
             part = torch.rand(len(cell), 1, device=start.device)
             proposals.append(start + part * (truth[:, :4] - start))
         n = len(proposals)
-        weights = targets[image_index, cell, MASK]  # `held_weight` on a held object's proposals, else 1
-        return self.refiner.loss(pixel_values, image_index.repeat(n), torch.cat(proposals), truth.repeat(n, 1),
-                                 None if bool((weights == 1).all()) else weights.repeat(n))
+        weights = targets[image_index, cell, MASK].repeat(n) if weigh_held else None  # `held_weight` or 1
+        return self.refiner.loss(pixel_values, image_index.repeat(n), torch.cat(proposals), truth.repeat(n, 1), weights)
 
     def refine_boxes(self, pixel_values: torch.Tensor, image_index: torch.Tensor, boxes: torch.Tensor,
                      points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

@@ -111,7 +111,7 @@ class CropPretrainConfig:
     steps: optimizer steps (0: none).
     batch: crops per step.
     copies: crops per object in a pool, each of its true box jittered on its own.
-    held_copies: further crops per object lying in or on another (`gcmp.train.crop_pretrain.held`: the
+    held_copies: further crops per object lying in or on another (`gcmp.model.aux_head.held`: the
       object in its bowl or on its pad, rare in the training mix and misnamed by crops trained without
       more of them).
     chunk: training scenes per pool of crops (float16 crops of 6 KB: about 100 KB a scene at copies 4,

@@ -113,7 +113,7 @@ def test_stages_refuses_a_model_without_a_pointer_and_an_absent_shape(checkpoint
 @pytest.mark.slow
 def test_stages_read_targets_lying_on_another_apart(checkpoint, dataset_dir, tmp_path, capsys, monkeypatch):
     """The `held` rows: targets lying in or on another object (`gcmp.model.aux_head.held`; here the
-    first object of each scene is said to be, the fixture's scenes hold none) against the others;
+    largest object of each scene is said to be, the fixture's scenes hold none) against the others;
     `--held` reads the first kind alone, the same records; a split without any is an error (exit 2)."""
     import gcmp.eval.stages as stages
 
@@ -122,9 +122,11 @@ def test_stages_read_targets_lying_on_another_apart(checkpoint, dataset_dir, tmp
     assert run_cli(main, args + ["--held", "--out", str(tmp_path / "none.json")]) == 2
     assert "no single-target expression about lying in or on another object" in capsys.readouterr().err
     assert not (tmp_path / "none.json").exists()
-    first = set()
+    from gcmp.model.aux_head import visible_largest_first
+
+    first = set()  # `held` is asked about the objects training weighs, largest first
     for row in load_split(dataset_dir, "test", columns=["scene_id", "objects"]):
-        first.add((row["scene_id"], row["objects"][0]["id"]))
+        first.add((row["scene_id"], visible_largest_first(row["objects"])[0]["id"]))
     monkeypatch.setattr(stages, "held", lambda objects: [k == 0 for k in range(len(objects))])
     assert main(args + ["--out", str(tmp_path / "all.json")]) == 0
     assert main(args + ["--held", "--out", str(tmp_path / "held.json")]) == 0

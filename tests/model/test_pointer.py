@@ -401,7 +401,10 @@ def test_refine_grow_reaches_the_refiners_loss(tiny_config, tokenizer, images, g
     real = model.pointer_head.refine_loss
     model.pointer_head.refine_loss = lambda *args: asked.append(args[4:]) or real(*args)
     out = model(**batch, dense_targets=dense_targets([_obj(box)], 60, 40, grid)[None])
-    assert asked == [(grow, from_cell)] and "refine_loss" in out
+    assert asked == [(grow, from_cell, False)] and "refine_loss" in out  # held_weight 1: no weights
+    model.config.pointer.held_weight = 3.0
+    model(**batch, dense_targets=dense_targets([_obj(box)], 60, 40, grid)[None])
+    assert asked[-1] == (grow, from_cell, True)
 
 
 def test_one_loading_entry_point_picks_the_class_from_the_config(tiny_config, tokenizer, tiny_model, tmp_path):

@@ -92,8 +92,10 @@ def test_refine_grow_trains_from_a_one_cell_box_at_any_of_the_objects_cells_towa
     assert len(seen["proposals"]) == 2 * len(truth) and seen["weights"] is None  # every proposal weighs 1
     weighted = targets.clone()
     weighted[0, int(cell[0]), MASK] = 4.0  # `held_weight` at the first object's centre cell
-    head.refine_loss(pixels, out, weighted, grid)
+    head.refine_loss(pixels, out, weighted, grid, weigh_held=True)
     assert seen["weights"].tolist() == ([4.0] + [1.0] * (len(truth) - 1)) * 2  # per proposal, both kinds
+    head.refine_loss(pixels, out, weighted, grid)
+    assert seen["weights"] is None  # `held_weight` 1: the plain mean, whatever the column holds
     head.refine_loss(pixels, out, targets, grid, grow=True)
     k = len(truth)
     assert len(seen["proposals"]) == 3 * k and torch.equal(seen["wanted"][2 * k:, :4], truth)

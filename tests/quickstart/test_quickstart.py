@@ -311,6 +311,11 @@ def test_report_names_the_mix_with_its_suite_task_weights(tmp_path):
     (tmp_path / "config.yaml").write_text(yaml.safe_dump({
         "sources": {"ramp_suite": 1.0}, "ramp_suite": {"moved": 0.5, "max_moves": 3}}, sort_keys=False))
     assert "50% after 1-3 random moves of the robot" in _mix_line(SimpleNamespace(data=tmp_path))
+    assert "into a container" not in _mix_line(SimpleNamespace(data=tmp_path))  # `into` 0.5, the default
+    (tmp_path / "config.yaml").write_text(yaml.safe_dump({
+        "sources": {"ramp_suite": 1.0}, "ramp_suite": {"moved": 0.6, "into": 1.0}}, sort_keys=False))
+    assert "60% after 1-2 random moves of the robot (100% of them into a container)" in _mix_line(
+        SimpleNamespace(data=tmp_path))
 
 
 def test_training_plot_puts_loss_and_accuracy_on_their_own_axes():

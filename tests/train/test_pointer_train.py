@@ -96,8 +96,9 @@ def test_lr_refiner_trains_the_refiner_and_crop_classes_in_their_own_group(tiny_
 
 def test_held_weight_reaches_the_training_losses(tiny_args, tmp_path, capsys, monkeypatch):
     """`model.pointer.held_weight` through the CLI: the dense targets the training reads carry the
-    weight on the held objects' cells (here the first object of each scene is said to be held: the
-    fixture's scenes hold none), so the logged dense loss changes, and the key is saved with the model."""
+    weight on the held objects' cells (here the largest object of each scene is said to be held:
+    the fixture's scenes hold none), so the logged dense and refiner losses change, and the key is
+    saved with the model."""
     import gcmp.model.pointer_head as pointer_head
 
     asked = []
@@ -113,9 +114,9 @@ def test_held_weight_reaches_the_training_losses(tiny_args, tmp_path, capsys, mo
         assert main(tiny_args(out, "model.pointer.enabled=true", "model.pointer.refine=true",
                               f"model.pointer.held_weight={weight}")) == 0
         lines = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
-        losses[weight] = [m["pointer_loss"] for m in lines if "pointer_loss" in m]
+        losses[weight] = [(m["pointer_loss"], m["refine_loss"]) for m in lines if "pointer_loss" in m]
         if weight == "1":
             assert asked == []  # at 1 nothing is weighed: the targets are the plain ones
-    assert asked and losses["1"][0] != losses["4"][0]
+    assert asked and all(a != b for a, b in zip(losses["1"][0], losses["4"][0]))  # the dense and refiner losses
     assert GCMP.from_pretrained(tmp_path / "run4" / "final").config.pointer.held_weight == 4.0
     capsys.readouterr()
