@@ -73,6 +73,10 @@ class ExpressionConfig:
         per_scene: expressions per scene (fewer when the scene cannot support more).
         type_weights: relative frequency of each reference type (simple, attribute,
             spatial, knowledge); a type with weight 0 is never produced.
+        template_weights: per template id, a factor (default 1) on how often it is drawn among
+            its type's templates, on top of the balancer's preference for the least used; 0: never.
+            A template that only some scenes can answer (`spatial_on_top` needs a stack) is rare
+            otherwise: 16 of 26,555 training expressions of the quick start's mix.
         no_target_rate: fraction of expressions about something that is not there.
         multi_target_rate: fraction of expressions with two or more referents.
         spatial_margin: metres by which left/right (camera x), front/behind (depth along
@@ -88,6 +92,7 @@ class ExpressionConfig:
     per_scene: int = 8
     type_weights: dict[str, float] = field(
         default_factory=lambda: {"simple": 1.0, "attribute": 1.0, "spatial": 1.0, "knowledge": 1.0})
+    template_weights: dict[str, float] = field(default_factory=dict)
     no_target_rate: float = 0.1
     multi_target_rate: float = 0.2
     spatial_margin: float = 0.03
@@ -110,6 +115,9 @@ class ExpressionConfig:
                 raise config_error(f"expressions.type_weights.{name}", f"must be >= 0, got {weight}")
         if sum(self.type_weights.values()) <= 0:
             raise config_error("expressions.type_weights", "all weights are 0")
+        for name, weight in self.template_weights.items():
+            if isinstance(weight, bool) or not isinstance(weight, (int, float)) or not 0 <= weight < math.inf:
+                raise config_error(f"expressions.template_weights.{name}", f"must be a number >= 0, got {weight!r}")
         for key in ("no_target_rate", "multi_target_rate"):
             value = getattr(self, key)
             if not 0.0 <= value <= 1.0:
@@ -153,9 +161,12 @@ class Balancer:
     def __init__(self) -> None:
         self.counts: dict[str, int] = {}
 
-    def choose(self, rng: np.random.Generator, keys: list[list[str]]) -> int:
-        """Index of one option, drawn with weight prod(1 / (1 + uses)) over its keys."""
+    def choose(self, rng: np.random.Generator, keys: list[list[str]], prior: list[float] | None = None) -> int:
+        """Index of one option, drawn with weight prod(1 / (1 + uses)) over its keys, times the
+        option's `prior` where given (positive)."""
         weights = np.array([math.prod(1.0 / (1 + self.counts.get(k, 0)) for k in ks) for ks in keys])
+        if prior is not None:
+            weights = weights * np.asarray(prior, dtype=float)
         return int(rng.choice(len(keys), p=weights / weights.sum()))
 
     def record(self, keys: Iterable[str]) -> None:
@@ -713,6 +724,10 @@ class ExpressionEngine:
             if frozenset(t.slots) not in builder.slot_sets:
                 expected = " or ".join("{" + "} {".join(sorted(s)) + "}" for s in builder.slot_sets)
                 raise GcmpError(f"{where}: builder {t.builder} needs the slots {expected}, got {list(t.slots)}")
+        for tid in self.cfg.template_weights:
+            if tid not in self.template_ids():
+                raise config_error(f"expressions.template_weights.{tid}",
+                                   f"unknown template (known: {', '.join(self.template_ids())})")
         self.checks = Checks(self.cfg.spatial_margin, self.cfg.nearest_ratio)
         vocab = self.templates.vocab
         self.implied_colors: dict[str, str] = {}
@@ -823,22 +838,30 @@ class ExpressionEngine:
              balancer: Balancer, seen: set[str]) -> Expression | None:
         """One expression with `mode`'s number of targets: a type, then a template of it."""
         cfg = self.cfg
-        options = [t for t in templates if mode in BUILDERS[t.builder].modes]
+        weight = cfg.template_weights
+        options = [t for t in templates if mode in BUILDERS[t.builder].modes and weight.get(t.id, 1.0) > 0]
+        ty, keep = None, False
         for _ in range(cfg.max_tries):
             # a template that failed for this expression is not drawn again for it
             types = [ty for ty in TYPES if cfg.type_weights.get(ty, 0.0) > 0
                      and any(t.type == ty for t in options)]
             if not types:
                 return None
-            weights = np.array([cfg.type_weights[ty] for ty in types])
-            ty = types[int(rng.choice(len(types), p=weights / weights.sum()))]
+            # after a weighted template failed, its type is kept while it has templates left: a weight
+            # moves draws between the templates of a type, not between types (a heavy template that
+            # most scenes cannot answer would otherwise hand its type's draws to the other types)
+            if not keep or ty not in types:
+                weights = np.array([cfg.type_weights[ty] for ty in types])
+                ty = types[int(rng.choice(len(types), p=weights / weights.sum()))]
             of_type = [t for t in options if t.type == ty]
-            template = of_type[balancer.choose(rng, [[f"template={t.id}"] for t in of_type])]
+            prior = [weight.get(t.id, 1.0) for t in of_type] if weight else None
+            template = of_type[balancer.choose(rng, [[f"template={t.id}"] for t in of_type], prior)]
             expr = self._instantiate(template, mode, scene, rng, balancer, seen)
             if expr is not None:
                 balancer.record([f"template={template.id}"])
                 return expr
             options.remove(template)
+            keep = weight.get(template.id, 1.0) != 1.0
         return None
 
     def _instantiate(self, template: Template, mode: str, scene: _Scene, rng: np.random.Generator,

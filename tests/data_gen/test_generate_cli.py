@@ -253,6 +253,8 @@ def test_a_clashing_user_asset_is_one_line_and_writes_nothing(tmp_path, capsys):
         (["scene.min_objects=9", "scene.max_objects=4"], "scene.min_objects"),
         (["scene.max_objects=400"], "scene"),
         (["splits.heldout_objects=[no_such_asset]"], "splits.heldout_objects[0]"),
+        (["expressions.template_weights={spatial_on_tpo: 3}"], "'expressions.template_weights.spatial_on_tpo': unknown template"),
+        (["expressions.template_weights={spatial_on_top: -3}"], "'expressions.template_weights.spatial_on_top': must be a number >= 0"),
     ],
 )
 def test_bad_config_is_one_line_and_writes_nothing(tmp_path, capsys, extra, message):

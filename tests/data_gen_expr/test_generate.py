@@ -1,6 +1,7 @@
 """Expression generation: types, rules (referable, unique, non-degenerate, clear margins), rates, balance."""
 
 import collections
+import dataclasses
 import json
 import os
 import subprocess
@@ -263,6 +264,8 @@ def test_every_type_has_several_templates(engine):
     ({"nearest_ratio": 0.5}, "expressions.nearest_ratio"),
     ({"spatial_margin": -1.0}, "expressions.spatial_margin"),
     ({"max_tries": 0}, "expressions.max_tries"),
+    ({"template_weights": {"spatial_on_top": -1.0}}, "expressions.template_weights.spatial_on_top"),
+    ({"template_weights": {"spatial_on_top": float("inf")}}, "expressions.template_weights.spatial_on_top"),
 ])
 def test_config_errors_name_the_key(data, key):
     with pytest.raises(ConfigError, match=f"'{key}'"):
@@ -274,3 +277,56 @@ def test_a_scene_with_nothing_to_say_gives_few_expressions():
               obj(2, "star", "red", 0.2, 0.0, referable=False))
     exprs = ExpressionEngine(ExpressionConfig(no_target_rate=0.0)).generate(g, np.random.default_rng(0))
     assert exprs == []
+
+
+def _stack_scenes(cfg):
+    """Templates and texts of the spatial expressions of 30 random scenes, each with a stack."""
+    import dataclasses
+
+    engine, out = ExpressionEngine(cfg), []
+    for index in range(30):
+        g = random_graph(np.random.default_rng([11, index]))
+        below = g.objects[0]
+        top = dataclasses.replace(g.objects[-1], position=(below.position[0], below.position[1], below.position[2] + 0.04),
+                                  cam_position=below.cam_position)
+        g = graph(*g.objects[:-1], top)
+        out += [(e.template, e.text) for e in engine.generate(g, np.random.default_rng([12, index]))]
+    return out
+
+
+def test_template_weights_draw_a_template_more_often_or_never():
+    spatial = {"spatial": 1.0}
+    plain = _stack_scenes(ExpressionConfig(type_weights=spatial))
+    assert plain == _stack_scenes(ExpressionConfig(type_weights=spatial, template_weights={}))  # the default
+    weighted = _stack_scenes(ExpressionConfig(type_weights=spatial, template_weights={"spatial_on_top": 30.0}))
+    never = _stack_scenes(ExpressionConfig(type_weights=spatial, template_weights={"spatial_on_top": 0.0}))
+
+    def on_top(pairs):
+        return sum(t == "spatial_on_top" for t, _ in pairs)
+    assert 0 < on_top(plain) < on_top(weighted)
+    assert on_top(never) == 0 and len(never) > 0
+    # a weight of 1 is the default's draws, expression for expression
+    assert plain == _stack_scenes(ExpressionConfig(type_weights=spatial, template_weights={"spatial_on_top": 1.0}))
+
+
+def test_template_weights_name_only_known_templates():
+    with pytest.raises(ConfigError, match="'expressions.template_weights.spatial_on_tpo'.*unknown template"):
+        ExpressionEngine(ExpressionConfig(template_weights={"spatial_on_tpo": 2.0}))
+
+
+def test_a_heavy_template_no_scene_answers_leaves_the_types_shares():
+    # no random_graph below holds a stack, so spatial_on_top fails wherever it is drawn; its weight must
+    # not hand the spatial draws to the other types (the first version did: spatial 6,210 -> 4,831 of
+    # the quick start's 26,555 training expressions). The draws differ, so the shares are compared:
+    # within 3 points over 1,600 expressions (their binomial standard error is about 1 point).
+    def spatial_share(cfg):
+        engine, types = ExpressionEngine(cfg), []
+        for index in range(200):
+            g = random_graph(np.random.default_rng([13, index]))
+            g = graph(*(dataclasses.replace(o, position=(*o.position[:2], 0.02)) for o in g.objects))
+            types += [(e.type, e.template) for e in engine.generate(g, np.random.default_rng([14, index]))]
+        assert len(types) > 1500 and not any(template == "spatial_on_top" for _, template in types)
+        return sum(ty == "spatial" for ty, _ in types) / len(types)
+    plain = spatial_share(ExpressionConfig())
+    weighted = spatial_share(ExpressionConfig(template_weights={"spatial_on_top": 30.0}))
+    assert abs(plain - weighted) < 0.03, (plain, weighted)
