@@ -74,9 +74,11 @@ class ExpressionConfig:
         type_weights: relative frequency of each reference type (simple, attribute,
             spatial, knowledge); a type with weight 0 is never produced.
         template_weights: per template id, a factor (default 1) on how often it is drawn among
-            its type's templates, on top of the balancer's preference for the least used; 0: never.
-            A template that only some scenes can answer (`spatial_on_top` needs a stack) is rare
-            otherwise: 16 of 26,555 training expressions of the quick start's mix.
+            its type's templates, on top of the balancer's preference for the least used; 0: never
+            (0 on every template of a type removes the type, as its type weight 0 would). Where a
+            weighted template cannot answer, the draw stays within its type, so the types' shares
+            stay close to the unweighted ones. For templates that only some scenes can answer
+            (`spatial_on_top` needs a stack).
         no_target_rate: fraction of expressions about something that is not there.
         multi_target_rate: fraction of expressions with two or more referents.
         spatial_margin: metres by which left/right (camera x), front/behind (depth along
@@ -724,8 +726,9 @@ class ExpressionEngine:
             if frozenset(t.slots) not in builder.slot_sets:
                 expected = " or ".join("{" + "} {".join(sorted(s)) + "}" for s in builder.slot_sets)
                 raise GcmpError(f"{where}: builder {t.builder} needs the slots {expected}, got {list(t.slots)}")
+        known = set(self.template_ids())
         for tid in self.cfg.template_weights:
-            if tid not in self.template_ids():
+            if tid not in known:
                 raise config_error(f"expressions.template_weights.{tid}",
                                    f"unknown template (known: {', '.join(self.template_ids())})")
         self.checks = Checks(self.cfg.spatial_margin, self.cfg.nearest_ratio)

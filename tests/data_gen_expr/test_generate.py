@@ -2,6 +2,7 @@
 
 import collections
 import dataclasses
+import hashlib
 import json
 import os
 import subprocess
@@ -266,6 +267,9 @@ def test_every_type_has_several_templates(engine):
     ({"max_tries": 0}, "expressions.max_tries"),
     ({"template_weights": {"spatial_on_top": -1.0}}, "expressions.template_weights.spatial_on_top"),
     ({"template_weights": {"spatial_on_top": float("inf")}}, "expressions.template_weights.spatial_on_top"),
+    ({"template_weights": {"spatial_on_top": float("nan")}}, "expressions.template_weights.spatial_on_top"),
+    ({"template_weights": {"spatial_on_top": True}}, "template_weights.spatial_on_top"),
+    ({"template_weights": {"spatial_on_top": "often"}}, "template_weights.spatial_on_top"),
 ])
 def test_config_errors_name_the_key(data, key):
     with pytest.raises(ConfigError, match=f"'{key}'"):
@@ -281,8 +285,6 @@ def test_a_scene_with_nothing_to_say_gives_few_expressions():
 
 def _stack_scenes(cfg):
     """Templates and texts of the spatial expressions of 30 random scenes, each with a stack."""
-    import dataclasses
-
     engine, out = ExpressionEngine(cfg), []
     for index in range(30):
         g = random_graph(np.random.default_rng([11, index]))
@@ -297,7 +299,10 @@ def _stack_scenes(cfg):
 def test_template_weights_draw_a_template_more_often_or_never():
     spatial = {"spatial": 1.0}
     plain = _stack_scenes(ExpressionConfig(type_weights=spatial))
-    assert plain == _stack_scenes(ExpressionConfig(type_weights=spatial, template_weights={}))  # the default
+    # the default draws what the engine drew before the key existed (digest computed at commit 70a35f1;
+    # re-pin it only for a change to the engine's draws that is meant)
+    digest = hashlib.sha256(json.dumps(plain).encode()).hexdigest()
+    assert (len(plain), digest) == (238, "dc35eb9f7fa183cf50675f3ab4b03c468c1c76f6c52a8352cb88a38ce3687fa0")
     weighted = _stack_scenes(ExpressionConfig(type_weights=spatial, template_weights={"spatial_on_top": 30.0}))
     never = _stack_scenes(ExpressionConfig(type_weights=spatial, template_weights={"spatial_on_top": 0.0}))
 
