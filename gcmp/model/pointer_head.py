@@ -206,6 +206,14 @@ class PointerConfig:
       task suite renders at 224 px and the tiny encoder reads 128 px, where its objects are about
       13 px: a standalone classifier of the refiner's CNN names 60% of the suite's held-out shapes
       from 128 px crops and 72% from 224 px ones after the same 1,000 steps. 0: the encoder's size.
+    crop_context: the crops `crops` embeds (and crop pretraining trains on) are the box enlarged
+      this many times around its centre (at least the refiner's `min_side`); 0: the refiner's
+      own crops, twice the box. At twice the box, an object lying on a pad or in a bowl is a
+      small part of a crop that the pad fills, and its crop is named as the pad: the quick start's
+      crop pretraining alone names the shape of 28% of the objects lying in or on another in 300
+      suite scenes after the robot's moves, 37% at 1.25 times the box, and of the other objects
+      60% and 67% (`bench/crop_context.py`; docs/tiny_recipe.md, "Crops cut closer to the box,
+      and pads of every colour").
     crop_jitters: in training, each object's true box is cropped this many times, each jittered
       on its own; the first copy joins the word match, the others only train the crops' colour and
       shape classes. Shape is learned from the number of crops seen: a standalone classifier of the
@@ -240,6 +248,7 @@ class PointerConfig:
     crop_weight: float = 1.0
     crop_jitters: int = 1
     crop_image_size: int = 0
+    crop_context: float = 0.0
     crop_class_match: bool = False
     crop_fact_match: bool = False
     class_boost: float = 1.0
@@ -296,6 +305,9 @@ class PointerConfig:
         if not 0.0 <= self.crop_group < 1.0 or (self.crop_group and not self.crops):
             raise config_error("model.pointer.crop_group", "is an IoU in [0, 1) (0: off) that groups the crops' "
                                f"proposals: needs model.pointer.crops (got {self.crop_group})")
+        if not (math.isfinite(self.crop_context) and self.crop_context >= 0) or (self.crop_context and not self.crops):
+            raise config_error("model.pointer.crop_context", "is how many times its box a crop's side is (0: the "
+                               f"refiner's, 2): a number > 0 with model.pointer.crops (got {self.crop_context!r})")
         if not (math.isfinite(self.held_weight) and self.held_weight > 0):
             raise config_error("model.pointer.held_weight", "weighs the dense and refiner losses on the cells of an "
                                f"object lying in or on another: a number > 0 (1: as any cell; got {self.held_weight!r})")
@@ -324,7 +336,7 @@ class PointerHead(nn.Module):
         if self.step_gate is not None:
             nn.init.zeros_(self.step_gate.weight)
             nn.init.constant_(self.step_gate.bias, 3.0)  # sigmoid(3) = 0.95: the plain word match at first
-        self.refiner = BoxRefiner(embed_dim=dim if cfg.crops else 0) if cfg.refine else None
+        self.refiner = BoxRefiner(embed_dim=dim if cfg.crops else 0, embed_context=cfg.crop_context) if cfg.refine else None
         self.crop_scale = nn.Parameter(torch.tensor(1.0)) if cfg.crops else None
         self.crop_classes: nn.ModuleList | None = None  # colour, shape (`attach_crop_classes`)
         if cfg.crop_class_match:

@@ -31,12 +31,15 @@ class BoxRefiner(nn.Module):
         channels: widths of the CNN's conv layers (each after the first halves the resolution).
         embed_dim: with a positive width, `embed` maps the CNN's features of a crop to a vector of
             it (`gcmp.model.pointer_head.PointerConfig.crops`).
+        embed_context: `embed`'s crops are the box enlarged this many times (0: `context`;
+            `gcmp.model.pointer_head.PointerConfig.crop_context`).
     """
 
     def __init__(self, size: int = 32, context: float = 2.0, min_side: float = 0.125,
-                 channels: tuple[int, ...] = (16, 32, 64, 64), embed_dim: int = 0):
+                 channels: tuple[int, ...] = (16, 32, 64, 64), embed_dim: int = 0, embed_context: float = 0.0):
         super().__init__()
         self.size, self.context, self.min_side = size, context, min_side
+        self.embed_context = embed_context or context
         layers: list[nn.Module] = []
         c_in = 3
         for i, c in enumerate(channels):
@@ -49,10 +52,11 @@ class BoxRefiner(nn.Module):
         nn.init.zeros_(self.fc[-1].bias)
         self.embedding = nn.Sequential(nn.Flatten(), nn.Linear(c_in * side * side, embed_dim)) if embed_dim else None
 
-    def regions(self, boxes: torch.Tensor) -> torch.Tensor:
-        """(K, 4) crop regions of normalised boxes (K, 4): enlarged by `context`, at least `min_side`."""
+    def regions(self, boxes: torch.Tensor, context: float | None = None) -> torch.Tensor:
+        """(K, 4) crop regions of normalised boxes (K, 4): enlarged by `context` (default the
+        refiner's), at least `min_side`."""
         centre = (boxes[:, :2] + boxes[:, 2:]) / 2
-        side = ((boxes[:, 2:] - boxes[:, :2]).abs() * self.context).clamp(min=self.min_side, max=1.0)
+        side = ((boxes[:, 2:] - boxes[:, :2]).abs() * (context or self.context)).clamp(min=self.min_side, max=1.0)
         return torch.cat([centre - side / 2, centre + side / 2], 1)
 
     def crops(self, pixel_values: torch.Tensor, image_index: torch.Tensor, region: torch.Tensor) -> torch.Tensor:
@@ -62,9 +66,14 @@ class BoxRefiner(nn.Module):
         rois = torch.cat([image_index[:, None].to(region.dtype), region * scale], 1)
         return roi_align(pixel_values.float(), rois, self.size, spatial_scale=1.0, sampling_ratio=2, aligned=True)
 
+    def embed_regions(self, boxes: torch.Tensor) -> torch.Tensor:
+        """(K, 4) regions `embed` crops around normalised boxes (K, 4): enlarged by `embed_context`."""
+        return self.regions(boxes, self.embed_context)
+
     def embed(self, pixel_values: torch.Tensor, image_index: torch.Tensor, boxes: torch.Tensor) -> torch.Tensor:
-        """(K, embed_dim) embeddings of the crops around normalised `boxes` (K, 4) (the same crops as `forward`)."""
-        return self.embed_crops(self.crops(pixel_values, image_index, self.regions(boxes.detach().float())))
+        """(K, embed_dim) embeddings of the crops around normalised `boxes` (K, 4) (`embed_regions`; with
+        `embed_context` at `context`, the same crops as `forward`)."""
+        return self.embed_crops(self.crops(pixel_values, image_index, self.embed_regions(boxes.detach().float())))
 
     def embed_crops(self, crops: torch.Tensor) -> torch.Tensor:
         """(K, embed_dim) embeddings of `crops` (K, 3, size, size) as `crops` cuts them."""

@@ -114,6 +114,11 @@ class CropPretrainConfig:
     held_copies: further crops per object lying in or on another (`gcmp.model.aux_head.held`: the
       object in its bowl or on its pad, rare in the training mix and misnamed by crops trained without
       more of them).
+    background: the chance that a crop of an object whose mask the dataset stores (the random
+      scenes') has everything outside the object repainted in one random colour, as if it lay on a
+      pad of that colour (labels unchanged; 0: off). Crops of the suite's objects on their pads are
+      named as the pad: the classes learn shapes against the tables. Pools only: the main loop's
+      crops are as they are.
     chunk: training scenes per pool of crops (float16 crops of 6 KB: about 100 KB a scene at copies 4,
       so 4096 scenes hold about 420 MB).
     epochs: shuffled passes over each pool before the next is cut.
@@ -125,6 +130,7 @@ class CropPretrainConfig:
     batch: int = 128
     copies: int = 4
     held_copies: int = 0
+    background: float = 0.0
     chunk: int = 4096
     epochs: int = 4
     lr: float = 3e-3
@@ -135,6 +141,9 @@ class CropPretrainConfig:
             value, least = getattr(self, key), 0 if key in ("steps", "held_copies") else 1
             if not isinstance(value, int) or value < least:
                 raise config_error(f"crop_pretrain.{key}", f"must be an integer >= {least}, got {value}")
+        if not (isinstance(self.background, (int, float)) and not isinstance(self.background, bool)
+                and 0.0 <= self.background <= 1.0):
+            raise config_error("crop_pretrain.background", f"is a chance in [0, 1] (0: off), got {self.background!r}")
         for key in ("lr", "weight_decay"):
             value = getattr(self, key)
             if not (value >= 0 and math.isfinite(value)):

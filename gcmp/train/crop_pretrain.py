@@ -9,7 +9,8 @@ after 2,000 steps of 128 crops. So, with `crop_pretrain.steps`, training starts 
 
     training scenes in a seeded order, `chunk` at a time -> the model's pixel values -> every
     referable object's true box jittered `copies` times (an object lying in or on another
-    `held_copies` times more, `held`), each on its own -> RoI crops (a pool,
+    `held_copies` times more, `held`), each on its own -> RoI crops (with `background`, some
+    repainted outside the object's mask, `Repaint`; a pool,
     kept as crops, not images) -> `epochs` shuffled passes of `batch` crops over the pool ->
     refiner.embed_crops -> crop classes -> cross-entropy against [colour, shape (, texture)]; next chunk
     (after the last, a new order and new jitter)
@@ -57,6 +58,7 @@ def crop_pools(model, train_ds, cfg, seed: int) -> Iterator[tuple[torch.Tensor, 
         raise ValueError("crop_pretrain: the training split has no referable object to crop")
     rows = train_ds.select_columns(["image", "width", "height", "objects"])
     rng, generator = np.random.default_rng(seed), torch.Generator().manual_seed(seed)
+    paint = Repaint(model, cfg.background, seed) if cfg.background else None
     while True:
         order = rng.permutation(usable).tolist()
         for start in range(0, len(order), cfg.chunk):
@@ -72,9 +74,50 @@ def crop_pools(model, train_ds, cfg, seed: int) -> Iterator[tuple[torch.Tensor, 
                                                 generator=generator) for part in parts]).clamp(0.0, 1.0)
                 picks = [o for part in parts for o in part]
                 pixels = model.preprocess([row["image"]])
-                crops.append(refiner.crops(pixels, torch.zeros(len(boxes), dtype=torch.long), refiner.regions(boxes)).half())
+                region = refiner.embed_regions(boxes)
+                cut = refiner.crops(pixels, torch.zeros(len(boxes), dtype=torch.long), region)
+                if paint is not None:
+                    cut = paint(cut, region, picks, row["height"], row["width"])
+                crops.append(cut.half())
                 labels.append(torch.tensor([[table.get(o.get(key), IGNORE) for key, table in tables] for o in picks]))
             yield torch.cat(crops), torch.cat(labels)
+
+
+class Repaint:
+    """`crop_pretrain.background`: repaints, with chance `chance`, the background of each crop of an
+    object whose mask the row stores with one random colour (uniform RGB, in the model's normalised
+    pixel values), blended by the mask cropped as the crop is (soft at the edges). Draws come
+    from a generator of its own, so the pools' other draws are what they are without it."""
+
+    def __init__(self, model, chance: float, seed: int):
+        from PIL import Image
+
+        self.chance, self.refiner = chance, model.pointer_head.refiner
+        black, white = (model.preprocess([Image.new("RGB", (8, 8), c)])[0, :, 0, 0] for c in ("black", "white"))
+        self.black, self.span = black, white - black  # preprocess is affine in the pixel values
+        self.generator = torch.Generator().manual_seed(seed + 2)
+
+    def __call__(self, crops: torch.Tensor, region: torch.Tensor, objects: list[dict], height: int,
+                 width: int) -> torch.Tensor:
+        from pycocotools import mask as mask_utils
+
+        pick = torch.rand(len(objects), generator=self.generator) < self.chance
+        colour = self.black + torch.rand(len(objects), 3, generator=self.generator) * self.span  # (K, 3)
+        todo = [k for k in range(len(objects)) if pick[k] and objects[k].get("mask")]
+        if not todo:
+            return crops
+        masks = {}
+        for k in todo:
+            counts = objects[k]["mask"]
+            if counts not in masks:
+                masks[counts] = torch.from_numpy(mask_utils.decode(
+                    {"size": [height, width], "counts": counts.encode("ascii")}).astype(np.float32))
+        index = torch.tensor(todo)
+        stack = torch.stack([masks[objects[k]["mask"]] for k in todo])[:, None]  # (T, 1, H, W)
+        inside = self.refiner.crops(stack, torch.arange(len(todo)), region[index]).clamp(0.0, 1.0)  # (T, 1, s, s)
+        out = crops.clone()
+        out[index] = inside * crops[index] + (1 - inside) * colour[index][:, :, None, None]
+        return out
 
 
 def pretrain_crops(model, train_ds, cfg, seed: int, device: torch.device, progress: bool = True) -> dict[str, float]:

@@ -129,6 +129,15 @@ def test_held_weight_must_be_a_positive_number(tiny_config, bad):
         tiny_config(**POINTER, **{"pointer.held_weight": bad})
 
 
+@pytest.mark.parametrize("bad", [-1.0, float("inf"), float("nan")])
+def test_crop_context_must_be_a_positive_number_with_crops(tiny_config, bad):
+    with pytest.raises(ConfigError, match="model.pointer.crop_context"):
+        tiny_config(**CROPS, **{"pointer.crop_context": bad})
+    with pytest.raises(ConfigError, match="model.pointer.crop_context"):  # nothing to crop without crops
+        tiny_config(**POINTER, **{"pointer.refine": True, "pointer.crop_context": 1.25})
+    assert tiny_config(**CROPS, **{"pointer.crop_context": 1.25}).pointer.crop_context == 1.25
+
+
 def test_pointer_labels_joint_logits_and_loss(tiny_config, tokenizer, images):
     torch.manual_seed(0)
     model = GCMP.build(tiny_config(**POINTER), tokenizer)

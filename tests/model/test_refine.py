@@ -49,6 +49,26 @@ def test_refiner_learns_to_snap_jittered_boxes_to_the_object():
     assert after < 0.5 * before, (before, after)
 
 
+def test_embed_crops_the_box_enlarged_by_the_embed_context():
+    """`embed_context` (`model.pointer.crop_context`): `embed` reads the box enlarged that many times,
+    while `forward` keeps the refiner's own crops; 0 (the default) is the refiner's context."""
+    torch.manual_seed(0)
+    images, boxes = _squares(3)
+    index = torch.arange(3)
+    default = BoxRefiner(embed_dim=8)
+    assert default.embed_context == default.context == 2.0
+    assert torch.equal(default.embed_regions(boxes), default.regions(boxes))
+    tight = BoxRefiner(embed_dim=8, embed_context=1.25, min_side=0.05)
+    region = tight.embed_regions(boxes)
+    assert torch.allclose(region[:, 2:] - region[:, :2], (boxes[:, 2:] - boxes[:, :2]) * 1.25)
+    assert torch.equal(tight.embed(images, index, boxes), tight.embed_crops(tight.crops(images, index, region)))
+    wide = tight.embed_crops(tight.crops(images, index, tight.regions(boxes)))
+    assert not torch.allclose(tight.embed(images, index, boxes), wide)
+    same = BoxRefiner(embed_dim=8, min_side=0.05)  # the same weights, crops at twice the box
+    same.load_state_dict(tight.state_dict())
+    assert torch.equal(tight(images, index, boxes), same(images, index, boxes))  # refinement: twice the box
+
+
 def test_first_prompt_of_each_image():
     assert first_prompts(None, 3, torch.device("cpu")).tolist() == [0, 1, 2]
     assert first_prompts(torch.tensor([0, 0, 1, 1, 1, 2]), 3, torch.device("cpu")).tolist() == [0, 2, 5]

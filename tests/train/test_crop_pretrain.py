@@ -1,7 +1,8 @@
 """Crop pretraining (`crop_pretrain`, `gcmp.train.crop_pretrain`) through the real `gcmp-train`: it
 trains the crops' CNN and classes and nothing else, lowers their loss, is logged at step 0, runs
 once (a resumed run does not run it again), cuts more crops of objects lying in or on others with
-`held_copies`, and refuses bad values with the key."""
+`held_copies`, crops at `model.pointer.crop_context`, repaints backgrounds with `background`, and
+refuses bad values with the key."""
 
 from __future__ import annotations
 
@@ -13,7 +14,8 @@ from safetensors.torch import load_file
 from gcmp.data_gen.reader import load_split
 from gcmp.errors import run_cli
 from gcmp.model import GCMP
-from gcmp.model.aux_head import held
+from gcmp.model.aux_head import held, visible_largest_first
+from gcmp.model.refine import jitter_boxes
 from gcmp.train.config import CropPretrainConfig
 from gcmp.train.cli import main
 from gcmp.train.crop_pretrain import crop_parameters, crop_pools
@@ -138,7 +140,9 @@ def test_bad_crop_pretraining_values_are_one_line_errors(tiny_args, tmp_path, ca
                       ((*CROPS, "crop_pretrain.steps=3", "crop_pretrain.batch=0"), "crop_pretrain.batch"),
                       ((*CROPS, "crop_pretrain.steps=-1"), "crop_pretrain.steps"),
                       ((*CROPS, "crop_pretrain.steps=3", "crop_pretrain.held_copies=-2"), "crop_pretrain.held_copies"),
-                      ((*CROPS, "crop_pretrain.steps=3", "crop_pretrain.lr=-0.1"), "crop_pretrain.lr")]:
+                      ((*CROPS, "crop_pretrain.steps=3", "crop_pretrain.lr=-0.1"), "crop_pretrain.lr"),
+                      ((*CROPS, "crop_pretrain.steps=3", "crop_pretrain.background=1.5"), "crop_pretrain.background"),
+                      ((*CROPS, "crop_pretrain.steps=3", "crop_pretrain.background=-0.1"), "crop_pretrain.background")]:
         out = tmp_path / key
         assert run_cli(main, tiny_args(out, *more)) == 2
         err = capsys.readouterr().err.strip()
@@ -182,3 +186,62 @@ def test_with_the_aux_texture_the_crops_name_textures_too(tiny_args, data_dir, t
         probs[0, 2, [swirl, swirl - 1]] = torch.tensor([0.0, 1.0])
         assert float(head.same_logits(torch.zeros(1, 2, model.lm.config.d_model), torch.tensor([[-1, 1]]), probs,
                                       has)[0, 1, 2]) < 0
+
+
+def test_the_pool_crops_at_the_crop_context(tiny_args, data_dir, tmp_path):
+    """`model.pointer.crop_context`: the pool's crops are the jittered boxes enlarged that many times
+    (`embed_regions`), the crops `embed` reads, not the refiner's own (twice the box)."""
+    out = tmp_path / "model"
+    assert main(tiny_args(out, *CROPS, *FROZEN_LOOP, "model.pointer.crop_context=1.25")) == 0
+    model = GCMP.from_pretrained(out / "final")
+    refiner = model.pointer_head.refiner
+    assert (refiner.embed_context, refiner.context) == (1.25, 2.0)  # kept in the checkpoint's config
+    rows = load_split(str(data_dir), "train").select([0])
+    crops, _ = next(crop_pools(model, rows, CropPretrainConfig(chunk=1, copies=1), seed=5))
+    row = rows[0]
+    objs = visible_largest_first(row["objects"])
+    scale = torch.tensor([row["width"], row["height"]] * 2, dtype=torch.float32)
+    boxes = jitter_boxes(torch.tensor([o["bbox"] for o in objs], dtype=torch.float32) / scale,
+                         generator=torch.Generator().manual_seed(5)).clamp(0.0, 1.0)
+    pixels, index = model.preprocess([row["image"]]), torch.zeros(len(boxes), dtype=torch.long)
+    assert torch.equal(crops, refiner.crops(pixels, index, refiner.regions(boxes, 1.25)).half())
+    assert not torch.equal(crops, refiner.crops(pixels, index, refiner.regions(boxes)).half())
+
+
+def test_background_repaints_each_crop_outside_its_objects_mask(tiny_args, data_dir, tmp_path):
+    """`crop_pretrain.background` 1: every crop of an object with a stored mask keeps the pixels the
+    cropped mask covers whole and shows one colour of its own where it covers nothing; the labels
+    and the jitter are the pool's without it; a row without masks is left as it is."""
+    from pycocotools import mask as mask_utils
+
+    out = tmp_path / "model"
+    assert main(tiny_args(out, *CROPS, *FROZEN_LOOP)) == 0
+    model = GCMP.from_pretrained(out / "final")
+    refiner = model.pointer_head.refiner
+    rows = load_split(str(data_dir), "train").select([0])
+    row = rows[0]
+    objs = visible_largest_first(row["objects"])
+    assert all(o["mask"] for o in objs)  # random scenes store their masks
+    plain, labels = next(crop_pools(model, rows, CropPretrainConfig(chunk=1, copies=1), seed=5))
+    painted, painted_labels = next(crop_pools(model, rows, CropPretrainConfig(chunk=1, copies=1, background=1.0), seed=5))
+    assert torch.equal(labels, painted_labels)
+    scale = torch.tensor([row["width"], row["height"]] * 2, dtype=torch.float32)
+    boxes = jitter_boxes(torch.tensor([o["bbox"] for o in objs], dtype=torch.float32) / scale,
+                         generator=torch.Generator().manual_seed(5)).clamp(0.0, 1.0)
+    masks = torch.stack([torch.from_numpy(mask_utils.decode({"size": [row["height"], row["width"]],
+                                                             "counts": o["mask"].encode("ascii")}).astype("float32"))
+                         for o in objs])[:, None]
+    inside = refiner.crops(masks, torch.arange(len(objs)), refiner.embed_regions(boxes))[:, 0]  # (K, s, s)
+    colours = []
+    for k in range(len(objs)):
+        whole, none = inside[k] >= 1.0, inside[k] <= 0.0
+        assert whole.any() and none.any()
+        assert torch.equal(painted[k][:, whole], plain[k][:, whole])
+        background = painted[k][:, none]
+        assert torch.equal(background, background[:, :1].expand_as(background))  # one colour
+        assert not torch.equal(background, plain[k][:, none])
+        colours.append(background[:, 0])
+    assert len({tuple(c.tolist()) for c in colours}) == len(objs)  # a colour of its own each
+    bare = rows.map(lambda r: {"objects": [{**o, "mask": ""} for o in r["objects"]]})
+    kept, _ = next(crop_pools(model, bare, CropPretrainConfig(chunk=1, copies=1, background=1.0), seed=5))
+    assert torch.equal(kept, plain)
